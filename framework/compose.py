@@ -112,7 +112,8 @@ class Composition:
 # dy, d_ij, r^2) with a positive gap g, the gap after it is g' = |s + stepd_i - stepd_j + gdot dt
 # dy e_x| - d_ij, exactly (stepd: each disk's displacement relative to the affine flow of its
 # start-of-step y, so a pair across the Lees-Edwards boundary needs no image shift); a closure
-# (g - g')/g > f (qmin < 0) makes the attempt count as an error (qc/f)^(2/exponent), so that it is
+# (g - g')/g > f or an opening (g' - g)/g' > f (qmin < 0; the two are mirror images in log g) makes
+# the attempt count as an error (qc/f)^(2/exponent), so that it is
 # retried smaller. Pairs that enter the range during the sub-step are not in this scan (the error
 # estimate sees the force they gain at r*). qc: the largest closure; qg, qg2: its gaps.
 _GAP_FAST = """
@@ -127,8 +128,11 @@ for qs in range(m_sel):
         qdy = scratch[qs, 1]
         qx = scratch[qs, 0] + stepd[qi, 0] - stepd[qj, 0] + gdot * dt * qdy
         qy = qdy + stepd[qi, 1] - stepd[qj, 1]
-        qb = qdij + keep * (math.sqrt(qr2) - qdij)
-        qv = qx * qx + qy * qy - qb * qb
+        qgap = math.sqrt(qr2) - qdij
+        qb = qdij + keep * qgap
+        qo = qdij + qgap / keep
+        qd2 = qx * qx + qy * qy
+        qv = min(qd2 - qb * qb, qo * qo - qd2)
         if qv < qmin:
             qmin = qv
 """
@@ -148,7 +152,8 @@ for qs in range(m_sel):
         qx = scratch[qs, 0] + stepd[qi, 0] - stepd[qj, 0] + gdot * dt * qdy
         qy = qdy + stepd[qi, 1] - stepd[qj, 1]
         qnew = math.sqrt(qx * qx + qy * qy) - qdij
-        qf = (qr - qdij - qnew) / (qr - qdij)
+        qold = qr - qdij
+        qf = (qold - qnew) / qold if qnew < qold else (qnew - qold) / qnew
         if qf > qc:
             qc = qf
             qt = qs
@@ -164,11 +169,14 @@ def _gap_check_code(action: str) -> str:
 
 # Gap check of the fixed-step integrators (history): r2hist[k] holds each listed pair's r^2 at
 # the previous step. The first force pass of each step reads it (pass 1 carries it to the pairs in
-# range, scratch column 4) and stores the new one; a pair in range now whose gap g was positive
-# before and is now g' < (1 - f) g closed too much. The test costs one load and one store per
-# listed pair and a few operations per pair in range, no root: g' < (1 - f) g with g' = r - d_ij and
-# g = r_prev - d_ij is r - f d_ij < (1 - f) r_prev, compared as signed squares (qmin < 0: a
-# violation); only then are the closures computed (the worst: qc, its pair and gaps in gap_diag).
+# range now or then, scratch column 4) and stores the new one; a pair whose gap g was positive
+# and in range before, or is in range now, and is now g' < (1 - f) g closed too much, g' > g/(1 - f)
+# opened too much (the mirror image in log g: the force of a singular potential changes by the
+# same factor either way). The change is c = 1 - min(g, g')/max(g, g'). The test costs one load and
+# one store per listed pair and a few operations per pair in range, no root: g' < (1 - f) g with
+# g' = r - d_ij and g = r_prev - d_ij is r - f d_ij < (1 - f) r_prev, g' > g/(1 - f) is
+# r_prev < (1 - f) r + f d_ij, both compared as squares (qmin < 0: a violation); only then are
+# the changes computed (the worst: qc, its pair and gaps in gap_diag).
 # Every listed pair counts, so a pair that enters the range in one step is checked too. A step is
 # thus checked at the force pass that follows it; before a list rebuild (which renumbers the
 # pairs) and at the end of a chunk the same test runs over the whole list (gap_scan), so every
@@ -179,9 +187,11 @@ r2 = dx * dx + dy * dy
 old = r2hist[k]
 r2hist[k] = r2
 rc = dij + reach
-if r2 < rc * rc * (1.0 + 1e-10) and old > dij * dij * GAP_FLOOR2:
+rc2 = rc * rc * (1.0 + 1e-10)
+if (r2 < rc2 or old < rc2) and old > dij * dij * GAP_FLOOR2:
     gp = math.sqrt(old) - dij
-    qf = (gp - (r - dij)) / gp
+    g = r - dij
+    qf = (gp - g) / gp if g < gp else (g - gp) / g
     if qf > qc:
         qc = qf
         gap_diag[0] = qf
@@ -192,7 +202,8 @@ if r2 < rc * rc * (1.0 + 1e-10) and old > dij * dij * GAP_FLOOR2:
 """
 _GAP_HISTORY_FAST = """
 qa = r - clo * dij
-qv = qa * abs(qa) - keep2 * scratch[t, 4]
+qb = keep * r + clo * dij
+qv = min(qa * abs(qa) - keep2 * scratch[t, 4], scratch[t, 4] - qb * qb)
 qmin = min(qmin, qv if scratch[t, 4] > dij * dij * GAP_FLOOR2 else math.inf)
 """
 _GAP_HISTORY_DETAIL = """
@@ -203,7 +214,7 @@ if qmin < 0.0:
         gp = math.sqrt(scratch[t, 4]) - dij
         if scratch[t, 4] > dij * dij * GAP_FLOOR2:
             g = math.sqrt(scratch[t, 3]) - dij
-            qf = (gp - g) / gp
+            qf = (gp - g) / gp if g < gp else (g - gp) / g
             if qf > qc:
                 qc = qf
                 k = sel[t]
@@ -720,8 +731,13 @@ def forces({forces_args}):
     def fast_source(name: str, history: bool) -> str:
         args = ["pos", "diam", "owner", "nbr", "npairs", "sel", "scratch", "force", "Lx", "Ly", "off",
                 "reach"] + (["r2hist", "keep", "gap_diag"] if history else []) + pot_args
-        h1 = "\n        scratch[mu, 4] = r2hist[k]  # the pair's r^2 at the previous step\n        r2hist[k] = r2" \
-            if history else ""
+        # history: the pair's r^2 at the previous step goes to scratch column 4, and a pair in
+        # range then (with an open gap) stays listed, so that its opening is checked too
+        hit = "np.int64(r2 < rc * rc * (1.0 + 1e-10))"
+        h1 = ("\n        old = r2hist[k]\n        scratch[mu, 4] = old\n        r2hist[k] = r2"
+              "\n        rc2 = rc * rc * (1.0 + 1e-10)") if history else ""
+        if history:
+            hit = "np.int64(r2 < rc2) | (np.int64(old < rc2) & np.int64(old > dij * dij * GAP_FLOOR2))"
         h0 = "\n    qmin = math.inf\n    clo = 1.0 - keep\n    keep2 = keep * keep" if history else ""
         h2 = _GAP_HISTORY_FAST if history else ""
         ret = "rmin, m" if gap_mode == "forward" else "rmin"
@@ -750,8 +766,8 @@ def {name}({", ".join(args)}):
         scratch[mu, 1] = dy
         scratch[mu, 2] = dij
         scratch[mu, 3] = r2{h1}
-        m += np.int64(r2 < rc * rc * (1.0 + 1e-10))
-    # pass 2: the pairs in range, in list order
+        m += {hit}
+    # pass 2: the pairs in range, in list order (force 0 for those listed beyond it)
     rmin = math.inf{h0}
     cur = 0
     cu = np.uint64(0)

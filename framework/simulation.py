@@ -22,8 +22,8 @@ STATUS_MESSAGES = {
     4: "a mobile disk escaped through a wall: raise boundaries.walls.wall_layer or lower the time step",
     5: "a predictor step moved a disk by about half the Verlet skin or more (or produced NaN), so one neighbour "
        "list cannot serve both force evaluations of the step: raise run.skin (now {skin}) or {lower_dt}",
-    6: "a step closed the gap of the pair ({i}, {j}) from {g:.3g} d to {g2:.3g} d, by {c:.0%} of it: more than "
-       "run.max_gap_closure = {f}; the largest dt that keeps the closure under that fraction is about "
+    6: "a step {change} of the pair ({i}, {j}) from {g:.3g} d to {g2:.3g} d, by {c:.0%} of {which}: more than "
+       "run.max_gap_closure = {f}; the largest dt that keeps the change under that fraction is about "
        "{dt_ok:.3g} (now dt = {dt:.3g}; {scaling}): lower integrator.dt (or dt_fraction), or use the "
        "adaptive_heun integrator, which retries such a step smaller",
     7: "an adaptive step was rejected at its smallest size integrator.dt_min = {dt_min:.3g} (error estimate "
@@ -144,7 +144,7 @@ class Simulation:
     def _init_adaptive(self, saved: dict) -> None:
         """Controller parameters and the persisted state of an adaptive integrator (see compose)."""
         integ = self.spec.integrator
-        dt_min = float(integ.dt_min) if integ.dt_min is not None else 1e-6 * self.dt
+        dt_min = float(integ.dt_min) if integ.dt_min is not None else 1e-9 * self.dt
         h0 = float(integ.dt_initial) if integ.dt_initial is not None else self.dt
         if not dt_min <= h0 <= self.dt:
             raise SpecError(f"integrator: need dt_min ({dt_min:.3g}) <= dt_initial ({h0:.3g}) <= dt ({self.dt:.3g})")
@@ -372,11 +372,18 @@ class Simulation:
             c, g, g2, i, j = (float(v) for v in self._gap_diag)
             f = self.max_gap_closure
             noisy = self.spec.noise is not None
-            # closure ~ dt under a drift, ~ sqrt(dt) under the noise (then the smaller estimate)
-            dt_ok = self.dt * (f / c) ** (2 if noisy else 1)
-            scaling = ("the noise dominates a closure at small dt, closure ~ sqrt(dt)" if noisy
-                       else "closure ~ dt for a drift")
-            out.update(c=c, g=g, g2=g2, i=int(i), j=int(j), f=f, dt_ok=dt_ok, scaling=scaling)
+            # the change |g2 - g|/g grows ~ dt under a drift, ~ sqrt(dt) under the noise (then the
+            # smaller estimate); it may reach f closing, f/(1 - f) opening (g2 = g/(1 - f))
+            opened = g2 > g
+            x_ok = (f / (1.0 - f) if f < 1.0 else math.inf) if opened else f
+            x = abs(g2 - g) / g
+            dt_ok = self.dt * min(1.0, x_ok / x) ** (2 if noisy else 1)
+            scaling = ("the noise dominates a change at small dt, change ~ sqrt(dt)" if noisy
+                       else "change ~ dt for a drift")
+            # the fraction is of the smaller gap: (g - g2)/g closing, (g2 - g)/g2 opening
+            out.update(c=c, g=g, g2=g2, i=int(i), j=int(j), f=f, dt_ok=dt_ok, scaling=scaling,
+                       change="opened the gap" if opened else "closed the gap",
+                       which="the new gap" if opened else "it")
         if status == 7:
             e2 = float(self._ad_f[4])
             out.update(dt_min=self._ad_par[1], tol=self._ad_par[0],

@@ -100,7 +100,8 @@ class RunSpec(_Frozen):
         "dt_fraction is 0.05. Raise it only for scenes known to tolerate it (an isolated spring)")
     max_gap_closure: Annotated[float, Field(gt=0, le=1.0)] | Literal["auto", "off"] | None = Field(
         "auto",
-        description="stop when a step closes the gap of a pair in range by more than this fraction of it (the "
+        description="stop when a step closes the gap of a pair in range by more than this fraction of it, or "
+        "opens it by more than this fraction of the new gap (g' > g/(1 - f), the mirror image in log g) (the "
         "adaptive_heun integrator retries the step smaller instead) [-]; 'auto': 0.5 when a potential is "
         "unbounded at contact (entropic_log), else off; 'off' or none: no check",
     )

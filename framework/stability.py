@@ -650,8 +650,6 @@ _EXPLICIT_DT = r"lower integrator\.dt(?!_fraction)"
 GAP_ADAPTIVE_EPS = ("adaptive_heun with entropic_log at eps_c = 0.005 (pairs held at the cut-off, where the "
                     "force jumps from kT/eps_c to 0) gives P about half the Euler-Maruyama value, and the answer "
                     "depends on its macro step dt at fixed tolerance (see docs/stability.md)")
-GAP_LOG_OVERSHOOT = ("no step control for entropic_log: one Euler step at a tiny gap throws the pair "
-                     "apart by 2 dt kT/(zeta h) (< run.max_step, so accepted), far beyond the exact motion")
 
 
 def cases(quick: bool = True) -> list[Case]:
@@ -708,7 +706,7 @@ def cases(quick: bool = True) -> list[Case]:
              "entropic_log from the built-in packing (overlaps < 1 %)", STOP, _log_from_packing, {},
              cause=r"overlap|contact|touch", remedy=r"without overlaps|no overlap|generalized_entropic"))
     for h0, dt, expected, gap in ((1e-2, 1e-5, STABLE, ""), (1e-3, 1e-6, STABLE, ""),
-                                  (1e-5, 2e-5, STOP, GAP_LOG_OVERSHOOT), (1e-6, 1e-5, STOP, "")):
+                                  (1e-5, 2e-5, STOP, ""), (1e-6, 1e-5, STOP, "")):
         add(Case(f"entropic_log_pair_gap_{h0:.0e}", "entropic_log",
                  f"two disks, gap {h0:.0e} d, dt {dt:.0e}, eps_c 0.1 (exact: sqrt(h0^2 + 4kT t/zeta))",
                  expected, _log_pair, {"h0": h0, "dt": dt}, cause=r"gap|step", remedy=_EXPLICIT_DT,

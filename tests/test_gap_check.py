@@ -38,19 +38,23 @@ def _gap(positions):
 
 
 def test_a_too_large_step_is_stopped_naming_the_pair_and_a_safe_dt(make_scene):
-    """dt = 0.01: the gap shrinks by 0.002 d per step until a step takes more than half of it."""
+    """dt = 0.01: the gap shrinks by 0.002 d per step until, near contact, a step changes it by
+    more than half (here the bounce: the force kT/h throws the pair open to twice its gap)."""
     sim = _pair(make_scene, 0.01)
     assert sim.max_gap_closure == 0.5 and "forces_fast_gap(" in sim.composition.source
     with pytest.raises(SimulationError) as err:
         sim.run(steps=300)
     msg = str(err.value)
-    m = re.search(r"stopped at step (\d+): a step closed the gap of the pair \(0, 1\) from (\S+) d to (\S+) d, "
-                  r"by (\d+)% of it: more than run.max_gap_closure = 0.5; the largest dt that keeps the closure "
-                  r"under that fraction is about (\S+) \(now dt = 0.01; closure ~ dt for a drift\): lower "
+    m = re.search(r"stopped at step (\d+): a step (?:closed|opened) the gap of the pair \(0, 1\) from (\S+) d to "
+                  r"(\S+) d, by (\d+)% of (?:it|the new gap): more than run.max_gap_closure = 0.5; the largest dt "
+                  r"that keeps the change "
+                  r"under that fraction is about (\S+) \(now dt = 0.01; change ~ dt for a drift\): lower "
                   r"integrator.dt", msg)
     assert m, msg
     bad, g0, g1, pct, dt_ok = int(m[1]), float(m[2]), float(m[3]), int(m[4]), float(m[5])
-    assert 0 < g1 < g0 < 0.01 and pct > 50 and dt_ok < 0.01
+    # near contact the step first overshoots: the pair bounces open by a factor 2 (or closes by half)
+    assert 0 < min(g0, g1) and max(g0, g1) < 0.01 and pct >= 50 and dt_ok < 0.01
+    assert 1 - min(g0, g1) / max(g0, g1) > 0.5
     assert err.value.step == bad
     # the last good state: the start of the chunk holding the bad step (chunks of 10 steps),
     # exactly where an uninterrupted run stands then, with the gap still open
@@ -58,7 +62,7 @@ def test_a_too_large_step_is_stopped_naming_the_pair_and_a_safe_dt(make_scene):
     assert kept.step == bad - bad % 10 and sim.state.step == kept.step
     ref = _pair(make_scene, 0.01).run(steps=kept.step)
     np.testing.assert_array_equal(kept.positions, ref.positions)
-    assert _gap(kept.positions) > g1 > 0
+    assert _gap(kept.positions) > 0
 
 
 def test_the_named_dt_brackets_the_closure_of_that_step(make_scene):
@@ -90,6 +94,60 @@ def test_a_small_step_runs_through_the_same_approach(make_scene):
     off.run(steps=30_000)
     np.testing.assert_array_equal(off.positions, sim.positions)
     np.testing.assert_array_equal(off.samples["stress"].values, sim.samples["stress"].values)
+
+
+# a pair side by side along x (no relative flow) at a tiny gap: the force kT/h pushes it open
+H_OPEN = 1e-4
+
+
+def _side_by_side(h):
+    return State(np.array([[-0.5 - h / 2, 0.0], [0.5 + h / 2, 0.0]]), np.ones(2), L, L)
+
+
+@pytest.mark.parametrize("h0", [H_OPEN, 1e-5], ids=["in-range", "thrown-beyond-eps_c"])
+@pytest.mark.parametrize("observers", [[], None], ids=["fast-pass", "observer-pass"])
+def test_a_step_that_throws_a_pair_open_is_stopped_too(make_scene, observers, h0):
+    """One Euler step opens the gap by dt 2 kT/(zeta h); at dt = 0.01 that is ~ 200 times the gap
+    (the exact motion, h^2 = h0^2 + 4 kT t/zeta, only doubles it after 3 zeta h0^2/(4 kT)). The check
+    is the mirror image of the closing one (g' > g/(1 - f)); from h0 = 1e-5 the pair lands beyond the
+    force's range eps_c, and is caught all the same."""
+    sim = _pair(make_scene, 0.01, state=_side_by_side(h0), observers=observers)
+    with pytest.raises(SimulationError) as err:
+        sim.run(steps=10)
+    m = re.search(r"a step opened the gap of the pair \(0, 1\) from (\S+) d to (\S+) d, by (\d+)% of the new "
+                  r"gap: more than run.max_gap_closure = 0.5; the largest dt that keeps the change under that "
+                  r"fraction is about (\S+) \(now", str(err.value))
+    assert m, str(err.value)
+    g0, g1, dt_ok = float(m[1]), float(m[2]), float(m[4])
+    assert g0 == pytest.approx(h0, rel=1e-3) and g1 > 100 * g0 and (g1 > EPS_C) == (h0 < H_OPEN)
+    # one Euler step moves the gap linearly in dt: the named dt opens it to 2 h0 exactly
+    zeta = sim.zeta
+    assert dt_ok == pytest.approx(zeta * h0 ** 2 / (2 * KT), rel=1e-3)
+    assert err.value.state.step == 0
+
+
+def test_the_named_opening_dt_brackets_the_doubling(make_scene):
+    state = _side_by_side(H_OPEN)
+    with pytest.raises(SimulationError) as err:
+        _pair(make_scene, 0.01, chunk=1, state=state.copy(), observers=[]).run(steps=1)
+    dt_ok = float(re.search(r"is about (\S+) \(now", str(err.value))[1])
+    sim = _pair(make_scene, 0.9 * dt_ok, chunk=1, state=state.copy(), observers=[])
+    sim.run(steps=1)
+    assert H_OPEN < _gap(sim.positions) < 2 * H_OPEN
+    with pytest.raises(SimulationError, match="opened the gap of the pair"):
+        _pair(make_scene, 1.1 * dt_ok, chunk=1, state=state.copy(), observers=[]).run(steps=1)
+
+
+def test_the_adaptive_integrator_follows_the_opening_pair(make_scene):
+    """Same start under adaptive_heun: sub-steps shrink to the opening time scale and the gap
+    follows the exact sqrt(h0^2 + 4 kT t/zeta) (the pair sits on the x axis: no flow between them)."""
+    sim = _pair(make_scene, 0.01, integrator="adaptive_heun", state=_side_by_side(H_OPEN),
+                observers=[])
+    sim.run(steps=5)
+    t = 5 * 0.01
+    exact = np.sqrt(H_OPEN ** 2 + 4 * KT * t / sim.zeta)
+    assert _gap(sim.positions) == pytest.approx(exact, rel=0.02)
+    assert sim.integrator_stats["min_dt"] < 1e-4
 
 
 def test_heun_in_a_wall_cell_is_stopped_too(make_scene):

@@ -77,7 +77,8 @@ ddy = 0.5 * dt * (fy * iz + fy2 * iz)
     )
     dt_min: float | None = Field(
         None, gt=0,
-        description="smallest sub-step [time]: a rejection below it stops the run; default 1e-6 dt",
+        description="smallest sub-step [time]: a rejection below it stops the run; default 1e-9 dt (a gap g "
+                    "under a 1/h force needs sub-steps of about zeta g^2/(2 kT))",
     )
     dt_initial: float | None = Field(
         None, gt=0, description="first sub-step attempted [time]; default dt (the controller adapts it)"
