@@ -3,7 +3,8 @@
 The rigid limit needs contacts about 10^4 times stiffer than the pressure, but P is an output
 at fixed phi. :func:`calibrated_scene` iterates k_{m+1} = r P(k_m) with short runs until the
 relative change is below the tolerance. Below jamming P hardly depends on k_n once k_n >> P,
-so the iteration contracts quickly; when it does not converge the result says so.
+so the iteration contracts quickly; when it does not converge the result says so. Under an
+imposed pressure (boundary pressure_walls) P is known, and k_n = (k_n/P) P is set without a run.
 """
 from __future__ import annotations
 
@@ -44,6 +45,12 @@ def calibrated_scene(spec):
     rule = spec.stiffness
     if rule is None:
         return spec, {}
+    imposed = getattr(spec.boundary, "pressure", None)
+    if imposed is not None:  # walls under an imposed stress: P is known before the run (SPEC 1)
+        kn = rule.kn_over_P * float(imposed)
+        return with_kn(spec, kn), {"kn_calibrated": kn, "calibration_P": float(imposed),
+                                   "calibration_iterations": 0, "calibration_converged": 1,
+                                   "calibration_history": "[]"}
     kn = max(float(p.kn) for p in spec.potentials if hasattr(p, "kn"))
     history = []
     converged = False

@@ -122,8 +122,9 @@ class Integrator(Component):
     r* = r + (ddx, ddy) (wrapped with the Lees-Edwards offset of the end of the step), evaluates
     the forces there with the same neighbour list (whose rebuild criterion then also covers the
     predicted displacement) and runs ``corrector``, which sets the step's ``ddx, ddy``. A
-    one-evaluation scene compiles no second force pass. Observers always sample the
-    start-of-step positions and forces (the first evaluation).
+    one-evaluation scene compiles no second force pass. Observers sample the start-of-step
+    positions and forces (the first evaluation), except those with ``time_average`` (the
+    stress), which sample the average of the two evaluations: the force the step applies.
 
     ``noise_steps`` (>= 1): the step reads the noise of this many consecutive steps,
     n, n+1, ...: ``nx0, ny0`` (step n), ``nx1, ny1`` (step n+1), ... Each is drawn from the
@@ -185,6 +186,15 @@ class Observer(Component):
     the drift velocity ``ux, uy``; it writes to ``{buf}[{row}, k]`` directly.
     ``finish_code`` runs once per sample with the accumulators, ``inv_area``, ``n_mobile``,
     ``Lx, Ly``. Buffers start at zero.
+
+    ``time_average`` (default False): the accumulators of a sample are those of the force the
+    scheme applies over the step, not of the start of the step alone. With a two-stage integrator
+    (Heun) that is the average of the two evaluations, (a(r_n) + a(r*))/2; with the adaptive one,
+    the average over the sampled macro step of that over each accepted sub-step h_k,
+    sum_k h_k (a(r_k) + a(r*_k)) / (2 dt). With one evaluation per step it changes nothing. Set it
+    for quantities additive over pairs whose balance with the motion matters (the stress): for a
+    force with a jump (entropic_log at eps_c) a pair slides along the jump, and the start of the
+    step alone sees it mostly on one side (adaptive_heun gave half the pressure; docs/stability.md).
     """
 
     component: ClassVar[str] = "observer"
@@ -192,6 +202,7 @@ class Observer(Component):
     pair_code: ClassVar[str] = ""
     particle_code: ClassVar[str] = ""
     finish_code: ClassVar[str] = ""
+    time_average: ClassVar[bool] = False
     every: int = Field(10, ge=1, description="sampling period [steps]")
 
     def values(self, ctx: Context) -> list[str]:

@@ -349,7 +349,7 @@ else:
 
 def _adaptive_chunk(*, chunk_args, rebuild, force_call, samp_set, n_obs, off_next, disp, corr, part_obs,
                     pred_fixed, fast2, walls_code, box_code, finish_code, wrap, noisy, draw_into, gap_check,
-                    walls, second_list) -> str:
+                    walls, second_list, averaging) -> str:
     """run_chunk of an adaptive integrator (``Integrator.adaptive``): sub-steps within macro steps.
 
     The macro step (the ``dt`` argument, ``dt_macro`` here) is the clock: step s covers
@@ -366,9 +366,13 @@ def _adaptive_chunk(*, chunk_args, rebuild, force_call, samp_set, n_obs, off_nex
     more, or r* overlaps by more than max_overlap; with the gap check, the closure in units of
     run.max_gap_closure enters as (c/f)^(2/exponent), so that the controller aims at c = f).
     Accepted when E <= 1: the disks move to r_heun; else the noise goes back and h shrinks.
+    ``averaging``: the observers sampled at the macro step's start ("snapshot"), and the code of
+    the others (Observer.time_average): zero their sums, add h times the accumulators at r_n on
+    each accepted sub-step, write the sample at the macro step's end.
     """
-    samp_off = "\n".join(f"samp{k} = False" for k in range(n_obs))
-    first_off = f"if not first:\n{_indent(samp_off, 1)}" if n_obs else ""
+    samp_off = "\n".join(f"samp{k} = False" for k in averaging["snapshot"])
+    first_off = f"if not first:\n{_indent(samp_off, 1)}" if samp_off else ""
+    avg_zero = f"if first:\n{_indent(averaging['zero'], 1)}" if averaging["zero"] else ""
     if noisy:
         take, restore = _adaptive_noise(draw_into)
         noise_alloc = ("kicks0 = np.empty((n_mobile, 2))\ntmpk = np.empty((n_mobile, 2))\ndepth = ad_i[4]\n"
@@ -397,6 +401,7 @@ step = step0 + s
 {samp_set}
 first = ad_f[1] == 0.0  # the macro step's first sub-step: the observers sample it
 {first_off}
+{avg_zero}
 while True:  # one attempt per pass
     tc = ad_f[1]
     rem = dt_macro - tc
@@ -514,6 +519,7 @@ while True:  # one attempt per pass
         pos[i, 0] = x
         pos[i, 1] = y
 {_indent(walls_code, 1)}
+{_indent(averaging["add"], 1)}
     strain += gdot * dt
 {_indent(box_code, 1)}
     if first:
@@ -550,6 +556,7 @@ while True:  # one attempt per pass
         ad_f[3] = h
     if clip:
         ad_f[1] = 0.0
+{_indent(averaging["finish"], 2)}
 {_indent(stack_clear, 2)}
         break
     ad_f[1] = tc + h
@@ -657,23 +664,28 @@ def generate_source(potentials: list[Potential], noise: Noise | None, boundary: 
     pair_obs = "\n".join(f"if samp{k}:\n{_indent(code, 1)}" for k, code in pair_blocks)
     if pair_blocks:
         pair_obs = weight + "\n" + pair_obs
-    acc_init = "\n".join(f"{a} = 0.0" for a in all_accs)
-    acc_ret = ", ".join(["rmin"] + all_accs)
-    gap_args = {"forward": ["sel", "scratch"], "history": ["r2hist", "keep", "gap_diag"]}.get(gap_mode, [])
-    forces_args = ", ".join(["pos", "diam", "start", "nbr", "force", "Lx", "Ly", "off", "band_half",
-                             "reach"] + gap_args + pot_args + samp_args)
-    # with the gap check, the observer pass also does the fast pass's part of it: it lists the
-    # pairs in range (forward: sel, scratch, m), or compares each pair with its distance at the
-    # previous step and records the new one (history: the largest closure qc, its pair in gap_diag)
-    gap_list = ""
-    if gap_mode == "history":
-        acc_init = (acc_init + "\nqc = 0.0").strip("\n")
-        acc_ret += ", qc"
-        gap_list = _GAP_HISTORY_PAIR
-    elif gap_mode == "forward":
-        acc_init = (acc_init + "\nm = 0").strip("\n")
-        acc_ret += ", m"
-        gap_list = """
+    gap_args_of = {"forward": ["sel", "scratch"], "history": ["r2hist", "keep", "gap_diag"]}
+    gap_args = gap_args_of.get(gap_mode, [])
+
+    def forces_source(name: str, mode: str | None) -> str:
+        """The pass with the observers' pair code; ``mode``: that of the gap check, or None."""
+        acc_init = "\n".join(f"{a} = 0.0" for a in all_accs)
+        acc_ret = ", ".join(["rmin"] + all_accs)
+        args = gap_args_of.get(mode, [])
+        forces_args = ", ".join(["pos", "diam", "start", "nbr", "force", "Lx", "Ly", "off", "band_half",
+                                 "reach"] + args + pot_args + samp_args)
+        # with the gap check, the observer pass also does the fast pass's part of it: it lists the
+        # pairs in range (forward: sel, scratch, m), or compares each pair with its distance at the
+        # previous step and records the new one (history: the largest closure qc, its pair in gap_diag)
+        gap_list = ""
+        if mode == "history":
+            acc_init = (acc_init + "\nqc = 0.0").strip("\n")
+            acc_ret += ", qc"
+            gap_list = _GAP_HISTORY_PAIR
+        elif mode == "forward":
+            acc_init = (acc_init + "\nm = 0").strip("\n")
+            acc_ret += ", m"
+            gap_list = """
 rc = dij + reach
 r2 = dx * dx + dy * dy
 sel[m] = k
@@ -683,11 +695,10 @@ scratch[m, 2] = dij
 scratch[m, 3] = r2
 m += np.int64(r2 < rc * rc * (1.0 + 1e-10))
 """
-    gap_block = "\n" + _indent(gap_list, 3) if gap_check else ""
-
-    forces_src = f"""
+        gap_block = "\n" + _indent(gap_list, 3) if mode else ""
+        return f"""
 @njit(cache=True, error_model="numpy")
-def forces({forces_args}):
+def {name}({forces_args}):
     n = pos.shape[0]
     for i in range(n):
         force[i, 0] = 0.0
@@ -722,6 +733,8 @@ def forces({forces_args}):
         force[i, 1] += fyi
     return ({acc_ret},)
 """
+
+    forces_src = forces_source("forces", gap_mode)
 
     # Steps on which no pair observer samples use this path: no observer code, and the pairs
     # beyond d_ij + reach (the kernels' contract: force 0 there; most of the skin's pairs) are
@@ -862,12 +875,36 @@ def {name}({", ".join(args)}):
     part_obs = "\n".join(f"if samp{k}:\n{_indent(code, 1)}" for k, code in particle_blocks)
     if particle_blocks:
         part_obs = "ux = gdot * y + fx * iz\nuy = fy * iz\n" + part_obs
-    finish = []
+    # adaptive: observers with time_average sample the average over the macro step's sub-steps
+    # (their running sums, weighted by each accepted h, in ad_f[6:]); the others its start
+    # fixed two-stage steps: those observers sample the Heun average of the two passes
+    averaged = [k for k, obs in enumerate(observers)
+                if two_stage and obs.n_accumulators and obs.time_average]
+    finish, avg_zero, avg_add, avg_finish = [], [], [], []
+    slot = 6
     for k, code in finish_blocks:
         accs = acc_names[k]
+        if k in averaged and not adaptive:
+            unpack = "".join(f"\n    {a} = 0.5 * (res[{1 + all_accs.index(a)}] + res2[{1 + all_accs.index(a)}])"
+                             for a in accs)
+            finish.append(f"if samp{k}:{unpack}\n{_indent(code, 1)}\n    rows[{k}] += 1")
+            continue
+        if k in averaged:
+            slots = range(slot, slot + len(accs))
+            slot += len(accs)
+            avg_zero.append(f"if samp{k}:" + "".join(f"\n    ad_f[{q}] = 0.0" for q in slots))
+            # the sub-step applies the Heun average of the forces at r_n and r*: so do its samples
+            avg_add.append(f"if samp{k}:" + "".join(
+                f"\n    ad_f[{q}] += 0.5 * h * (res[{1 + all_accs.index(a)}] + res2[{1 + all_accs.index(a)}])"
+                for q, a in zip(slots, accs)))
+            unpack = "".join(f"\n    {a} = ad_f[{q}] / dt_macro" for q, a in zip(slots, accs))
+            avg_finish.append(f"if samp{k}:{unpack}\n{_indent(code, 1)}\n    rows[{k}] += 1")
+            continue
         unpack = "".join(f"\n    {a} = res[{1 + all_accs.index(a)}]" for a in accs)
         finish.append(f"if samp{k}:{unpack}\n{_indent(code, 1)}\n    rows[{k}] += 1")
     finish_code = "\n".join(finish)
+    averaging = {"snapshot": [k for k in range(len(observers)) if k not in averaged],
+                 "zero": "\n".join(avg_zero), "add": "\n".join(avg_add), "finish": "\n".join(avg_finish)}
     samp_set = "\n".join(f"samp{k} = record and (step % every[{k}] == 0)\nrow{k} = rows[{k}]"
                          for k in range(len(observers)))
     call_fast = ", ".join(["pos", "diam", "owner", "nbr", "npairs", "sel", "scratch", "force", "Lx",
@@ -891,6 +928,37 @@ for i in range(n_mobile):
 if status != 0:
     break
 """.replace("{wrap}", wrap)
+        if getattr(boundary, "moves_walls_y", False):
+            if adaptive:
+                raise ValueError("walls that move in y need a fixed-step integrator")
+            # walls under an imposed stress p_wall (box[7]), drag zeta_wall (box[8]) each: the gap
+            # moves by dt (F_top + F_bottom - 2 p_wall Lx)/zeta_wall, from the forces at the start
+            # of the step, each wall by half of it; the band, its area and V follow the gap
+            walls_code = walls_code.replace("""for i in range(n_mobile, n):
+    ddx = wall_sign[i] * V * dt
+    delta[i, 0] += ddx - gdot * ref_y[i] * dt""", """wall_load = 0.0
+for i in range(n_mobile, n):
+    wall_load += wall_sign[i] * force[i, 1]
+gap0 = Ly
+dgap = dt * (wall_load - 2.0 * p_wall * Lx) / zeta_wall
+if not (abs(dgap) < max_step):
+    status = 2
+    break
+for i in range(n_mobile, n):
+    ddx = wall_sign[i] * V * dt
+    ddy = 0.5 * wall_sign[i] * dgap
+    delta[i, 0] += ddx - gdot * ref_y[i] * dt
+    delta[i, 1] += ddy""").replace("""    x, y = {wrap}(pos[i, 0] + ddx, pos[i, 1], Lx, Ly, off)
+    pos[i, 0] = x
+escape""".replace("{wrap}", wrap), """    x, y = {wrap}(pos[i, 0] + ddx, pos[i, 1] + ddy, Lx, Ly, off)
+    pos[i, 0] = x
+    pos[i, 1] = y
+Ly += dgap
+band_half = band_frac * Ly
+inv_area = 1.0 / (Lx * 2.0 * band_half)
+V = 0.5 * gdot * Ly
+escape""".replace("{wrap}", wrap))
+            assert "dgap" in walls_code and "Ly += dgap" in walls_code
     else:
         walls_code = ""
     if boundary.moves_image:
@@ -1051,6 +1119,17 @@ for i in range(n_mobile, n):
         call_fast2 = ", ".join(["pos2", "diam", "owner", "nbr", "npairs", pairs2, "force2", "Lx",
                                 "Ly", "off_next", "reach"] + pot_args)
         fast2_ret = "rmin2, m2" if gap_mode == "forward" else "rmin2"
+        fast2_fixed = f"{fast2_ret} = forces_fast({call_fast2})"
+        if averaged and not adaptive:
+            # with the observers at r* while a time-averaged one samples (no gap bookkeeping there:
+            # the history check belongs to the first pass)
+            name2 = "forces_plain" if gap_mode else "forces"
+            call2 = ", ".join(["pos2", "diam", "start", "nbr", "force2", "Lx", "Ly", "off_next", "band_half",
+                               "reach"] + pot_args + samp_args)
+            fast2_fixed = (f"if {' or '.join(f'samp{k}' for k in averaged)}:\n    res2 = {name2}({call2})\n"
+                           f"    rmin2 = res2[0]\nelse:\n    {fast2_fixed}")
+            if gap_mode:
+                forces_src += "\n" + forces_source("forces_plain", None)
         step_src = f"""
 {_indent(batch_call, 0)}
 {_indent(samp_set, 0)}
@@ -1092,7 +1171,7 @@ while True:
 if status != 0:
     break
 # corrector: forces at r*, then the step
-{fast2_ret} = forces_fast({call_fast2})
+{fast2_fixed}
 if rmin2 < min_ratio:
     status = 3
     break
@@ -1128,13 +1207,31 @@ if status != 0:
     # the last step of the chunk is checked within the chunk (its state restored on a stop)
     gap_end = (f"\n    if status == 0 and done > 0:\n        qc = gap_scan({_GAP_SCAN_ARGS})\n"
                "        if qc > max_closure:\n            status = 6") if gap_mode == "history" else ""
+    wall_init = wall_end = ""
+    if getattr(boundary, "moves_walls_y", False):
+        wall_init = ("\n    p_wall = box[7]\n    zeta_wall = box[8]\n    band_frac = band_half / Ly"
+                     "\n    wall_load = 0.0\n    gap0 = Ly")
+        wall_end = "\n    box[1] = Ly\n    box[4] = band_half\n    box[5] = V"
     if adaptive:
+        # the second pass (at r*) with the observers while a time-averaged one samples
+        fast2_avg = f"{fast2_ret} = forces_fast({call_fast2})"
+        if averaged:
+            call_forces2 = call_forces.replace("pos, ", "pos2, ", 1).replace("force, ", "force2, ", 1) \
+                .replace(" off, ", " off_next, ", 1)
+            m2 = ""
+            if gap_mode == "forward":
+                call_forces2 = call_forces2.replace("sel, scratch", "sel2, scratch2" if second_list
+                                                    else "sel, scratch", 1)
+                m2 = f"\n    m2 = res2[{1 + len(all_accs)}]"
+            fast2_avg = (f"if {' or '.join(f'samp{k}' for k in averaged)}:\n    res2 = forces({call_forces2})\n"
+                         f"    rmin2 = res2[0]{m2}\nelse:\n    {fast2_avg}")
         chunk_src = _adaptive_chunk(
             chunk_args=chunk_args, rebuild=rebuild, force_call=force_call, samp_set=samp_set,
             n_obs=len(observers), off_next=off_next, disp=disp, corr=corr, part_obs=part_obs,
-            pred_fixed=pred_fixed, fast2=f"{fast2_ret} = forces_fast({call_fast2})", walls_code=walls_code,
+            pred_fixed=pred_fixed, fast2=fast2_avg, walls_code=walls_code,
             box_code=box_code, finish_code=finish_code, wrap=wrap, noisy=noise is not None,
-            draw_into=draw_into, gap_check=gap_check, walls=boundary.walls(), second_list=second_list)
+            draw_into=draw_into, gap_check=gap_check, walls=boundary.walls(), second_list=second_list,
+            averaging=averaging)
     else:
         chunk_src = f"""
 @njit(cache=True)
@@ -1147,7 +1244,7 @@ def run_chunk({chunk_args}):
     band_half = box[4]
     inv_area = 1.0 / (Lx * 2.0 * band_half)
     V = box[5]
-    strain_build = box[6]
+    strain_build = box[6]{wall_init}
     status = 0
     done = 0
     # per-pair scratch of the fast force path: owner (the i of each listed pair), the pairs in
@@ -1174,7 +1271,7 @@ def run_chunk({chunk_args}):
             nl[0] = 1{gap_end}
     box[2] = off
     box[3] = strain
-    box[6] = strain_build
+    box[6] = strain_build{wall_end}
     return status, done
 """
 

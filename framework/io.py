@@ -40,6 +40,15 @@ ENERGY_NOTE = ("units: d = 1 (mean diameter), eta_f = 1; E is the energy unit in
                "given (kT = 1: E = kT, so stresses are in kT/d^2 and times in eta_f d^3/kT)")
 
 
+def _phi_of_gap(sim, gap: np.ndarray) -> np.ndarray:
+    """The mobile disks' area fraction for wall gaps ``gap`` [d]: the free area between the wall
+    planes changes by Lx dLy from the start's."""
+    st = sim.state
+    d = st.diameters[:st.n_mobile]
+    area0 = sim._area0 if sim._area0 is not None else st.Lx * sim._gap0
+    return float(np.sum(np.pi * d * d / 4.0)) / (area0 + st.Lx * (gap - sim._gap0))
+
+
 def _estimate(series: np.ndarray) -> tuple[float, float, float, str]:
     """Mean, standard error, effective sample count and the estimator's verdict."""
     if series.size == 0:
@@ -153,6 +162,11 @@ def results_dataset(sim) -> xr.Dataset:
             data[f"{name}_series"] = (("phi", "Pe", f"{obs.kind}_sample"), smp.values[None, None, :, c],
                                       {"long_name": f"{obs.kind} observer: {col}, time series"})
         coords[f"{obs.kind}_time"] = (f"{obs.kind}_sample", smp.steps * sim.dt, {"units": TIME_UNITS})
+        if obs.kind == "wall_gap":  # walls that move in y: phi is an output
+            phi_s = _phi_of_gap(sim, smp.values[:, 0])
+            m, e, n_eff, method = _estimate(phi_s)
+            put("phi_measured", m, e, "1", n_eff=n_eff, method=method,
+                long_name="area fraction of the mobile disks between the moving walls")
     attrs = {
         "spec": scene_json(spec),
         "seed": int(system.seed),
@@ -169,6 +183,7 @@ def results_dataset(sim) -> xr.Dataset:
         "n_mobile": int(sim.state.n_mobile),
         "Lx": float(sim.state.Lx),
         "Ly": float(sim.state.Ly),
+        **({"imposed_pressure": float(spec.boundary.pressure)} if sim.moving_walls else {}),
         "system": _system_label(spec),
         "stress_note": "particle-borne stress only: the fluid part eta_f gammadot and the ideal-gas n kT are not included",
         "units_note": ENERGY_NOTE,

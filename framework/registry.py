@@ -24,6 +24,7 @@ _BUILTIN_MODULES = (
     "rheosim.plugins.noise.brownian",
     "rheosim.plugins.boundaries.lees_edwards",
     "rheosim.plugins.boundaries.walls",
+    "rheosim.plugins.boundaries.pressure_walls",
     "rheosim.plugins.integrators.euler_maruyama",
     "rheosim.plugins.integrators.leimkuhler_matthews",
     "rheosim.plugins.integrators.heun",
@@ -32,6 +33,7 @@ _BUILTIN_MODULES = (
     "rheosim.plugins.observers.velocity_profile",
     "rheosim.plugins.observers.contacts",
     "rheosim.plugins.observers.trajectory",
+    "rheosim.plugins.observers.wall_gap",
 )
 
 _registry: dict[str, dict[str, type]] = {kind: {} for kind in KINDS}

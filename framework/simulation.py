@@ -95,6 +95,7 @@ class Simulation:
                       dt=math.nan, Lx=st.Lx, Ly=st.Ly, n_mobile=n_mobile,
                       d_min=float(st.diameters.min()))
         self.adaptive = bool(getattr(spec.integrator, "adaptive", False))
+        self._check_moving_walls()
         self.dt = self._choose_dt(ctx, float(zeta_i[:n_mobile].min()))
         ctx = Context(**{**ctx.__dict__, "dt": self.dt})
         self.context = ctx
@@ -125,8 +126,16 @@ class Simulation:
         self._delta = np.zeros((n, 2))
         self._ref_y = np.zeros(n)
         self._nl = np.array([1, 0, 0], dtype=np.int64)  # [rebuild needed, needed capacity, builds]
+        # box: [Lx, Ly, offset, strain, band half-width, wall speed V, strain at the list build,
+        # imposed wall stress P and wall drag zeta_w (walls that move in y; else 0)]
+        p_wall = zeta_wall = 0.0
+        if self.moving_walls:
+            p_wall = float(spec.boundary.pressure)
+            zeta_wall = spec.boundary.wall_drag_value(ctx, int(np.count_nonzero(st.wall)))
+        self._gap0, self._area0 = st.Ly, st.area
         self._box = np.array([st.Lx, st.Ly, st.offset, st.strain,
-                              spec.boundary.band_half_width(st.Ly), self.gamma_dot * st.Ly / 2, st.strain])
+                              spec.boundary.band_half_width(st.Ly), self.gamma_dot * st.Ly / 2, st.strain,
+                              p_wall, zeta_wall])
         self._every = np.array([o.every for o in spec.observers], dtype=np.int64)
         self.samples: dict[str, Samples] = {}
         self._sample_lists = [[] for _ in spec.observers]
@@ -138,6 +147,9 @@ class Simulation:
         self._probe: Composition | None = None
         self._gap_diag = np.zeros(5)  # the worst closure of a stop: fraction, gap before, after, i, j
         self._r2hist = np.zeros(self._nbr.size)  # each listed pair's r^2 at the previous step (gap check)
+        # observers sampled as the average over an adaptive macro step (Observer.time_average)
+        self._averaged = [bool(self.adaptive and obs.n_accumulators and obs.time_average)
+                          for obs in spec.observers]
         if self.adaptive:
             self._init_adaptive(st.integrator or {})
 
@@ -151,9 +163,10 @@ class Simulation:
         self._ad_par = (float(integ.tolerance), dt_min, float(integ.safety), float(integ.factor_min),
                         float(integ.factor_max), float(integ.error_exponent))
         # ad_f: [proposed h, time into the macro step, smallest and largest accepted h, error at a
-        # failure, sum of the accepted h]
+        # failure, sum of the accepted h, then the running sums of the time-averaged observers]
+        n_avg = sum(obs.n_accumulators for obs, avg in zip(self.spec.observers, self._averaged) if avg)
         self._ad_f = np.array([float(saved.get("dt_next", h0)), 0.0, math.inf, 0.0, 0.0,
-                               float(saved.get("time", 0.0))])
+                               float(saved.get("time", 0.0))] + [0.0] * n_avg)
         # ad_i: [draw counter, accepted, rejected, last attempt rejected, stack depth, predictor rebuilds]
         self._ad_i = np.array([int(saved.get("draws", 0)), int(saved.get("accepted", 0)),
                                int(saved.get("rejected", 0)), int(saved.get("retried", 0)), 0,
@@ -189,6 +202,22 @@ class Simulation:
                 f"integrator.dt = {dt:.3g}: the strain per step gamma_dot dt = {self.gamma_dot * dt:.3g} "
                 f"exceeds 0.01; lower integrator.dt (at most {0.01 / self.gamma_dot:.3g}) or the shear rate")
         return dt
+
+    @property
+    def moving_walls(self) -> bool:
+        """True when the walls move in y (an imposed normal stress: pressure_walls)."""
+        return bool(getattr(self.spec.boundary, "moves_walls_y", False))
+
+    def _check_moving_walls(self) -> None:
+        """Refuse what walls moving in y do not support, and observers that need them."""
+        if self.moving_walls and self.adaptive:
+            raise SpecError(f"boundary.kind = {self.spec.boundary.kind!r}: the walls move in y by an explicit "
+                            "step of their own, which the adaptive integrator does not take; use a fixed-step "
+                            "integrator (euler_maruyama, heun, leimkuhler_matthews)")
+        for obs in self.spec.observers:
+            if obs.kind == "wall_gap" and not self.moving_walls:
+                raise SpecError("observers: wall_gap samples the gap of walls that move in y; the boundary "
+                                f"{self.spec.boundary.kind!r} keeps it fixed (use boundary.kind = 'pressure_walls')")
 
     def _gap_closure(self, ctx: Context) -> float | None:
         """The largest closure fraction a step may make (run.max_gap_closure), None when unchecked.
@@ -287,12 +316,14 @@ class Simulation:
         st = self.state
         spec = self.spec
         step0 = st.step
-        # an adaptive run resumed inside a macro step (after a list overflow) sampled it already
-        resumed = int(self.adaptive and self._ad_f[1] > 0.0)
+        # an adaptive run resumed inside a macro step (after a list overflow) sampled it already,
+        # except for the time-averaged observers, which write its sample at its end
+        resumed = [int(self.adaptive and self._ad_f[1] > 0.0 and not self._averaged[k])
+                   for k in range(len(self.observer_columns))]
         bufs = []
         for k, cols in enumerate(self.observer_columns):
             every = self._every[k]
-            first = -(-(step0 + resumed) // every) * every
+            first = -(-(step0 + resumed[k]) // every) * every
             nsamp = max(0, (step0 + nsteps - 1 - first) // every + 1) if record else 0
             bufs.append(np.zeros((nsamp, len(cols))))
         rows = np.zeros(len(bufs), dtype=np.int64)
@@ -353,7 +384,7 @@ class Simulation:
             nrow = int(rows[k])
             if nrow:
                 every = self._every[k]
-                first = -(-(step0 + resumed) // every) * every
+                first = -(-(step0 + resumed[k]) // every) * every
                 self._sample_lists[k].append(b[:nrow].copy())
                 self._sample_steps[k].append(first + every * np.arange(nrow, dtype=np.int64))
         self._sync_state()
@@ -393,6 +424,10 @@ class Simulation:
     def _sync_state(self) -> None:
         self.state.offset = float(self._box[2])
         self.state.strain = float(self._box[3])
+        if self.moving_walls:  # the gap, and the free area between the wall planes with it
+            self.state.Ly = float(self._box[1])
+            if self._area0 is not None:
+                self.state.area = self._area0 + self.state.Lx * (self.state.Ly - self._gap0)
         if self.adaptive:
             self.state.integrator = {"dt_next": float(self._ad_f[0]), "time": float(self._ad_f[5]),
                                      "draws": int(self._ad_i[0]),

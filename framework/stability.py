@@ -647,9 +647,6 @@ def dense_stability_limit(n=64, kn=1e4) -> tuple[float, float]:
 
 _STEP = r"time step|dt"
 _EXPLICIT_DT = r"lower integrator\.dt(?!_fraction)"
-GAP_ADAPTIVE_EPS = ("adaptive_heun with entropic_log at eps_c = 0.005 (pairs held at the cut-off, where the "
-                    "force jumps from kT/eps_c to 0) gives P about half the Euler-Maruyama value, and the answer "
-                    "depends on its macro step dt at fixed tolerance (see docs/stability.md)")
 
 
 def cases(quick: bool = True) -> list[Case]:
@@ -743,7 +740,7 @@ def cases(quick: bool = True) -> list[Case]:
     add(Case("adaptive_entropic_log_eps_0.005", "adaptive", "adaptive_heun, entropic_log eps_c 0.005, macro dt = "
              "1.0 zeta eps_c^2/kT, phi 0.8, Pe 0.1, N 64, strain 0.2; reference EM at 0.0125 zeta eps_c^2/kT",
              STABLE, _epsc, {"kind": "entropic_log", "eps_c": 0.005, "c_dt": 1.0, "strain": 0.2,
-                             "integrator": AH, "ref_c": 0.0125}, known_gap=GAP_ADAPTIVE_EPS))
+                             "integrator": AH, "ref_c": 0.0125}))
     for h0, dt in ((1e-5, 2e-5), (1e-6, 1e-5)):
         add(Case(f"adaptive_entropic_log_pair_gap_{h0:.0e}", "adaptive",
                  f"adaptive_heun, two disks, gap {h0:.0e} d, macro dt {dt:.0e}, eps_c 0.1 (exact reference)",

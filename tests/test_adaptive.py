@@ -354,3 +354,26 @@ def test_a_step_rejected_at_dt_min_stops_with_the_last_good_state(make_scene, ma
     assert re.search(r"lower integrator\.dt_min or raise the tolerance", str(err.value))
     np.testing.assert_array_equal(err.value.state.positions, start)
     assert err.value.state.step == 0 and sim.integrator_stats["rejected"] == 0  # restored with the state
+
+
+# --------------------------------------------------------------------------- time-averaged samples
+def test_stress_sample_is_the_time_average_over_the_macro_step(make_scene, make_snapshot):
+    """Two free disks pushed open by the pure kT/h force: h(t)^2 = h0^2 + 4 kT t / zeta exactly,
+    and over a macro step [t0, t1] the stress averages to
+    (1/(A dt)) int kT (1 + h)/h dt = zeta [(h1 - h0) + (h1^2 - h0^2)/2] / (2 A dt)
+    (dt = zeta h dh / (2 kT)). The sample at the macro step's start alone, kT (1 + h0)/(h0 A),
+    is 1.6 times that here: the sub-steps are short where the force is large."""
+    kT, h0, dt, L = 1e-3, 1e-3, 0.01, 10.0
+    spec = make_scene([{"kind": "entropic_log", "eps_c": 0.1}], n=2, kT=kT, steps=5,
+                      integrator={"kind": AD, "dt": dt, "tolerance": 1e-8})
+    state = make_snapshot([[-0.5 - h0 / 2, 0.0], [0.5 + h0 / 2, 0.0]], [1.0, 1.0], L=L)
+    sim = Simulation(spec, state=state).run(steps=5)
+    zeta, area = sim.zeta, L * L
+    t = dt * np.arange(6)
+    h = np.sqrt(h0 ** 2 + 4 * kT * t / zeta)
+    exact = zeta * ((h[1:] - h[:-1]) + 0.5 * (h[1:] ** 2 - h[:-1] ** 2)) / (2 * area * dt)
+    s_xx = sim.samples["stress"].values[:, 0]  # columns S_xx, S_xy, S_yy
+    np.testing.assert_allclose(s_xx, exact, rtol=2e-3)
+    snapshot0 = kT * (1 + h0) / (h0 * area)
+    assert snapshot0 > 1.5 * exact[0]
+    assert sim.integrator_stats["accepted"] > 50  # many sub-steps per macro step

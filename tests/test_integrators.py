@@ -108,13 +108,16 @@ def _ou_exact(integrator: str, a: float) -> float:
             p' = (1-a) p + (1 - a/2) e, so Var p = (1-a/2)^2 s^2 / (1-(1-a)^2) = (1 - a/2) kT/k
             and V = Var p + s^2/4 = kT/k exactly, for every stable a (0 < a < 2).
     * Heun: q* = (1-a) q + e, q' = q - (a/2)(q + q*) + e = A q + B e with A = 1 - a + a^2/2,
-            B = 1 - a/2: V = B^2 s^2/(1 - A^2) = (kT/k) / (1 + a^2/(2 (2-a))), bias -a^2/4 + O(a^3).
+            B = 1 - a/2: V = B^2 s^2/(1 - A^2) = (kT/k) / (1 + a^2/(2 (2-a))). Its stress sample is
+            that of the force the step applies, the average of the two stages (Observer.time_average),
+            so it measures (<q^2> + <q*^2>)/2 = (V (1 + (1-a)^2) + s^2)/2: bias +a^2/4 + O(a^3).
     """
     if integrator == EM:
         return 1.0 / (1.0 - 0.5 * a)
     if integrator == LM:
         return 1.0
-    return 1.0 / (1.0 + a * a / (2.0 * (2.0 - a)))
+    v = 1.0 / (1.0 + a * a / (2.0 * (2.0 - a)))
+    return 0.5 * (v * (1.0 + (1.0 - a) ** 2) + 2.0 * a)
 
 
 def _ou_coefficient(integrator: str, a: float) -> float:
@@ -161,7 +164,7 @@ def _ou_run(make_scene, make_snapshot, integrator: str, a: float):
 
 
 def test_ou_stationary_variance_gives_each_schemes_weak_order(toy, make_scene, make_snapshot):
-    """EM: bias (kT/k)(a/2)/(1-a/2), order 1; Heun: -(kT/k) a^2/4 + ..., order 2; LM: exact."""
+    """EM: bias (kT/k)(a/2)/(1-a/2), order 1; Heun: +(kT/k) a^2/4 + ..., order 2; LM: exact."""
     avals = (0.1, 0.2, 0.4, 0.8, 1.2)
     bias = {}
     for integ in (EM, LM, HEUN):
@@ -173,10 +176,10 @@ def test_ou_stationary_variance_gives_each_schemes_weak_order(toy, make_scene, m
             assert abs(v - exact) < 4.5 * se, (integ, a, v, exact, se)
             b.append((v - 1.0, se))
         bias[integ] = b
-    # LM: no bias at any stable step, where EM's reaches +150 % and Heun's -47 %
+    # LM: no bias at any stable step, where EM's reaches +150 % and Heun's +47 %
     for b_lm, se_lm in bias[LM]:
         assert abs(b_lm) < 4.5 * se_lm
-    assert bias[EM][-1][0] > 1.0 and bias[HEUN][-1][0] < -0.4
+    assert bias[EM][-1][0] > 1.0 and bias[HEUN][-1][0] > 0.4
     # orders: local slopes d ln|bias| / d ln a (exact values: EM 1.08, 1.17; Heun 2.12, 2.14)
     def slope(integ, i):
         return math.log(abs(bias[integ][i + 1][0]) / abs(bias[integ][i][0])) / math.log(avals[i + 1] / avals[i])
@@ -280,15 +283,30 @@ def test_leimkuhler_matthews_noise_of_the_next_step_per_disk_equals_batch(toy, m
     np.testing.assert_array_equal(batch.positions, scalar.positions)
 
 
-def test_heun_observers_sample_the_start_of_step_positions(make_scene):
-    sim = _dense(make_scene, HEUN, 1000, noise=True)
-    sim.run(steps=30, record=False)  # now at step 30, a sample step of stress (every 3)
-    start = sim.stress()
-    sim.run(steps=1)
-    got = sim.samples["stress"]
-    assert got.steps.tolist() == [30]
-    np.testing.assert_allclose(got.values[0], [start[0, 0], start[0, 1], start[1, 1]], rtol=1e-12)
-    assert not np.allclose(sim.stress(), start, rtol=1e-6)  # the step did move the disks
+def test_heun_stress_samples_the_force_the_step_applies(make_scene, make_snapshot):
+    """Two overlapping disks, athermal and unsheared: a Heun step moves the pair by the average of
+    the forces at r and at the predictor r* = r + 2 dt k (d - r)/zeta, and the stress sample is
+    that average, (sigma(r) + sigma(r*))/2 with sigma_xx = k (d - r) r / A (Observer.time_average);
+    the contacts observer (not time-averaged) samples the start of the step."""
+    k, r0, L, dt = 1e3, 0.99, 10.0, 2e-3
+    spec = make_scene([{"kind": "harmonic", "kn": k}], n=2, kT=0.0, shear_rate=0.0, steps=1,
+                      observers=[{"kind": "stress", "every": 1}, {"kind": "contacts", "every": 1}],
+                      integrator={"kind": HEUN, "dt": dt})
+    sim = Simulation(spec, state=make_snapshot([[-r0 / 2, 0.0], [r0 / 2, 0.0]], [1.0, 1.0], L=L)).run(steps=1)
+    zeta, area = sim.zeta, L * L
+    r_star = r0 + 2 * dt * k * (1 - r0) / zeta
+
+    def sigma_xx(r):
+        return k * (1 - r) * r / area
+
+    got = sim.samples["stress"].values[0]
+    assert got[0] == pytest.approx(0.5 * (sigma_xx(r0) + sigma_xx(r_star)), rel=1e-12)
+    assert abs(got[1]) < 1e-15 and abs(got[2]) < 1e-15  # the pair lies along x
+    assert got[0] < sigma_xx(r0) * (1 - 1e-3)  # not the start-of-step value
+    r1 = r0 + dt * k * ((1 - r0) + (1 - r_star)) / zeta  # the Heun step itself
+    gap = sim.positions[1, 0] - sim.positions[0, 0]
+    assert gap == pytest.approx(r1, rel=1e-13)
+    assert sim.samples["contacts"].values[0, 1] == pytest.approx(1 - r0, rel=1e-12)
 
 
 def _source_of_run_chunk(sim):

@@ -397,11 +397,14 @@ def render(results, pair, wall, dense, scan_a, scan_b, first_bad, bis, logs, ada
         "(it is not monotone in ε_c), and it is a property of one short run: a longer run meets smaller gaps "
         "(`entropic_log_eps_0.005_c0.05_long` stops at a strain near 1 with a dt that passes over 0.2). A fixed "
         "rule such as dt = c ζ ε_c²/kT is no guarantee; what keeps the pure form honest is the step control of "
-        "SPEC 1. The gap-closure check (`run.max_gap_closure`, on by default for potentials unbounded at "
-        "contact) stops a step that closes the gap of a pair in range by more than half and names the pair, "
-        "the gap and a dt; the cases above show where it does not reach: a pair just beyond ε_c "
-        "(`entropic_log_eps_0.005_dt_too_large`), a pair thrown *apart* (`entropic_log_pair_gap_1e-05`), and "
-        "a start with overlaps.")
+        "SPEC 1. The gap check (`run.max_gap_closure` f, on by default at 0.5 for potentials unbounded at "
+        "contact) stops a step that changes the gap g of a pair in range by more than the fraction f, "
+        "either way and symmetric in log g: it closes to below (1 − f) g, or it opens beyond g/(1 − f). "
+        "A pair thrown open past ε_c in one step is caught too (`entropic_log_pair_gap_1e-05`: one Euler "
+        "step would take the gap from 10⁻⁵ to 0.42 d). The message names the pair, the two gaps and the "
+        "dt that keeps that step within f: for a drift the change is linear in dt, so one step at 0.9 of "
+        "that dt passes and one at 1.1 times it stops (`tests/test_gap_check.py`). A start with overlaps "
+        "is refused before it runs.")
     add("")
     add("### The integrators on the pure 1/h force")
     add("")
@@ -422,16 +425,29 @@ def render(results, pair, wall, dense, scan_a, scan_b, first_bad, bis, logs, ada
     add("")
     add("All runs start from the same state and are deterministic, so their differences are far more "
         "significant than the error bars (which measure the fluctuation of one run in time) suggest. "
-        "Euler–Maruyama is converged in dt. At ε_c = 0.1 every integrator agrees. At ε_c = 0.005 fixed-step "
-        "Heun is converged in dt but sits somewhat below Euler–Maruyama, and `adaptive_heun` at its default "
-        "macro step gives about half the Euler–Maruyama pressure, does not move with the tolerance, and moves "
-        "towards fixed-step Heun when the macro step is cut tenfold: an answer that depends on the macro step "
-        "at fixed tolerance, with no warning. A likely cause (not proven here): with a force discontinuous at "
-        "ε_c, a two-stage step moves a pair by the *average* of the start and predicted forces, while the "
-        "stress observer samples the start-of-step force only, so for pairs that chatter across the cut-off "
-        "the sampled stress is not the force that moved them (Euler–Maruyama moves by exactly the sampled "
-        "force). A force continuous at the cut-off, or sampling the force the step used, would remove the "
-        "ambiguity.")
+        "Each run's P against Euler–Maruyama at its smallest dt, same ε_c:")
+    add("")
+    for eps in sorted({row["eps_c"] for row in adaptive}, reverse=True):
+        rows = [row for row in adaptive if row["eps_c"] == eps]
+        ref = min((row for row in rows if row["integrator"] == "euler_maruyama"), key=lambda row: row["c"])
+        devs = ", ".join(f"{row['integrator']} {row['c']:g}"
+                         + (" (" + ", ".join(f"{k} {v:g}" for k, v in row["extra"].items()) + ")" if row["extra"] else "")
+                         + f": {100 * (row['P'] / ref['P'] - 1):+.1f} %" for row in rows if row is not ref)
+        add(f"* ε_c = {eps:g}: {devs}.")
+    add("")
+    add("A two-stage step moves the disks by the *average* of the forces at its start and at its predictor. "
+        "With a force discontinuous at ε_c, a pair pushed against the cut-off slides along it: in one step "
+        "the force is on, in the next it is off. The start-of-step force alone is then not the force "
+        "that moved the pair. Under `adaptive_heun`, whose sub-steps are short where the force is on, "
+        "it gave about half the pressure, and a value that moved with the macro step (measured before "
+        "the change: 8.8, and 7.9 at tolerance 10⁻⁵, against 15.9 for Euler–Maruyama; fixed-step Heun gave "
+        "14.1). The stress observer therefore samples the "
+        "force the step applies (`Observer.time_average`). Under `heun` that is the average of the two "
+        "evaluations. Under `adaptive_heun` it is that average taken over the sub-steps of the macro "
+        "step, weighted by their lengths. With one force evaluation per step nothing changes. "
+        "`tests/test_adaptive.py` checks this sample against the exact time average for a pair that "
+        "the 1/h force pushes open, and `tests/test_integrators.py` checks it against the Heun average "
+        "of a contact pair and against the Ornstein–Uhlenbeck stationary variance of the scheme.")
     add("")
     add("## Findings")
     add("")

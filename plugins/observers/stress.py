@@ -13,6 +13,7 @@ class Stress(Observer):
 
     kind: Literal["stress"] = "stress"
     n_accumulators = 3
+    time_average = True  # adaptive sub-steps: the time average over the macro step (Observer)
     pair_code = """
 {acc0} += w * fx * dx
 {acc1} += w * fx * dy
