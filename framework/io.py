@@ -31,6 +31,8 @@ _LONG_NAMES = {
     "z": "coordination number (contacts r < d_ij per disk)",
     "max_overlap": "largest overlap (d_ij - r)/d_ij",
     "mean_overlap": "mean overlap of contacts (d_ij - r)/d_ij",
+    "shear_rate_bulk": "shear rate fitted to the central 70 % of u_x(y)",
+    "phi_measured": "area fraction of the mobile disks between the moving walls",
 }
 
 

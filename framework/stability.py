@@ -470,6 +470,17 @@ def _kn_over_p(case, kn, strain):
     return _phi(case, 0.8, kn, strain)
 
 
+def _kn_over_p_athermal(case, shear_rate, strain, kn=1e4, phi=0.8):
+    """Athermal harmonic disks (the rigid reference) sheared slowly: P ~ eta_f gamma_dot / J falls
+    with the shear rate, so k_n/P reaches 10^6 at k_n = 10^4 (the time scales zeta/k_n and
+    1/gamma_dot then lie 10^5 apart: 10^6 steps per percent of strain)."""
+    dt = 0.05 * 3 * math.pi / (1 - phi) / kn
+    t_run = strain / shear_rate
+    spec = scene([{"kind": "harmonic", "kn": kn}], n=64, phi=phi, shear_rate=shear_rate, noise=False,
+                 every=_every(t_run, dt))
+    return stat_case(case, spec, t_eq=0.2 * t_run, t_run=t_run, with_z=True)
+
+
 def _every(t_run, dt, samples=4000):
     """A sampling period giving about ``samples`` samples over t_run."""
     return max(1, int(t_run / dt / samples))
@@ -659,6 +670,11 @@ def cases(quick: bool = True) -> list[Case]:
         add(Case(f"kn_over_P_{kn:.0e}" + ("_long" if slow and kn == 1e6 else ""), "stiffness",
                  f"k_n = {kn:.0e}, phi 0.8, Pe 1, N 64, strain {strain:g}",
                  STABLE, _kn_over_p, {"kn": kn, "strain": strain}, slow=slow))
+    # the rigid limit: athermal, a slow shear (P ~ 1e-2 at gamma_dot = 1e-4: k_n/P ~ 1e6)
+    for gdot, strain in ((1e-2, 0.5), (1e-4, 0.02)):
+        add(Case(f"kn_over_P_athermal_shear_{gdot:.0e}", "stiffness",
+                 f"athermal harmonic k_n = 1e4, phi 0.8, shear rate {gdot:.0e}, N 64, strain {strain:g}",
+                 STABLE, _kn_over_p_athermal, {"shear_rate": gdot, "strain": strain}))
     # 2. area fraction
     for phi, kn, strain, n in ((0.5, 1e4, 2.0, 64), (0.7, 1e4, 2.0, 64), (0.83, 1e5, 0.5, 64),
                                (0.84, 1e5, 0.5, 100)):

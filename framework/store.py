@@ -37,7 +37,7 @@ import xarray as xr
 import zarr
 
 from . import __version__
-from .io import _LONG_NAMES, STRESS_UNITS
+from .io import _LONG_NAMES, STRESS_UNITS, TIME_UNITS
 from .specs import SpecError, parse_scene
 from .sweep import Point, SweepSpec, expand, parse_sweep
 
@@ -46,6 +46,8 @@ _BUILTIN_SUMMARY = {
     "stress": [("tau", STRESS_UNITS), ("P", STRESS_UNITS), ("N1", STRESS_UNITS), ("P_iso", STRESS_UNITS),
                ("mu", "1"), ("J", "1"), ("eta", "1")],
     "contacts": [("z", "1"), ("max_overlap", "1"), ("mean_overlap", "1")],
+    "velocity_profile": [("shear_rate_bulk", f"1/({TIME_UNITS})")],  # no error: a fit to u_x(y)
+    "wall_gap": [("phi_measured", "1")],  # walls that move in y: phi is an output
 }
 BOOKKEEPING = {
     "wall_time_s": ("wall-clock time of the point", "s"),

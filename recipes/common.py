@@ -5,7 +5,8 @@ The three systems (SPEC 1):
 * ``brownian``: harmonic contacts plus Brownian noise (kT = 1);
 * ``analogue``: the generalized entropic potential (kT = 1 sets its scale), no noise;
 * ``rigid``: harmonic contacts, no noise: the non-Brownian rigid reference. Its ``Pe`` label
-  is the shear rate, gamma_dot = Pe kT (kT = 1), see docs/sweeps.md.
+  is the shear rate, gamma_dot = Pe kT (kT = 1), see docs/sweeps.md. ``rigid_pressure`` is the
+  same system between walls under an imposed P = 1, so that its label is J itself.
 
 Every sheared sweep runs under Lees-Edwards shear with the stiffness rule k_n = 10^4 P
 (``[stiffness] kn_over_P``, calibrated per point by short runs; dt = dt_fraction zeta/k_n follows).
@@ -25,6 +26,7 @@ brownian_pair      brownian x PHI_PAIR (0.73, 0.82) x Pe       fig 1, 2, 3, 4, 5
 analogue_pair      analogue (eps_c = EPS_C_LONG) x PHI_PAIR    fig 2, 4, 5
 brownian_map       brownian x other phi x Pe                   fig 1, 2, 3, 6
 rigid              rigid x phi, at one shear rate              fig 4
+rigid_pressure     rigid x J, imposed P between walls          fig 4
 =================  =========================================  ===================
 
 A Pe scan is stored as two sweeps, ``<key>_lowpe`` (Pe <= 1) and ``<key>_highpe`` (Pe > 1),
@@ -69,6 +71,7 @@ class Params:
     equilibration_strain: float         # discarded strain before the production
     strain: float                       # production strain
     stiffness: dict = field(default_factory=dict)   # the [stiffness] table (k_n = 1e4 P rule)
+    j_pressure: tuple[float, ...] = ()  # the rigid reference under an imposed P = 1: J = gamma_dot
     kn_start: float = 1.0e5             # k_n the calibration starts from [kT/d^2], Pe <= 1
     stress_every: int = 200             # steps between stress samples, Pe <= 1
     kn_start_high: float = 1.0e6        # the same for Pe > 1 (k_n ends near 1e4 P, P grows with Pe)
@@ -95,6 +98,7 @@ PARAMS = {
                    equilibration_strain=2.0, strain=10.0,
                    stiffness={"kn_over_P": 1.0e4, "tolerance": 0.05, "max_iterations": 6,
                               "strain": 0.5, "equilibration_strain": 0.3},
+                   j_pressure=(1e-4, 3e-4, 1e-3, 3e-3, 1e-2, 3e-2),
                    stress_every=500, stress_every_high=50),
     # N = 100, Pe from 0.01 (the low-Pe plateau at phi = 0.73 lies below: not reached),
     # strain 1 after 0.3, a looser calibration: every figure in under 15 minutes on 2 cores
@@ -103,12 +107,14 @@ PARAMS = {
                     equilibration_strain=0.3, strain=1.0,
                     stiffness={"kn_over_P": 1.0e4, "tolerance": 0.15, "max_iterations": 3,
                                "strain": 0.2, "equilibration_strain": 0.1},
+                    j_pressure=(3e-4, 1e-3, 3e-3, 1e-2, 3e-2),
                     stress_every=200, stress_every_high=20),
     # seconds: tiny N, two points per sweep, a few hundredths of strain (CI)
     "smoke": Params(n=32, pe=(0.3, 3.0), phi_pair=(0.73,), phi_map=(0.65,), phi_rigid=(0.74, 0.78),
                     rigid_pe=1.0, equilibration_strain=0.02, strain=0.1,
                     stiffness={"kn_over_P": 1.0e4, "tolerance": 0.5, "max_iterations": 2,
                                "strain": 0.05, "equilibration_strain": 0.02},
+                    j_pressure=(1e-2, 3e-2),
                     kn_start=1.0e5, stress_every=5, stress_every_high=5, chunk=20_000),
 }
 
@@ -199,6 +205,25 @@ def rigid_reference(mode: str) -> dict:
     p = PARAMS[mode]
     return {"rigid": sweep("rigid", sheared_base(p), {"rigid": rigid(p)},
                            {"system.phi": list(p.phi_rigid), "system.Pe": [p.rigid_pe]})}
+
+
+PHI_PRESSURE_START = 0.80  # the packing the imposed-pressure runs start from (phi is their output)
+
+
+def rigid_pressure(mode: str) -> dict:
+    """The rigid reference between rough walls under an imposed normal stress P = 1 (kT = 1):
+    J = eta_f gamma_dot / P is set by the shear rate (the Pe label: gamma_dot = Pe kT), phi is
+    an output (``phi_measured``), and k_n = 1e4 P is known before the run (no calibration)."""
+    p = PARAMS[mode]
+    base = sheared_base(p)
+    base["boundary"] = {"kind": "pressure_walls", "pressure": 1.0}
+    base["system"]["phi"] = PHI_PRESSURE_START
+    base["observers"] = base["observers"] + [{"kind": "wall_gap", "every": p.stress_every},
+                                             {"kind": "velocity_profile", "every": p.stress_every}]
+    # the gap settles within a strain of order J zeta n Ly / 8 (pressure_walls): one more strain
+    base["run"]["equilibration_strain"] = p.equilibration_strain + 1.0
+    return {"rigid_pressure": sweep("rigid_pressure", base, {"rigid_pressure": rigid(p)},
+                                    {"system.phi": [PHI_PRESSURE_START], "system.Pe": list(p.j_pressure)})}
 
 
 # ------------------------------------------------------------------------------ combining data
@@ -319,8 +344,9 @@ STYLE = {
     ("analogue", 0.73): dict(marker="^", color="turquoise"),
     ("analogue", 0.82): dict(marker="v", color="gold"),
     ("rigid", None): dict(marker="o", color="tab:green"),
+    ("rigid_pressure", None): dict(marker="D", color="darkgreen"),
 }
-SYSTEM_MARKER = {"brownian": "s", "analogue": "^", "rigid": "o"}
+SYSTEM_MARKER = {"brownian": "s", "analogue": "^", "rigid": "o", "rigid_pressure": "D"}
 
 
 def style(system: str, phi: float | None, k: int = 0) -> dict:

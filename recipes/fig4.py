@@ -8,9 +8,11 @@ extracted from the analogue (whose intermediate regime is not interrupted at sma
 the same mu_c is subtracted from the Brownian data. (b), (c): analogue triangles, the rigid
 reference a green line. Numbers: mu_c ~ 0.09 rigid, ~ 0.04 Brownian and analogue, nu ~ 1/2.
 
-The rigid reference here runs at fixed phi (one shear rate per phi: in the rigid limit J
-depends on phi only). The paper's pressure-imposed boundary is not available yet (it needs
-changes to the compiled loop): see docs/figures.md.
+The rigid reference runs two ways: ``rigid`` at fixed phi under Lees-Edwards shear (one shear
+rate per phi: in the rigid limit J depends on phi only), and ``rigid_pressure`` between rough
+walls under an imposed normal stress P (boundary pressure_walls), the granular
+pressure-controlled approach: J is set by the shear rate and phi is an output. Its J uses the
+bulk shear rate fitted to the velocity profile (the walls slip a little), J = gamma_dot_bulk/P.
 
 Fits (all weighted by 1/err^2; the points: every point of a system except its low-Pe Newtonian
 plateau, found by classify_regimes):
@@ -38,15 +40,31 @@ from . import common
 
 TITLE = "Herschel-Bulkley: mu - mu_c vs J (Brownian, analogue, rigid reference); mu_c(phi), a(phi)"
 MODES = {mode: {"shared": common.PARAMS[mode]} for mode in ("full", "quick", "smoke")}
-SYSTEMS = ("brownian", "analogue", "rigid")
+SYSTEMS = ("brownian", "analogue", "rigid", "rigid_pressure")
+ONE_CURVE = ("rigid", "rigid_pressure")  # one curve mu(J), not one per phi
 
 
 def sweeps(mode: str) -> dict:
-    return {**common.brownian_pair(mode), **common.analogue_pair(mode), **common.rigid_reference(mode)}
+    return {**common.brownian_pair(mode), **common.analogue_pair(mode), **common.rigid_reference(mode),
+            **common.rigid_pressure(mode)}
+
+
+def _pressure_grid(inputs) -> xr.Dataset:
+    """rigid_pressure with J from the bulk shear rate, and phi_measured kept."""
+    g = common.grid(inputs, "rigid_pressure", names=common.SUMMARY + ("shear_rate_bulk", "phi_measured"))
+    if "shear_rate_bulk" in g:
+        J = g.shear_rate_bulk / g.P
+        g["J_err"] = J * g.P_err / g.P
+        g["J"] = J.assign_attrs(long_name="viscous number eta_f gammadot_bulk/P (bulk shear rate)")
+        g = g.drop_vars("shear_rate_bulk")
+    return g
 
 
 def analyse(inputs, mode: str) -> xr.Dataset:
-    data = common.union(*(common.grid(inputs, k) for k in ("brownian_pair", "analogue_pair", "rigid")))
+    parts = [common.grid(inputs, k) for k in ("brownian_pair", "analogue_pair", "rigid")]
+    if "rigid_pressure" in inputs.keys():
+        parts.append(_pressure_grid(inputs))
+    data = common.union(*parts)
     data = data.transpose("system", "phi", "Pe")
     use = np.zeros(data.mu.shape, bool)
     regime = np.full(data.mu.shape, "missing", dtype=object)
@@ -63,7 +81,7 @@ def analyse(inputs, mode: str) -> xr.Dataset:
     for i, s in enumerate(data.system.values):
         m = use[i]
         J, mu, mu_e = data.J.values[i][m], data.mu.values[i][m], data.mu_err.values[i][m]
-        if s == "rigid":   # one point per phi: a single curve mu(J)
+        if s in ONE_CURVE:   # one point per phi (or a phi that is an output): a single curve mu(J)
             fits.append(common.try_fit(f"hb nu free: {s}", "herschel_bulkley", herschel_bulkley, J, mu, mu_e))
             half = common.try_fit(f"hb nu = 1/2: {s}", "herschel_bulkley", herschel_bulkley, J, mu, mu_e, nu=0.5)
             fits.append(half)
@@ -94,7 +112,9 @@ def analyse(inputs, mode: str) -> xr.Dataset:
         data[name] = (("system", "phi"), arr, {"long_name": long, "units": "1"})
     data = xr.merge([data, common.fits_dataset(fits)], combine_attrs="drop")
     data.attrs.update(mode_note=common.mode_note(mode), eps_c_analogue=common.EPS_C_LONG,
-                      rigid_note="rigid reference at fixed phi, one shear rate per phi (J depends on phi only)",
+                      rigid_note="rigid: fixed phi, one shear rate per phi (J depends on phi only); "
+                                 "rigid_pressure: walls under an imposed P = 1, J from the bulk shear rate, "
+                                 "phi an output (phi_measured)",
                       panel_a="mu - mu_c with mu_c of the nu = 1/2 fits: the analogue's for analogue and Brownian, "
                               "the rigid fit's for the rigid reference")
     return data
@@ -119,9 +139,10 @@ def plot(data: xr.Dataset, png) -> None:
     plt = common.mpl()
     fig, axes = plt.subplots(1, 3, figsize=(13, 4.2), gridspec_kw={"width_ratios": [1.4, 1, 1]})
     ax = axes[0]
-    names = {"brownian": "Brownian", "analogue": "analogue", "rigid": "rigid reference"}
+    names = {"brownian": "Brownian", "analogue": "analogue", "rigid": "rigid reference",
+             "rigid_pressure": "rigid, imposed P"}
     for s in data.system.values:
-        phis = data.phi.values if s != "rigid" else [None]
+        phis = data.phi.values if s not in ONE_CURVE else [None]
         for phi in phis:
             d = data.sel(system=s) if phi is None else data.sel(system=s, phi=phi)
             x = d.J.values.ravel()
@@ -154,11 +175,12 @@ def plot(data: xr.Dataset, png) -> None:
             d = data.sel(system=s)
             st = dict(marker="^" if s == "analogue" else "s", color="tab:cyan" if s == "analogue" else "tab:orange")
             ax.errorbar(d.phi, d[var], d[f"{var}_err"], ls="none", capsize=2, label=names[s], **st)
-        f = common.get_fit(data, "hb nu = 1/2: rigid")
-        if f is not None and f.ok:
-            v, e = f.params[par], f.errors[par]
-            ax.axhline(v, color="tab:green", lw=1.5, label="rigid reference")
-            ax.axhspan(v - e, v + e, color="tab:green", alpha=0.15)
+        for s, color in (("rigid", "tab:green"), ("rigid_pressure", "darkgreen")):
+            f = common.get_fit(data, f"hb nu = 1/2: {s}")
+            if f is not None and f.ok:
+                v, e = f.params[par], f.errors[par]
+                ax.axhline(v, color=color, lw=1.5, ls="-" if s == "rigid" else "--", label=names[s])
+                ax.axhspan(v - e, v + e, color=color, alpha=0.15)
         ax.set(xlabel="φ", ylabel=ylabel, title=f"({'bc'[k - 1]}) ν = 1/2")
         common.legend(ax, fontsize=7)
     fig.suptitle(f"Fig. 4 — {common.mode_note(data.attrs.get('recipe_mode', 'full'))}", fontsize=9)

@@ -11,7 +11,8 @@ peak of g. g comes from unsheared Brownian runs, positions averaged over the cag
 time (the inflection point of the mean-square displacement against time).
 
 Sweeps:
-* ``sizes`` (panel a): three systems, brownian_N<n1>, brownian_N<n2>, analogue_N<n1>, at phi = 0.73;
+* ``sizes`` (panel a): three systems, brownian_N<n1>, brownian_N<n2>, analogue_N<n1>, at phi = 0.73
+  (brownian_N<n1> is read from ``brownian_pair`` when it is the same scan: quick and smoke modes);
 * ``brownian_pair`` + ``brownian_map`` (shared with Figs. 2 and 3): eta_B(phi), eta_H(phi) and
   eps_c by Eq. 4 (common.plateau_laws, the same numbers as Fig. 3);
 * ``gaps`` (panels b, c): unsheared (Pe = 0) Brownian and analogue (eps_c = 0.055 d) scenes with
@@ -60,18 +61,40 @@ H_EDGES = np.linspace(-0.02, 0.40, 106)   # gap bins [d], 0.004 d wide
 N_LAGS = 60                               # MSD lags kept (log-spaced) in the figure data
 
 
+def _from_brownian_pair(mode: str) -> bool:
+    """True when the smaller Brownian size is brownian_pair's own scan at phi_sizes (same N, seed
+    and parameters): it is then read from there, not run twice."""
+    m = MODES[mode]
+    p = m["shared"]
+    return m["sizes"][0] == p.n and any(abs(f - m["phi_sizes"]) < 1e-12 for f in p.phi_pair)
+
+
 def sizes(mode: str):
     m = MODES[mode]
     p = m["shared"]
     n1, n2 = m["sizes"]
+    reuse = _from_brownian_pair(mode)
 
     def systems(p, high_pe):
         analogue = common.analogue(p, common.EPS_C_FIG6, p.kn_start_high if high_pe else p.kn_start)
-        return {f"brownian_N{n1}": {"set": {"noise": {"kind": "brownian"}, "system.n": n1}},
-                f"brownian_N{n2}": {"set": {"noise": {"kind": "brownian"}, "system.n": n2}},
-                f"analogue_N{n1}": {"set": {**analogue["set"], "system.n": n1}}}
+        out = {} if reuse else {f"brownian_N{n1}": {"set": {"noise": {"kind": "brownian"}, "system.n": n1}}}
+        out[f"brownian_N{n2}"] = {"set": {"noise": {"kind": "brownian"}, "system.n": n2}}
+        out[f"analogue_N{n1}"] = {"set": {**analogue["set"], "system.n": n1}}
+        return out
 
     return common.pe_scan("sizes", p, systems, [m["phi_sizes"]])
+
+
+def _size_grid(inputs, mode: str) -> xr.Dataset:
+    """eta of the size check at phi_sizes, (system, Pe): brownian_N<n1>, brownian_N<n2>, analogue_N<n1>."""
+    m = MODES[mode]
+    n1 = m["sizes"][0]
+    sz = common.grid(inputs, "sizes", ("eta",)).sel(phi=m["phi_sizes"])
+    if _from_brownian_pair(mode):
+        own = common.grid(inputs, "brownian_pair", ("eta",)).sel(phi=m["phi_sizes"], system=["brownian"])
+        own = own.assign_coords(system=[f"brownian_N{n1}"])
+        sz = xr.concat([own, sz], dim="system", join="outer")
+    return sz
 
 
 def gaps(mode: str):
@@ -106,22 +129,26 @@ def gap_analysis(run: xr.Dataset) -> dict:
         note = f"whole run (no inflection: {str(err).split(':')[0]})"
     avg = structure.time_averaged_positions(arr["positions"], t, arr["Lx"], arr["Ly"], tc, arr["shear_rate"],
                                             arr["offsets"])
-    h, g = structure.gap_distribution(avg.positions, arr["diameters"], arr["Lx"], arr["Ly"], avg.offsets, bins=H_EDGES)
+    per_config = [structure.gap_distribution(avg.positions[c], arr["diameters"], arr["Lx"], arr["Ly"],
+                                             np.atleast_1d(avg.offsets)[c] if np.ndim(avg.offsets) else avg.offsets,
+                                             bins=H_EDGES)[1] for c in range(avg.positions.shape[0])]
+    h = 0.5 * (H_EDGES[1:] + H_EDGES[:-1])
+    g = np.mean(per_config, axis=0)
     try:
-        peak = structure.first_peak(h, g)
+        peak, peak_err = structure.first_peak_with_error(h, per_config)
     except ValueError:
-        peak = np.nan
+        peak, peak_err = np.nan, np.nan
     keep = np.unique(np.geomspace(1, m.lags.size, N_LAGS).astype(int) - 1)
     lag_t, msd_v = np.full(N_LAGS, np.nan), np.full(N_LAGS, np.nan)
     lag_t[:keep.size], msd_v[:keep.size] = m.lags[keep], m.msd[keep]
-    return {"h": h, "g": g, "peak": peak, "cage_time": tc, "cage_note": note, "windows": avg.positions.shape[0],
+    return {"h": h, "g": g, "peak": peak, "peak_err": peak_err, "cage_time": tc, "cage_note": note, "windows": avg.positions.shape[0],
             "lag_time": lag_t, "msd": msd_v}
 
 
 def analyse(inputs, mode: str) -> xr.Dataset:
     m = MODES[mode]
     # (a) the size comparison
-    sz = common.grid(inputs, "sizes", ("eta",)).sel(phi=m["phi_sizes"])
+    sz = _size_grid(inputs, mode)
     data = xr.Dataset({"eta_sizes": sz.eta.rename(system="system_sizes").assign_attrs(units="1", long_name="eta/eta_f"),
                        "eta_sizes_err": sz.eta_err.rename(system="system_sizes")})
     data = data.rename(Pe="Pe_sizes")
@@ -137,6 +164,7 @@ def analyse(inputs, mode: str) -> xr.Dataset:
     shape = (len(systems), len(phis))
     g = np.full(shape + (H_EDGES.size - 1,), np.nan)
     peak, tcage, nwin = np.full(shape, np.nan), np.full(shape, np.nan), np.zeros(shape, int)
+    peak_err = np.full(shape, np.nan)
     lag_t, msd_v = np.full(shape + (N_LAGS,), np.nan), np.full(shape + (N_LAGS,), np.nan)
     notes = np.full(shape, "not run", dtype=object)
     h = 0.5 * (H_EDGES[1:] + H_EDGES[:-1])
@@ -147,11 +175,15 @@ def analyse(inputs, mode: str) -> xr.Dataset:
                 continue
             r = gap_analysis(run)
             g[i, j], peak[i, j], tcage[i, j], nwin[i, j] = r["g"], r["peak"], r["cage_time"], r["windows"]
+            peak_err[i, j] = r["peak_err"]
             lag_t[i, j], msd_v[i, j], notes[i, j] = r["lag_time"], r["msd"], r["cage_note"]
     gd = xr.Dataset({
         "g": (("system_gaps", "phi_gaps", "h"), g, {"long_name": "gap distribution g(h), per disk (neighbours per unit gap)",
                                                     "units": "1/d"}),
         "eps_c_gh": (("system_gaps", "phi_gaps"), peak, {"units": "d", "long_name": "first peak of g(h)"}),
+        "eps_c_gh_err": (("system_gaps", "phi_gaps"), peak_err, {
+            "units": "d", "long_name": "standard error of the peak: bootstrap over the averaged configurations, "
+                                       "with the bin resolution; NaN with one configuration"}),
         "cage_time": (("system_gaps", "phi_gaps"), tcage, {"units": "eta_f d^3/kT",
                                                            "long_name": "averaging window (cage persistence time)"}),
         "cage_note": (("system_gaps", "phi_gaps"), notes),
@@ -181,7 +213,8 @@ def table(data: xr.Dataset) -> str:
     for s in data.system_gaps.values:
         for phi in data.phi_gaps.values:
             d = data.sel(system_gaps=s, phi_gaps=phi)
-            lines.append(f"  {s:9s} phi = {phi:<5g} eps_c = {float(d.eps_c_gh):.4g}   cage time = {float(d.cage_time):.3g} "
+            lines.append(f"  {s:9s} phi = {phi:<5g} eps_c = {common.pm(float(d.eps_c_gh), float(d.eps_c_gh_err))}   "
+                         f"cage time = {float(d.cage_time):.3g} "
                          f"({d.cage_note.item()}, {int(d.n_windows)} windows)")
     lines.append(f"Paper: {common.PAPER['eps_c']}")
     return "\n".join(lines)
@@ -204,8 +237,9 @@ def plot(data: xr.Dataset, png) -> None:
     ax.errorbar(data.phi_visc, data.eps_c_visc, data.eps_c_visc_err, ls="none", marker="o", color="tab:blue",
                 capsize=2, label="viscosity matching (Eq. 4)")
     if "brownian" in data.system_gaps.values:
-        ax.plot(data.phi_gaps, data.eps_c_gh.sel(system_gaps="brownian"), "s", color="tab:red",
-                label="first peak of g(h), Brownian")
+        ax.errorbar(data.phi_gaps, data.eps_c_gh.sel(system_gaps="brownian"),
+                    data.eps_c_gh_err.sel(system_gaps="brownian").fillna(0.0), ls="none", marker="s",
+                    color="tab:red", capsize=2, label="first peak of g(h), Brownian")
     f = common.get_fit(data, "eps_c(phi) line (Eq. 4 points)")
     if f is not None and f.ok:
         xs = np.linspace(min(float(data.phi_visc.min()), float(data.phi_gaps.min())),

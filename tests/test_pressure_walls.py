@@ -103,3 +103,8 @@ def test_the_stiffness_rule_takes_the_imposed_pressure_without_a_run():
                         "stiffness": {"kn_over_P": 1e4}})
     scene, record = calibrated_scene(spec)
     assert scene.potentials[0].kn == pytest.approx(2.5e4) and record["calibration_iterations"] == 0
+
+
+def test_a_wall_too_light_for_the_time_step_is_refused():
+    with pytest.raises(SpecError, match=r"wall_drag = 2 is too light .* raise it to at least"):
+        Simulation(_spec(0.01, boundary={"kind": "pressure_walls", "pressure": P, "wall_drag": 2.0}))

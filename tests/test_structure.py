@@ -226,3 +226,28 @@ def test_series_only_observer_without_a_layout_keeps_its_raw_table():
     assert data["probe_values"][0] == ("phi", "Pe", "probe_sample", "probe_column")
     np.testing.assert_array_equal(data["probe_values"][1][0, 0], smp.values)
     np.testing.assert_allclose(coords["probe_time"][1], [0.0, 0.5])
+
+
+def test_the_peak_error_matches_the_scatter_of_independent_samples():
+    """Noisy g(h) of a Gaussian peak at h0 = 0.05 d (width 0.01 d; noise 30 % per bin and
+    configuration): the bootstrap error over 20 configurations
+    agrees with the spread of the peak over independent sets of 20 (within 25 %), and one
+    configuration gives no error at all."""
+    from rheosim.analysis.structure import first_peak_with_error
+
+    rng = np.random.default_rng(5)
+    h = np.linspace(0.0, 0.2, 41)  # bins of 0.005 d, two per standard deviation of the peak
+    shape = np.exp(-0.5 * ((h - 0.05) / 0.01) ** 2)
+
+    def sample(n):
+        return shape[None, :] * (1 + 0.3 * rng.standard_normal((n, h.size)))
+
+    peaks, errs = [], []
+    for _ in range(60):
+        p, e = first_peak_with_error(h, sample(20), n_boot=200, seed=int(rng.integers(1 << 30)))
+        peaks.append(p)
+        errs.append(e)
+    assert abs(np.mean(peaks) - 0.05) < 0.005
+    assert np.median(errs) == pytest.approx(np.std(peaks, ddof=1), rel=0.25)
+    p1, e1 = first_peak_with_error(h, sample(1))
+    assert np.isfinite(p1) and np.isnan(e1)

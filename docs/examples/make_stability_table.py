@@ -464,6 +464,10 @@ def render(results, pair, wall, dense, scan_a, scan_b, first_bad, bis, logs, ada
             add(f"* `{r.name}`: \"{r.message[:200]}\" ({_evidence(r)}).")
         add("")
     gaps = sorted({r.known_gap for r in results if r.known_gap})
+    if not (wrong or unclear or gaps):
+        add("Every case ended as expected: no silent wrong answer, no stop whose message misses its cause "
+            "or remedy, and no case marked as a known gap.")
+        add("")
     if gaps:
         add("Changes these cases ask for (the tests are marked xfail with these reasons until they are made):")
         add("")

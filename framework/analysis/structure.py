@@ -27,7 +27,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["AveragedFrames", "MSDResult", "TrajectoryError", "cage_time", "first_peak", "gap_distribution",
+__all__ = ["AveragedFrames", "MSDResult", "TrajectoryError", "cage_time", "first_peak", "first_peak_with_error",
+           "gap_distribution",
            "local_slope", "msd", "nonaffine_displacements", "time_averaged_positions", "trajectory_arrays",
            "wrap_positions"]
 
@@ -373,3 +374,26 @@ def first_peak(h, g, min_height: float = 0.5) -> float:
                 return float(h[k] + shift * (h[k + 1] - h[k]))
             return float(h[k])
     raise ValueError("g(h) has no peak")  # unreachable: the maximum qualifies
+
+
+def first_peak_with_error(h, g_per_config, n_boot: int = 400, seed: int = 0) -> tuple[float, float]:
+    """First peak of the mean of several configurations' g(h) (rows of ``g_per_config``), and
+    its standard error [units of h]: the spread of the peak over bootstrap resamples of the
+    configurations (the parabola of :func:`first_peak` resolves the peak within a bin). With one
+    configuration there is nothing to resample, and the error is NaN. Correlated configurations
+    (windows shorter than the cage time) make the error too small: average over the cage time
+    first (:func:`time_averaged_positions`)."""
+    gc = np.atleast_2d(np.asarray(g_per_config, dtype=float))
+    h = np.asarray(h, dtype=float)
+    peak = first_peak(h, gc.mean(axis=0))
+    if gc.shape[0] < 2:
+        return peak, math.nan
+    rng = np.random.default_rng(seed)
+    boot = np.empty(n_boot)
+    for b in range(n_boot):
+        pick = rng.integers(0, gc.shape[0], gc.shape[0])
+        try:
+            boot[b] = first_peak(h, gc[pick].mean(axis=0))
+        except ValueError:
+            boot[b] = math.nan
+    return peak, float(np.nanstd(boot, ddof=1))

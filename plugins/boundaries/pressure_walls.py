@@ -11,6 +11,12 @@ F_top, F_bottom the outward forces of the disks on each wall. The shear rate gam
 (V = gamma_dot Ly / 2 follows the gap), so J = eta_f gamma_dot / P is set before the run and
 phi is an output, sampled by the ``wall_gap`` observer. Stationary mechanics: the pressure in
 the central band, S_yy, averages to P.
+
+How fast phi settles: a load off by dP moves the gap by about 2 Lx dP/zeta_w per unit time
+(the wall drag), but the disks must follow through the fluid, whose drag on a dilating
+packing raises S_yy at the mid-plane above P by about n zeta (dLy/dt) Ly/8 (n the number
+density). That poroelastic relaxation takes a strain of order J zeta n Ly dLy / 8: a fraction
+of a strain for J <= 0.01 at N = 100, some ten strains at J = 0.1.
 """
 from __future__ import annotations
 
@@ -32,10 +38,11 @@ class PressureWalls(Walls):
     pressure: float = Field(..., gt=0, description="imposed normal stress P on each wall [E/d^2]")
     wall_drag: float | None = Field(
         None, gt=0,
-        description="drag zeta_w of each wall in y [force time/length]; default: the wall's disk count "
-        "times the drag zeta of one disk (a wall of glued disks)")
+        description="drag zeta_w of each wall in y [force time/length]; default 0.2 zeta Lx/d (light: the "
+        "load follows the disks within a small strain; refused below dt k Lx / 2.5, where the explicit wall "
+        "step chatters)")
     moves_walls_y: ClassVar[bool] = True
 
-    def wall_drag_value(self, ctx: Context, n_wall: int) -> float:
-        """zeta_w for a wall of ``n_wall`` disks (each wall holds about half of them)."""
-        return float(self.wall_drag) if self.wall_drag is not None else max(1, n_wall // 2) * ctx.zeta
+    def wall_drag_value(self, ctx: Context) -> float:
+        """zeta_w [force time/length]: the field, or 0.2 zeta Lx/d."""
+        return float(self.wall_drag) if self.wall_drag is not None else 0.2 * ctx.zeta * ctx.Lx
