@@ -367,8 +367,8 @@ def _adaptive_chunk(*, chunk_args, rebuild, force_call, samp_set, n_obs, off_nex
     run.max_gap_closure enters as (c/f)^(2/exponent), so that the controller aims at c = f).
     Accepted when E <= 1: the disks move to r_heun; else the noise goes back and h shrinks.
     ``averaging``: the observers sampled at the macro step's start ("snapshot"), and the code of
-    the others (Observer.time_average): zero their sums, add h times the accumulators at r_n on
-    each accepted sub-step, write the sample at the macro step's end.
+    the others (Observer.time_average): zero their sums, add on each accepted sub-step h times the
+    Heun average of the accumulators at r_n and r*, write the sample at the macro step's end.
     """
     samp_off = "\n".join(f"samp{k} = False" for k in averaging["snapshot"])
     first_off = f"if not first:\n{_indent(samp_off, 1)}" if samp_off else ""
@@ -953,14 +953,20 @@ for i in range(n_mobile, n):
 escape""".replace("{wrap}", wrap), """    x, y = {wrap}(pos[i, 0] + ddx, pos[i, 1] + ddy, Lx, Ly, off)
     pos[i, 0] = x
     pos[i, 1] = y
+escape""".replace("{wrap}", wrap)).replace("escape = 0.5 * Ly + wall_layer", "escape = 0.5 * (Ly + dgap) + wall_layer")
+            assert "dgap" in walls_code and "(Ly + dgap)" in walls_code
+            # the gap, the band, its area and V change after the step's samples (taken at the
+            # start of the step, with the start's band and area)
+            wall_update = """
 Ly += dgap
 band_half = band_frac * Ly
 inv_area = 1.0 / (Lx * 2.0 * band_half)
 V = 0.5 * gdot * Ly
-escape""".replace("{wrap}", wrap))
-            assert "dgap" in walls_code and "Ly += dgap" in walls_code
+"""
     else:
         walls_code = ""
+    if not getattr(boundary, "moves_walls_y", False):
+        wall_update = ""
     if boundary.moves_image:
         box_code = """
 off += gdot * dt * Ly
@@ -1093,7 +1099,8 @@ if status != 0:
         # r_n and the step starts again (forces at r_n recomputed: the decision depends only
         # on the state, so runs stay reproducible and independent of the chunking). A list
         # just built that still cannot cover r* means one step moves a disk by about half the
-        # skin: status 5 (raise the skin or lower dt). Observers see the first pass only. The
+        # skin: status 5 (raise the skin or lower dt). Observers see the first pass, and the
+        # time-averaged ones the second too (the Heun average). The
         # step's final positions are wrapped with off_next as well (the offset at which the
         # next step's minimum image reads them; see the note at the one-stage wrap).
         if boundary.walls():
@@ -1266,6 +1273,7 @@ def run_chunk({chunk_args}):
         strain += gdot * dt
 {_indent(box_code, 2)}
 {_indent(finish_code, 2)}
+{_indent(wall_update, 2)}
         done += 1
         if 2.0 * math.sqrt(maxd2) + r_list * (1.0 - sigma_min(strain - strain_build)) >= skin:
             nl[0] = 1{gap_end}

@@ -131,13 +131,16 @@ class Simulation:
         p_wall = zeta_wall = 0.0
         if self.moving_walls:
             p_wall = float(spec.boundary.pressure)
-            zeta_wall = spec.boundary.wall_drag_value(ctx)
             stiff = [p.stiffness(ctx) for p in spec.potentials if p.stiffness(ctx) is not None]
-            ratio = self.dt * max(stiff) * st.Lx / zeta_wall if stiff else 0.0
-            if ratio > 2.5:  # measured: the wall's explicit step chatters (mean load off by 25 %) at 4
+            k = max(stiff) if stiff else None
+            zeta_wall = spec.boundary.wall_drag_value(ctx, k)
+            ratio = self.dt * k * st.Lx / zeta_wall if k else 0.0
+            # a wall pressed on ~Lx/d contacts of stiffness k: its explicit step is stable for
+            # dt k n_c / zeta_w < 2 (measured: the mean load is 25 % off at a ratio of 4)
+            if ratio > 1.0:
                 raise SpecError(f"boundary.wall_drag = {zeta_wall:.3g} is too light for dt = {self.dt:.3g}: "
-                                f"dt k Lx / zeta_w = {ratio:.2g} > 2.5 (k = {max(stiff):.3g}, Lx = {st.Lx:.3g}); "
-                                f"raise it to at least {self.dt * max(stiff) * st.Lx / 2.5:.3g} or lower the time step")
+                                f"dt k Lx / zeta_w = {ratio:.2g} > 1 (k = {k:.3g}, Lx = {st.Lx:.3g}); "
+                                f"raise it to at least {self.dt * k * st.Lx:.3g} or lower the time step")
         self._gap0, self._area0 = st.Ly, st.area
         self._box = np.array([st.Lx, st.Ly, st.offset, st.strain,
                               spec.boundary.band_half_width(st.Ly), self.gamma_dot * st.Ly / 2, st.strain,
@@ -367,6 +370,9 @@ class Simulation:
                 bad_step -= 1
             details = self._status_details(status)
             st.positions[:], self._box[:], self._delta[:], self._ref_y[:], self._nl[:] = good
+            # the list and the gap history belong to the failed step: rebuild both on a rerun
+            self._nl[0] = 1
+            self._r2hist[:] = 0.0
             if self.adaptive:
                 self._ad_f, self._ad_i, self._st_t, self._st_w = good_ad
             self._sync_state()

@@ -72,6 +72,7 @@ class Params:
     strain: float                       # production strain
     stiffness: dict = field(default_factory=dict)   # the [stiffness] table (k_n = 1e4 P rule)
     j_pressure: tuple[float, ...] = ()  # the rigid reference under an imposed P = 1: J = gamma_dot
+    pressure_settle_strain: float = 1.0  # extra equilibration for the gap (~ J zeta n Ly dLy / 8)
     kn_start: float = 1.0e5             # k_n the calibration starts from [kT/d^2], Pe <= 1
     stress_every: int = 200             # steps between stress samples, Pe <= 1
     kn_start_high: float = 1.0e6        # the same for Pe > 1 (k_n ends near 1e4 P, P grows with Pe)
@@ -98,7 +99,7 @@ PARAMS = {
                    equilibration_strain=2.0, strain=10.0,
                    stiffness={"kn_over_P": 1.0e4, "tolerance": 0.05, "max_iterations": 6,
                               "strain": 0.5, "equilibration_strain": 0.3},
-                   j_pressure=(1e-4, 3e-4, 1e-3, 3e-3, 1e-2, 3e-2),
+                   j_pressure=(1e-4, 3e-4, 1e-3, 3e-3, 1e-2), pressure_settle_strain=5.0,
                    stress_every=500, stress_every_high=50),
     # N = 100, Pe from 0.01 (the low-Pe plateau at phi = 0.73 lies below: not reached),
     # strain 1 after 0.3, a looser calibration: every figure in under 15 minutes on 2 cores
@@ -107,14 +108,14 @@ PARAMS = {
                     equilibration_strain=0.3, strain=1.0,
                     stiffness={"kn_over_P": 1.0e4, "tolerance": 0.15, "max_iterations": 3,
                                "strain": 0.2, "equilibration_strain": 0.1},
-                    j_pressure=(3e-4, 1e-3, 3e-3, 1e-2, 3e-2),
+                    j_pressure=(3e-4, 1e-3, 3e-3, 1e-2), pressure_settle_strain=1.0,
                     stress_every=200, stress_every_high=20),
     # seconds: tiny N, two points per sweep, a few hundredths of strain (CI)
     "smoke": Params(n=32, pe=(0.3, 3.0), phi_pair=(0.73,), phi_map=(0.65,), phi_rigid=(0.74, 0.78),
                     rigid_pe=1.0, equilibration_strain=0.02, strain=0.1,
                     stiffness={"kn_over_P": 1.0e4, "tolerance": 0.5, "max_iterations": 2,
                                "strain": 0.05, "equilibration_strain": 0.02},
-                    j_pressure=(1e-2, 3e-2),
+                    j_pressure=(3e-3, 1e-2), pressure_settle_strain=0.02,
                     kn_start=1.0e5, stress_every=5, stress_every_high=5, chunk=20_000),
 }
 
@@ -220,8 +221,9 @@ def rigid_pressure(mode: str) -> dict:
     base["system"]["phi"] = PHI_PRESSURE_START
     base["observers"] = base["observers"] + [{"kind": "wall_gap", "every": p.stress_every},
                                              {"kind": "velocity_profile", "every": p.stress_every}]
-    # the gap settles within a strain of order J zeta n Ly / 8 (pressure_walls): one more strain
-    base["run"]["equilibration_strain"] = p.equilibration_strain + 1.0
+    # the gap settles within a strain of order J zeta n Ly dLy / 8 (pressure_walls): at J = 0.01
+    # about 0.6 at N = 100 and 4.5 at N = 1000, hence J <= 0.01 and the extra strain
+    base["run"]["equilibration_strain"] = p.equilibration_strain + p.pressure_settle_strain
     return {"rigid_pressure": sweep("rigid_pressure", base, {"rigid_pressure": rigid(p)},
                                     {"system.phi": [PHI_PRESSURE_START], "system.Pe": list(p.j_pressure)})}
 

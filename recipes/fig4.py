@@ -12,7 +12,9 @@ The rigid reference runs two ways: ``rigid`` at fixed phi under Lees-Edwards she
 rate per phi: in the rigid limit J depends on phi only), and ``rigid_pressure`` between rough
 walls under an imposed normal stress P (boundary pressure_walls), the granular
 pressure-controlled approach: J is set by the shear rate and phi is an output. Its J uses the
-bulk shear rate fitted to the velocity profile (the walls slip a little), J = gamma_dot_bulk/P.
+bulk shear rate fitted to the velocity profile (the walls slip a little) and the paper's drag at
+the output phi (see _pressure_grid); a point whose band pressure is not the imposed one (the
+gap still moving) is left out of the fits ("unsettled").
 
 Fits (all weighted by 1/err^2; the points: every point of a system except its low-Pe Newtonian
 plateau, found by classify_regimes):
@@ -50,14 +52,27 @@ def sweeps(mode: str) -> dict:
 
 
 def _pressure_grid(inputs) -> xr.Dataset:
-    """rigid_pressure with J from the bulk shear rate, and phi_measured kept."""
+    """rigid_pressure with J of the paper's drag law at the output phi, and phi_measured kept.
+
+    The runs keep the drag zeta(phi_0) of their starting packing (phi_0 = PHI_PRESSURE_START)
+    while phi settles elsewhere. In the rigid limit zeta only sets the time unit, so a run at
+    shear rate gamma_dot is the paper's model (zeta = 3 pi eta_f d/(1 - phi)) at phi_out and at
+    gamma_dot zeta(phi_0)/zeta(phi_out): J = (gamma_dot_bulk / P) (1 - phi_out)/(1 - phi_0), with
+    the bulk shear rate fitted to u_x(y) (the walls slip a little)."""
     g = common.grid(inputs, "rigid_pressure", names=common.SUMMARY + ("shear_rate_bulk", "phi_measured"))
-    if "shear_rate_bulk" in g:
-        J = g.shear_rate_bulk / g.P
+    if "shear_rate_bulk" in g and "phi_measured" in g:
+        J = g.shear_rate_bulk / g.P * (1 - g.phi_measured) / (1 - common.PHI_PRESSURE_START)
         g["J_err"] = J * g.P_err / g.P
-        g["J"] = J.assign_attrs(long_name="viscous number eta_f gammadot_bulk/P (bulk shear rate)")
+        g["J"] = J.assign_attrs(long_name="viscous number eta_f gammadot_bulk/P, paper's drag at phi_measured")
         g = g.drop_vars("shear_rate_bulk")
     return g
+
+
+def _settled(data: xr.Dataset, i: int) -> np.ndarray:
+    """Imposed-pressure points whose band pressure is the imposed P = 1 (a gap still moving
+    leaves the band above or below it): |P - 1| <= 3 P_err + 0.05."""
+    P, e = data.P.values[i], data.P_err.values[i]
+    return np.abs(P - 1.0) <= 3 * e + 0.05
 
 
 def analyse(inputs, mode: str) -> xr.Dataset:
@@ -72,6 +87,10 @@ def analyse(inputs, mode: str) -> xr.Dataset:
         for j in range(data.sizes["phi"]):
             regime[i, j] = classify_regimes(data.Pe.values, data.eta.values[i, j], data.eta_err.values[i, j])
             use[i, j] = np.isfinite(data.mu.values[i, j]) & (regime[i, j] != "low_pe_plateau")
+        if data.system.values[i] == "rigid_pressure":
+            ok = _settled(data, i)
+            regime[i] = np.where(np.isfinite(data.mu.values[i]) & ~ok, "unsettled", regime[i])
+            use[i] &= ok
     data["regime"] = (("system", "phi", "Pe"), regime)
     data["hb_point"] = (("system", "phi", "Pe"), use, {"long_name": "point used in the Herschel-Bulkley fits"})
     phi_of = np.broadcast_to(data.phi.values[:, None], data.mu.shape[1:])

@@ -362,7 +362,7 @@ def test_stress_sample_is_the_time_average_over_the_macro_step(make_scene, make_
     and over a macro step [t0, t1] the stress averages to
     (1/(A dt)) int kT (1 + h)/h dt = zeta [(h1 - h0) + (h1^2 - h0^2)/2] / (2 A dt)
     (dt = zeta h dh / (2 kT)). The sample at the macro step's start alone, kT (1 + h0)/(h0 A),
-    is 1.6 times that here: the sub-steps are short where the force is large."""
+    is 1.6 times that here: the force kT/h falls as the gap opens during the macro step."""
     kT, h0, dt, L = 1e-3, 1e-3, 0.01, 10.0
     spec = make_scene([{"kind": "entropic_log", "eps_c": 0.1}], n=2, kT=kT, steps=5,
                       integrator={"kind": AD, "dt": dt, "tolerance": 1e-8})

@@ -1,4 +1,5 @@
-"""The gap-closure check (run.max_gap_closure): a step that closes a gap by more than a fraction.
+"""The gap check (run.max_gap_closure f): a step that closes a gap below (1 - f) of it, or opens it
+beyond 1/(1 - f) of it (the mirror image in log g).
 
 Two disks approach nearly head-on in a shear flow under the pure entropic_log force kT/h
 (unbounded at contact, so "auto" turns the check on at 0.5). With a step too large for the
@@ -150,16 +151,20 @@ def test_the_adaptive_integrator_follows_the_opening_pair(make_scene):
     assert sim.integrator_stats["min_dt"] < 1e-4
 
 
-def test_heun_in_a_wall_cell_is_stopped_too(make_scene):
-    """The two-stage loop (its second force pass leaves the check alone) between glued walls."""
+@pytest.mark.parametrize("observers", [[], [{"kind": "stress", "every": 1}]], ids=["no-observer", "stress"])
+def test_heun_in_a_wall_cell_is_stopped_too(make_scene, observers):
+    """The two-stage loop (its second force pass leaves the check alone) between glued walls;
+    with the stress sampled, that second pass is the observer pass without the gap bookkeeping
+    (forces_plain), and the check is the same."""
     xs = np.arange(-L / 2, L / 2, 1.0)
     walls = np.concatenate([np.column_stack([xs, np.full(xs.size, L / 2 + 0.5)]),
                             np.column_stack([xs, np.full(xs.size, -L / 2 - 0.5)])])
     state = State(np.vstack([START, walls]), np.ones(2 + 2 * xs.size), L, L,
                   wall=np.concatenate([[0, 0], np.ones(xs.size), -np.ones(xs.size)]).astype(np.int8))
-    spec = make_scene(LOG, n=2, kT=KT, shear_rate=GDOT, boundary={"kind": "walls"}, observers=[],
+    spec = make_scene(LOG, n=2, kT=KT, shear_rate=GDOT, boundary={"kind": "walls"}, observers=observers,
                       integrator={"kind": "heun", "dt": 0.01}, max_gap_closure=0.05)
     sim = Simulation(spec, state=state)
+    assert ("forces_plain(" in sim.composition.source) == bool(observers)
     with pytest.raises(SimulationError, match=r"pair \(0, 1\) .* more than run.max_gap_closure = 0.05"):
         sim.run(steps=300)
 

@@ -14,6 +14,7 @@ from rheosim.analysis.errors import mean_with_error
 from rheosim.io import results_dataset
 from rheosim.simulation import Simulation
 from rheosim.specs import SpecError
+from rheosim.state import State
 
 KN, P, N = 1e3, 1.0, 100  # k_n / P = 1e3
 
@@ -70,8 +71,11 @@ def test_sheared_at_imposed_pressure_agrees_with_fixed_walls_at_its_gap():
     st.positions[~mob, 1] += st.wall[~mob] * 0.5 * (gap.mean - st.Ly)
     st.area = st.area + st.Lx * (gap.mean - st.Ly)
     st.Ly = gap.mean
-    fixed = Simulation(_spec(gdot, boundary={"kind": "walls"}, observers=[{"kind": "stress", "every": 20}]),
-                       state=st)
+    # the same drag zeta as the pressure run (the default follows the packing's phi)
+    fixed_spec = _spec(gdot, boundary={"kind": "walls"}, observers=[{"kind": "stress", "every": 20}])
+    fixed_spec["system"]["drag"] = sim.zeta
+    fixed = Simulation(fixed_spec, state=st)
+    assert fixed.zeta == sim.zeta
     fixed.run(steps=100_000, record=False)
     fixed.run(steps=300_000)
     S = fixed.samples["stress"].values
@@ -82,6 +86,45 @@ def test_sheared_at_imposed_pressure_agrees_with_fixed_walls_at_its_gap():
                    mu_f * np.hypot(tau_f.stderr / tau_f.mean, p_f.stderr / p_f.mean))
     assert abs(mu - mu_f) < 3 * err + 0.02, (mu, mu_f, err)
     assert 0.2 < mu < 0.5  # a dense frictionless packing near J = 0.01
+
+
+def test_free_walls_close_at_the_rate_of_their_equation():
+    """No contact with the walls: dLy/dt = -2 P Lx / zeta_w exactly, each wall taking half."""
+    L, p, zw, dt, steps = 10.0, 0.5, 200.0, 0.002, 500
+    xs = np.arange(-L / 2, L / 2, 1.0)
+    walls = np.concatenate([np.column_stack([xs, np.full(xs.size, L / 2)]),
+                            np.column_stack([xs, np.full(xs.size, -L / 2)])])
+    pos = np.vstack([[[-1.0, 0.0], [1.0, 0.0]], walls])
+    wall = np.concatenate([[0, 0], np.ones(xs.size), -np.ones(xs.size)]).astype(np.int8)
+    state = State(pos, np.ones(pos.shape[0]), L, L, wall=wall)
+    spec = _spec(0.0, boundary={"kind": "pressure_walls", "pressure": p, "wall_drag": zw},
+                 observers=[{"kind": "wall_gap", "every": 10}],
+                 integrator={"kind": "euler_maruyama", "dt": dt})
+    spec["system"]["n"] = 2
+    sim = Simulation(spec, state=state).run(steps=steps)
+    shrink = 2 * p * L / zw * dt * steps
+    assert sim.state.Ly == pytest.approx(L - shrink, rel=1e-12)
+    np.testing.assert_allclose(sim.positions[2:2 + xs.size, 1], L / 2 - shrink / 2, rtol=1e-12)
+    np.testing.assert_allclose(sim.positions[2 + xs.size:, 1], -L / 2 + shrink / 2, rtol=1e-12)
+    gaps = sim.samples["wall_gap"].values[:, 0]
+    np.testing.assert_allclose(gaps, L - 2 * p * L / zw * dt * sim.samples["wall_gap"].steps, rtol=1e-12)
+
+
+def test_brownian_disks_push_the_walls_with_their_osmotic_pressure_too():
+    """Unsheared Brownian disks at P = 2 kT/d^2: the walls carry the virial S_yy and the osmotic
+    n kT (contact theorem), so S_yy + n kT averages to P while S_yy alone falls short by ~25 %."""
+    P2 = 2.0
+    spec = {"system": {"n": 100, "phi": 0.7, "kT": 1.0, "shear_rate": 0.0, "seed": 4},
+            "potentials": [{"kind": "harmonic", "kn": 1e3 * P2}], "noise": {"kind": "brownian"},
+            "boundary": {"kind": "pressure_walls", "pressure": P2},
+            "observers": [{"kind": "stress", "every": 20}], "run": {"steps": 1000}}
+    sim = Simulation(spec)
+    sim.run(steps=300_000, record=False)
+    sim.run(steps=600_000)
+    syy = mean_with_error(sim.samples["stress"].values[:, 2])
+    n_kT = sim.state.n_mobile / sim.state.area
+    assert abs(syy.mean + n_kT - P2) < 3 * syy.stderr + 0.03 * P2, (syy, n_kT)
+    assert P2 - syy.mean > 0.4 and P2 - syy.mean > 5 * syy.stderr
 
 
 def test_what_the_moving_walls_do_not_support_is_refused():
@@ -106,5 +149,5 @@ def test_the_stiffness_rule_takes_the_imposed_pressure_without_a_run():
 
 
 def test_a_wall_too_light_for_the_time_step_is_refused():
-    with pytest.raises(SpecError, match=r"wall_drag = 2 is too light .* raise it to at least"):
+    with pytest.raises(SpecError, match=r"wall_drag = 2 is too light .* > 1 .* raise it to at least"):
         Simulation(_spec(0.01, boundary={"kind": "pressure_walls", "pressure": P, "wall_drag": 2.0}))

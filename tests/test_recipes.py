@@ -148,9 +148,20 @@ def test_smoke_zero_shear_and_structure(smoke):
     from rheosim.recipes import fig6
     sized = {name for k, sw in fig6.sweeps("smoke").items() if k.startswith("sizes") for name in sw.systems}
     assert sized == {"brownian_N48", "analogue_N32"}
-    bp = xr.open_zarr(root / "fig6.zarr" / "sweeps" / "brownian_pair_lowpe", consolidated=False, chunks=None).load()
-    np.testing.assert_array_equal(f6.eta_sizes.sel(system_sizes="brownian_N32").dropna("Pe_sizes").values[:bp.Pe.size],
-                                  bp.eta.sel(system="brownian", phi=0.73).values)
+    # the premise: brownian_pair's scene at phi = 0.73 is the size check's Brownian scene at N = 32
+    # (the N = 48 one with n = 32), point for point
+    import copy
+
+    from rheosim.sweep import expand
+    for part in ("lowpe", "highpe"):
+        pair = {(pt.coords["phi"], pt.coords["Pe"]): pt.scene
+                for pt in expand(fig6.sweeps("smoke")[f"brownian_pair_{part}"])}
+        sized = [pt for pt in expand(fig6.sweeps("smoke")[f"sizes_{part}"]) if pt.coords["system"] == "brownian_N48"]
+        assert sized
+        for pt in sized:
+            scene = copy.deepcopy(pt.scene)
+            scene["system"]["n"] = 32
+            assert scene == pair[(pt.coords["phi"], pt.coords["Pe"])]
 
 
 def test_mode_mismatch_and_unknown_names_are_refused(smoke, tmp_path):
@@ -253,17 +264,21 @@ def test_fig4_analysis_recovers_a_herschel_bulkley_law():
              "analogue_pair": _grid("analogue", phis, pes, law(J, 0.04, a), J, seed=2)}
     Jr = np.array([[0.1], [0.03], [0.01], [3e-3], [1e-3]])
     grids["rigid"] = _grid("rigid", [0.68, 0.74, 0.78, 0.80, 0.815], [1.0], law(Jr, 0.09, 0.8), Jr, seed=3)
-    # under an imposed P = 1 the label is the nominal J; the recipe uses the bulk shear rate
-    # (here 3 % below the nominal: wall slip), so J = 0.97 Pe and the law holds in that J
-    jp = np.array([3e-4, 1e-3, 3e-3, 1e-2, 3e-2])
-    Jp = 0.97 * jp[None, :]
-    gp = _grid("rigid_pressure", [0.80], list(jp), law(Jp, 0.09, 0.8), Jp, seed=4)
-    gp["J"] = gp.J * 0 + jp / 1.0  # the nominal J = gamma_dot / P the results dataset reports
-    gp["shear_rate_bulk"] = (("system", "phi", "Pe"), Jp[None] * gp.P.values)
-    gp["phi_measured"] = (("system", "phi", "Pe"), np.full((1, 1, jp.size), 0.79))
+    # under an imposed P = 1 the label is the nominal J = gamma_dot / P; the recipe uses the bulk
+    # shear rate (here 3 % below: wall slip) and the paper's drag at the output phi (0.78 here,
+    # the runs' drag being that of phi = 0.80): J = 0.97 Pe (1 - 0.78)/(1 - 0.80)
+    jp = np.array([3e-4, 1e-3, 3e-3, 1e-2, 3e-2, 0.1])
+    Jeff = 0.97 * jp * 0.22 / 0.20
+    gp = _grid("rigid_pressure", [0.80], list(jp), law(Jeff[None, :], 0.09, 0.8), jp[None, :], seed=4)
+    gp["shear_rate_bulk"] = (("system", "phi", "Pe"), 0.97 * jp[None, None, :])
+    gp["phi_measured"] = (("system", "phi", "Pe"), np.full((1, 1, jp.size), 0.78))
+    gp["P"][..., -1] = 1.5  # the last point's gap had not settled: its band P is not the imposed 1
+    gp["shear_rate_bulk"][..., -1] *= 1.5
     grids["rigid_pressure"] = gp
     data = fig4.analyse(_Inputs(grids), "smoke")
-    assert np.allclose(data.J.sel(system="rigid_pressure", phi=0.80).sel(Pe=jp).values, Jp[0])
+    d = data.sel(system="rigid_pressure", phi=0.80).sel(Pe=jp)
+    assert np.allclose(d.J.values, Jeff)
+    assert list(d.hb_point.values) == [True] * 5 + [False] and d.regime.values[-1] == "unsettled"
     for label, mu_c in (("hb shared mu_c, nu free: analogue", 0.04), ("hb shared mu_c, nu free: brownian", 0.04),
                         ("hb nu free: rigid", 0.09), ("hb nu free: rigid_pressure", 0.09)):
         f = common.get_fit(data, label)

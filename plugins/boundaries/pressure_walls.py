@@ -9,8 +9,14 @@ the affine flow gamma_dot y: the gap Ly obeys, explicitly at the start of each s
 
 F_top, F_bottom the outward forces of the disks on each wall. The shear rate gamma_dot is kept
 (V = gamma_dot Ly / 2 follows the gap), so J = eta_f gamma_dot / P is set before the run and
-phi is an output, sampled by the ``wall_gap`` observer. Stationary mechanics: the pressure in
-the central band, S_yy, averages to P.
+phi is an output, sampled by the ``wall_gap`` observer. Stationary mechanics: athermal, the
+pressure in the central band, S_yy, averages to P. With Brownian noise the walls also carry the
+osmotic pressure of the disks (the contact theorem), which the particle virial leaves out: then
+S_yy + n kT averages to P (n the number density between the walls).
+
+The wall moves by an explicit Euler step from the forces at the start of the step, whatever the
+integrator (a two-stage integrator's predictor keeps the walls where they are): the wall's
+coupling is first order in dt.
 
 How fast phi settles: a load off by dP moves the gap by about 2 Lx dP/zeta_w per unit time
 (the wall drag), but the disks must follow through the fluid, whose drag on a dilating
@@ -38,11 +44,14 @@ class PressureWalls(Walls):
     pressure: float = Field(..., gt=0, description="imposed normal stress P on each wall [E/d^2]")
     wall_drag: float | None = Field(
         None, gt=0,
-        description="drag zeta_w of each wall in y [force time/length]; default 0.2 zeta Lx/d (light: the "
-        "load follows the disks within a small strain; refused below dt k Lx / 2.5, where the explicit wall "
-        "step chatters)")
+        description="drag zeta_w of each wall in y [force time/length]; default max(0.2 zeta Lx/d, 2 dt k Lx) "
+        "(light, so that the load follows the disks within a small strain; k the contact stiffness); refused "
+        "below dt k Lx, where the explicit wall step against ~Lx/d stiff contacts nears its stability limit")
     moves_walls_y: ClassVar[bool] = True
 
-    def wall_drag_value(self, ctx: Context) -> float:
-        """zeta_w [force time/length]: the field, or 0.2 zeta Lx/d."""
-        return float(self.wall_drag) if self.wall_drag is not None else 0.2 * ctx.zeta * ctx.Lx
+    def wall_drag_value(self, ctx: Context, k: float | None) -> float:
+        """zeta_w [force time/length]: the field, or max(0.2 zeta Lx/d, 2 dt k Lx) (k: the stiffest
+        potential's stiffness, None for one unbounded at contact)."""
+        if self.wall_drag is not None:
+            return float(self.wall_drag)
+        return max(0.2 * ctx.zeta * ctx.Lx, 2.0 * ctx.dt * k * ctx.Lx if k else 0.0)

@@ -9,9 +9,9 @@ from rheosim.registry import register
 
 @register
 class WallGap(Observer):
-    """Samples, at the start of the step like the stress, the wall gap Ly [d] (between the wall
-    planes) and the outward force of the disks on the walls per unit length,
-    (F_top + F_bottom) / (2 Lx) [E/d^2] (the imposed P on average at steady state)."""
+    """Samples, at the start of the step, the wall gap Ly [d] (between the wall planes) and the
+    outward force of the disks on the walls per unit length, (F_top + F_bottom) / (2 Lx) [E/d^2]
+    (the imposed P on average at steady state)."""
 
     kind: Literal["wall_gap"] = "wall_gap"
     particle_code = ""
