@@ -287,7 +287,7 @@ def _cost(res: Result, wall: float, steps: int, n: int) -> None:
 def _try_build(case, res, spec, state):
     try:
         sim = Simulation(spec, state=state)
-    except (SpecError, ValueError) as err:  # the packing refuses phi above jamming with ValueError
+    except SpecError as err:  # a scene refused before anything runs (the packing too: system.phi)
         _judge_stop(case, res, err, None)
         return None
     _warm(spec, state)
@@ -682,7 +682,7 @@ def cases(quick: bool = True) -> list[Case]:
                  {"phi": phi, "kn": kn, "strain": strain, "n": n}))
     for phi in (0.85, 0.88):
         add(Case(f"phi_{phi:g}_refused", "phi", f"phi {phi:g} (above jamming), N 64", STOP, _phi,
-                 {"phi": phi, "kn": 1e4, "strain": 1.0}, cause=r"phi|jam", remedy=r"lower phi"))
+                 {"phi": phi, "kn": 1e4, "strain": 1.0}, cause=r"phi|jam", remedy=r"lower (system\.)?phi"))
     # 3. Peclet number, k_n ~ 1e3 P
     for Pe, kn, length, slow in ((1e-4, 3e4, 5.0, False), (1e-2, 3e4, 5.0, False), (1.0, 1e5, 0.5, False),
                                  (1e2, 1e7, 1.0, False), (1e4, 1e9, 1.0, False)):

@@ -11,15 +11,17 @@ n kT is not in it (for the Brownian system it would add n kT = 4 phi kT/(pi <d^2
 Sweeps: brownian_pair and analogue_pair (shared with Figs. 2 and 4) and ``zero_shear``:
 unsheared scenes (Pe = 0, ``run.steps``), Brownian and analogue (eps_c = 0.15 d as in the
 sheared sweeps), at a fixed k_n (the k_n = 1e4 P rule calibrates under shear only), chosen
->= 1e4 P at every phi of the full scan.
+>= 1e4 P at every phi of the full scan (quick: 1e5 kT/d^2, 2100 to 9000 P from phi = 0.73 up).
+The steps give about 1 + 2 Brownian times zeta d^2/kT at phi = 0.73 (dt = 0.05 zeta/k_n): the
+start (a random packing, overlaps up to 1 %) must be forgotten before P is averaged.
 
 Modes:
 
 =======  =====  ================================  ============  ===============================
 mode     N      zero-shear phi                    k_n [kT/d2]   steps (equilibration + average)
 =======  =====  ================================  ============  ===============================
-full     1000   0.60 0.65 0.70 0.73 0.76 0.79 0.82   1e6        1e6 + 2e6
-quick    100    0.60 0.67 0.73 0.78 0.82             1e5        2e5 + 4e5
+full     1000   0.60 0.65 0.70 0.73 0.76 0.79 0.82   1e6        2e7 + 4e7
+quick    100    0.60 0.67 0.73 0.78 0.82             1e5        2e6 + 4e6
 smoke    32     0.70 0.78                            1e4        500 + 1000
 =======  =====  ================================  ============  ===============================
 
@@ -37,9 +39,9 @@ from . import common
 TITLE = "rescaled pressure P d^2/kT vs Pe; inset: zero-shear P(phi) with a (phi_J - phi)^-2 fit"
 MODES = {
     "full": {"shared": common.PARAMS["full"], "phi_zero": (0.60, 0.65, 0.70, 0.73, 0.76, 0.79, 0.82),
-             "kn_zero": 1.0e6, "equilibration_steps": 1_000_000, "steps": 2_000_000},
+             "kn_zero": 1.0e6, "equilibration_steps": 20_000_000, "steps": 40_000_000},
     "quick": {"shared": common.PARAMS["quick"], "phi_zero": (0.60, 0.67, 0.73, 0.78, 0.82),
-              "kn_zero": 1.0e5, "equilibration_steps": 200_000, "steps": 400_000},
+              "kn_zero": 1.0e5, "equilibration_steps": 2_000_000, "steps": 4_000_000},
     "smoke": {"shared": common.PARAMS["smoke"], "phi_zero": (0.70, 0.78),
               "kn_zero": 1.0e4, "equilibration_steps": 500, "steps": 1000},
 }

@@ -186,3 +186,14 @@ def test_bad_wall_layer_and_rng():
         draw_diameters(10, 42)
     with pytest.raises(ValueError, match=r"^dmin:"):
         draw_diameters(10, np.random.default_rng(0), 1.0, 0.5)
+
+
+def test_a_scene_above_jamming_is_refused_naming_its_field():
+    """Through a scene the packing's refusal is a SpecError on system.phi, before anything runs."""
+    from rheosim.simulation import Simulation
+    from rheosim.specs import SpecError
+
+    scene = {"system": {"n": 64, "phi": 0.88, "kT": 1.0, "Pe": 1.0}, "potentials": [{"kind": "harmonic"}],
+             "run": {"strain": 1.0}}
+    with pytest.raises(SpecError, match=r"^system\.phi: could not relax .* jam .* lower system\.phi, or pass a State"):
+        Simulation(scene)

@@ -294,7 +294,7 @@ def render(results, pair, wall, dense, scan_a, scan_b, first_bad, bis, logs, ada
         "Euler–Maruyama at a small dt for the explicit-dt and adaptive cases (the mean P, τ and, for harmonic "
         "contacts, the coordination number z within 3 combined standard errors; block averaging, see the user "
         "guide), the same deterministic trajectory at dt/4 to 10⁻³ d, or the exact solution to 5 %;")
-    add("* **clear-stop** — a `SpecError` (or the packing's `ValueError`) before anything ran, or a "
+    add("* **clear-stop** — a `SpecError` before anything ran (the packing's refusal included), or a "
         "`SimulationError` keeping a good last state, whose message names the cause and a remedy (each case "
         "lists the words it looks for in `rheosim.stability.cases()`);")
     add("* **silent-wrong** — it ran to the end without complaint but disagrees with the reference;")
