@@ -139,6 +139,8 @@ def results_dataset(sim) -> xr.Dataset:
         err = np.array([_estimate(col[np.isfinite(col)])[1] if np.isfinite(col).sum() > 32 else math.nan
                         for col in per_sample.T])
         Ly = sim.state.Ly
+        if sim.moving_walls and "wall_gap" in sim.samples and sim.samples["wall_gap"].values.size:
+            Ly = float(np.mean(sim.samples["wall_gap"].values[:, 0]))  # the bins follow the gap: its mean
         coords["y"] = ("y", (np.arange(nb) + 0.5) / nb * Ly - Ly / 2, {"long_name": "height from mid-plane", "units": "d"})
         data["u_x"] = (("phi", "Pe", "y"), ux[None, None, :], {"long_name": "mean velocity u_x(y)", "units": f"d/({TIME_UNITS})"})
         data["u_x_err"] = (("phi", "Pe", "y"), err[None, None, :], {"long_name": "standard error of u_x", "units": f"d/({TIME_UNITS})"})

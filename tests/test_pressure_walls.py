@@ -40,7 +40,8 @@ def _estimates(sim):
 def test_a_static_packing_under_the_walls_carries_the_imposed_stress():
     """Unsheared, athermal: the walls compress the loose start (phi 0.75) until the disks hold
     them; then the band's S_yy equals P (uniform stress, no body force) and so does the load."""
-    sim = Simulation(_spec(0.0))
+    sim = Simulation(_spec(0.0, observers=[{"kind": "stress", "every": 20}, {"kind": "wall_gap", "every": 20},
+                                           {"kind": "velocity_profile", "every": 20, "bins": 8}]))
     phi0 = sim.state.phi
     sim.run(steps=400_000, record=False)
     sim.run(steps=100_000)
@@ -51,6 +52,8 @@ def test_a_static_packing_under_the_walls_carries_the_imposed_stress():
     ds = results_dataset(sim)
     assert float(ds["phi_measured"].squeeze()) == pytest.approx(sim.state.phi, abs=2e-3)
     assert ds.attrs["imposed_pressure"] == P
+    # the velocity-profile bins follow the gap: their centres span the mean gap
+    assert float(ds.y.max() - ds.y.min()) == pytest.approx(gap.mean * 7 / 8, rel=1e-9)
 
 
 def test_sheared_at_imposed_pressure_agrees_with_fixed_walls_at_its_gap():
