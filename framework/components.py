@@ -203,6 +203,7 @@ class Observer(Component):
     particle_code: ClassVar[str] = ""
     finish_code: ClassVar[str] = ""
     time_average: ClassVar[bool] = False
+    units: ClassVar[dict[str, str]] = {}  # column -> units string of the Dataset (default "")
     every: int = Field(10, ge=1, description="sampling period [steps]")
 
     def values(self, ctx: Context) -> list[str]:

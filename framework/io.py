@@ -159,12 +159,14 @@ def results_dataset(sim) -> xr.Dataset:
             data.update(more_data)
             coords.update(more_coords)
             continue
+        units = getattr(type(obs), "units", {}) or {}
         for c, col in enumerate(smp.names):
             name = f"{obs.kind}_{col}"
             m, e, n_eff, method = _estimate(smp.values[:, c])
-            put(name, m, e, "", n_eff=n_eff, method=method, long_name=f"{obs.kind} observer: {col}")
+            put(name, m, e, units.get(col, ""), n_eff=n_eff, method=method, long_name=f"{obs.kind} observer: {col}")
             data[f"{name}_series"] = (("phi", "Pe", f"{obs.kind}_sample"), smp.values[None, None, :, c],
-                                      {"long_name": f"{obs.kind} observer: {col}, time series"})
+                                      {"long_name": f"{obs.kind} observer: {col}, time series",
+                                       "units": units.get(col, "")})
         coords[f"{obs.kind}_time"] = (f"{obs.kind}_sample", smp.steps * sim.dt, {"units": TIME_UNITS})
         if obs.kind == "wall_gap":  # walls that move in y: phi is an output
             phi_s = _phi_of_gap(sim, smp.values[:, 0])

@@ -52,6 +52,7 @@ def test_a_static_packing_under_the_walls_carries_the_imposed_stress():
     ds = results_dataset(sim)
     assert float(ds["phi_measured"].squeeze()) == pytest.approx(sim.state.phi, abs=2e-3)
     assert ds.attrs["imposed_pressure"] == P
+    assert ds["wall_gap_Ly"].attrs["units"] == "d" and ds["wall_gap_wall_load"].attrs["units"] == "E/d^2"
     # the velocity-profile bins follow the gap: their centres span the mean gap
     assert float(ds.y.max() - ds.y.min()) == pytest.approx(gap.mean * 7 / 8, rel=1e-9)
 

@@ -14,6 +14,7 @@ class WallGap(Observer):
     (the imposed P on average at steady state)."""
 
     kind: Literal["wall_gap"] = "wall_gap"
+    units = {"Ly": "d", "wall_load": "E/d^2"}
     particle_code = ""
     finish_code = """
 {buf}[{row}, 0] = gap0
