@@ -335,9 +335,10 @@ def _with_integrator(spec: dict, integrator: dict, every_factor: float) -> dict:
 
 
 def stat_case(case: Case, spec: dict, t_eq: float, t_run: float, state=None, with_z=False,
-              ref_factor: float = 4.0, sigmas: float = 3.0, reference: dict | None = None) -> Result:
+              ref_factor: float = 4.0, sigmas: float = 3.0, reference: dict | None = None,
+              ref_scene: tuple[str, dict] | None = None) -> Result:
     """Run ``spec`` and the same scene at dt / ref_factor (or with the ``reference`` integrator, an
-    explicit dt); compare the means of P, tau (and z)."""
+    explicit dt; or ``ref_scene`` = (label, another scene)); compare the means of P, tau (and z)."""
     res = Result(case.name, case.group, case.params, case.expected, UNCLEAR)
     sim = _try_build(case, res, spec, state)
     if sim is None:
@@ -350,7 +351,9 @@ def stat_case(case: Case, spec: dict, t_eq: float, t_run: float, state=None, wit
         return _judge_stop(case, res, err, sim)
     _cost(res, wall, steps, sim.state.n_mobile)
     _adaptive_stats(res, sim)
-    if reference is None:
+    if ref_scene is not None:
+        res.checks["reference"], ref_spec = ref_scene
+    elif reference is None:
         ref_spec = _with_dt_over(spec, ref_factor)
     else:
         ref_spec = _with_integrator(spec, reference, sim.dt / reference["dt"])
@@ -470,15 +473,22 @@ def _kn_over_p(case, kn, strain):
     return _phi(case, 0.8, kn, strain)
 
 
-def _kn_over_p_athermal(case, shear_rate, strain, kn=1e4, phi=0.8):
+def _kn_over_p_athermal(case, shear_rate, strain, kn=1e4, phi=0.8, rigid_ref=False):
     """Athermal harmonic disks (the rigid reference) sheared slowly: P ~ eta_f gamma_dot / J falls
     with the shear rate, so k_n/P reaches 10^6 at k_n = 10^4 (the time scales zeta/k_n and
-    1/gamma_dot then lie 10^5 apart: 10^6 steps per percent of strain)."""
+    1/gamma_dot then lie 10^5 apart: 10^6 steps per percent of strain). The reference is the
+    scene at dt/4, or with ``rigid_ref`` the rigid limit: k_n ten times stiffer (dt follows), whose
+    P and tau must agree once k_n/P >> 1 (a different trajectory: a statistical comparison)."""
     dt = 0.05 * 3 * math.pi / (1 - phi) / kn
     t_run = strain / shear_rate
     spec = scene([{"kind": "harmonic", "kn": kn}], n=64, phi=phi, shear_rate=shear_rate, noise=False,
                  every=_every(t_run, dt))
-    return stat_case(case, spec, t_eq=0.2 * t_run, t_run=t_run, with_z=True)
+    ref = None
+    if rigid_ref:
+        ref = (f"k_n = {10 * kn:.0e} (rigid limit)",
+               scene([{"kind": "harmonic", "kn": 10 * kn}], n=64, phi=phi, shear_rate=shear_rate, noise=False,
+                     every=_every(t_run, dt / 10)))
+    return stat_case(case, spec, t_eq=0.2 * t_run, t_run=t_run, with_z=not rigid_ref, ref_scene=ref)
 
 
 def _every(t_run, dt, samples=4000):
@@ -671,10 +681,12 @@ def cases(quick: bool = True) -> list[Case]:
                  f"k_n = {kn:.0e}, phi 0.8, Pe 1, N 64, strain {strain:g}",
                  STABLE, _kn_over_p, {"kn": kn, "strain": strain}, slow=slow))
     # the rigid limit: athermal, a slow shear (P ~ 1e-2 at gamma_dot = 1e-4: k_n/P ~ 1e6)
-    for gdot, strain in ((1e-2, 0.5), (1e-4, 0.02)):
+    for gdot, strain, rigid_ref in ((1e-2, 1.0, True), (1e-4, 0.02, False)):
+        against = "k_n = 1e5 (rigid limit)" if rigid_ref else "dt/4"
         add(Case(f"kn_over_P_athermal_shear_{gdot:.0e}", "stiffness",
-                 f"athermal harmonic k_n = 1e4, phi 0.8, shear rate {gdot:.0e}, N 64, strain {strain:g}",
-                 STABLE, _kn_over_p_athermal, {"shear_rate": gdot, "strain": strain}))
+                 f"athermal harmonic k_n = 1e4, phi 0.8, shear rate {gdot:.0e}, N 64, strain {strain:g}; "
+                 f"against {against}", STABLE, _kn_over_p_athermal,
+                 {"shear_rate": gdot, "strain": strain, "rigid_ref": rigid_ref}))
     # 2. area fraction
     for phi, kn, strain, n in ((0.5, 1e4, 2.0, 64), (0.7, 1e4, 2.0, 64), (0.83, 1e5, 0.5, 64),
                                (0.84, 1e5, 0.5, 100)):
