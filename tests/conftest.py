@@ -45,3 +45,51 @@ def make_scene():
 @pytest.fixture
 def make_snapshot():
     return snapshot
+
+
+# A zero-rest-length spring within a cut-off, as the source of a third-party potential plugin:
+# the generated loop imports its kernel by module and name, so the tests write it to a module.
+SPRING_PLUGIN = '''
+from typing import Literal
+
+from numba import njit
+from pydantic import Field
+
+from rheosim.components import Potential
+from rheosim.registry import register
+
+
+@njit
+def spring_force(r, dij, p):
+    """Repulsive magnitude -(k + c r^2) r for r < d_ij + cutoff: the pair force on i is
+    -(k + c r^2) (r_i - r_j), linear for c = 0. p = (k, c, cutoff)."""
+    if r < dij + p[2]:
+        return -(p[0] + p[1] * r * r) * r
+    return 0.0
+
+
+@register
+class CLASS_NAME(Potential):
+    """Zero-rest-length spring within a cut-off."""
+
+    kind: Literal["KIND"] = "KIND"
+    k: float = Field(1.0, gt=0)
+    c: float = Field(0.0, ge=0)
+    cutoff: float = Field(0.2, gt=0)
+    kernel = spring_force
+
+    def parameters(self, ctx):
+        return (float(self.k), float(self.c), float(self.cutoff))
+
+    def reach(self, ctx):
+        return float(self.cutoff)
+
+    def stiffness(self, ctx):
+        return float(self.k) + 3.0 * float(self.c) * float(self.cutoff) ** 2
+'''
+
+
+@pytest.fixture(scope="session")
+def spring_plugin():
+    """spring_plugin(kind, class_name): the source of the spring potential plugin under that name."""
+    return lambda kind, cls: SPRING_PLUGIN.replace("KIND", kind).replace("CLASS_NAME", cls)

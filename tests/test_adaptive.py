@@ -49,14 +49,6 @@ def quartic_force(r, dij, p):
     return 0.0
 
 
-@njit
-def spring_force(r, dij, p):
-    """Repulsive magnitude -(k + c r^2) r for r < d_ij + cutoff. p = (k, c, cutoff)."""
-    if r < dij + p[2]:
-        return -(p[0] + p[1] * r * r) * r
-    return 0.0
-
-
 @register
 class ToyAdQuartic(Potential):
     kind: Literal["toy_ad_quartic"] = "toy_ad_quartic"
@@ -73,33 +65,15 @@ class ToyAdQuartic(Potential):
 
     def stiffness(self, ctx):
         return 3.0 * float(self.k) * float(self.cutoff) ** 2
-
-
-@register
-class ToyAdSpring(Potential):
-    kind: Literal["toy_ad_spring"] = "toy_ad_spring"
-    k: float = Field(1.0, gt=0)
-    c: float = Field(0.0, ge=0)
-    cutoff: float = Field(0.2, gt=0)
-    kernel = spring_force
-
-    def parameters(self, ctx):
-        return (float(self.k), float(self.c), float(self.cutoff))
-
-    def reach(self, ctx):
-        return float(self.cutoff)
-
-    def stiffness(self, ctx):
-        return float(self.k) + 3.0 * float(self.c) * float(self.cutoff) ** 2
-'''
+'''  # the nonlinear spring is conftest's spring_plugin, appended by the fixture
 
 AD = "adaptive_heun"
 
 
 @pytest.fixture(scope="module")
-def toy(tmp_path_factory):
+def toy(tmp_path_factory, spring_plugin):
     path = tmp_path_factory.mktemp("toy_adaptive")
-    (path / "toy_rheosim_adaptive.py").write_text(TOY)
+    (path / "toy_rheosim_adaptive.py").write_text(TOY + spring_plugin("toy_ad_spring", "ToyAdSpring"))
     sys.path.insert(0, str(path))
     module = importlib.import_module("toy_rheosim_adaptive")
     yield module

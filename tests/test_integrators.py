@@ -25,45 +25,11 @@ from rheosim import registry
 from rheosim.simulation import Simulation, SimulationError
 from rheosim.specs import scene_model
 
-TOY = '''
-"""Zero-rest-length spring and a per-disk Brownian noise (test plugins)."""
+TOY_NOISE = '''
 from typing import Callable, ClassVar, Literal
 
-from numba import njit
-from pydantic import Field
-
-from rheosim.components import Potential
 from rheosim.plugins.noise.brownian import Brownian
 from rheosim.registry import register
-
-
-@njit
-def spring_force(r, dij, p):
-    """Repulsive magnitude -(k + c r^2) r for r < d_ij + cutoff: the pair force on i is
-    -(k + c r^2) (r_i - r_j), linear for c = 0. p = (k, c, cutoff)."""
-    if r < dij + p[2]:
-        return -(p[0] + p[1] * r * r) * r
-    return 0.0
-
-
-@register
-class ToySpring(Potential):
-    """Zero-rest-length spring within a cut-off."""
-
-    kind: Literal["toy_spring"] = "toy_spring"
-    k: float = Field(1.0, gt=0)
-    c: float = Field(0.0, ge=0)
-    cutoff: float = Field(0.2, gt=0)
-    kernel = spring_force
-
-    def parameters(self, ctx):
-        return (float(self.k), float(self.c), float(self.cutoff))
-
-    def reach(self, ctx):
-        return float(self.cutoff)
-
-    def stiffness(self, ctx):
-        return float(self.k) + 3.0 * float(self.c) * float(self.cutoff) ** 2
 
 
 @register
@@ -79,9 +45,11 @@ ZETA0 = 3 * math.pi  # drag of the tiny disks used here (phi ~ 0)
 
 
 @pytest.fixture(scope="module")
-def toy(tmp_path_factory):
+def toy(tmp_path_factory, spring_plugin):
     path = tmp_path_factory.mktemp("toy_integrators")
-    (path / "toy_rheosim_spring.py").write_text(TOY)
+    (path / "toy_rheosim_spring.py").write_text(
+        '"""Zero-rest-length spring and a per-disk Brownian noise (test plugins)."""\n'
+        + spring_plugin("toy_spring", "ToySpring") + TOY_NOISE)
     sys.path.insert(0, str(path))
     module = importlib.import_module("toy_rheosim_spring")
     yield module
