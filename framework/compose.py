@@ -347,8 +347,8 @@ else:
     return take, restore
 
 
-def _adaptive_chunk(*, chunk_args, rebuild, force_call, samp_set, n_obs, off_next, disp, corr, part_obs,
-                    pred_fixed, fast2, walls_code, box_code, finish_code, wrap, noisy, draw_into, gap_check,
+def _adaptive_chunk(*, chunk_args, rebuild, force_call, samp_set, n_obs, off_next, predictor, corr, part_obs,
+                    fast2, walls_code, box_code, finish_code, wrap, noisy, draw_into, gap_check,
                     walls, second_list, averaging) -> str:
     """run_chunk of an adaptive integrator (``Integrator.adaptive``): sub-steps within macro steps.
 
@@ -422,26 +422,7 @@ while True:  # one attempt per pass
         fresh = False
 {_indent(take, 1)}
 {_indent(off_next, 1)}
-    # predictor (Euler): r* = r + displacement, and its distance from the list's reference
-    maxp2 = 0.0
-    for i in range(n_mobile):
-        x = pos[i, 0]
-        y = pos[i, 1]
-        fx = force[i, 0]
-        fy = force[i, 1]
-        iz = iz_all[i]
-{_indent(disp, 2)}
-        pdisp[i, 0] = ddx
-        pdisp[i, 1] = ddy
-        ex = delta[i, 0] + ddx - gdot * ref_y[i] * dt
-        ey = delta[i, 1] + ddy
-        d2 = ex * ex + ey * ey
-        if d2 > maxp2 or d2 != d2:
-            maxp2 = d2
-        x, y = {wrap}(x + ddx, y + ddy, Lx, Ly, off_next)
-        pos2[i, 0] = x
-        pos2[i, 1] = y
-{_indent(pred_fixed, 1)}
+{_indent(predictor, 1)}
     covered = 2.0 * math.sqrt(maxp2) + r_list * (1.0 - sigma_min(strain + gdot * dt - strain_build)) < skin
     if not covered and not built:
         # the list cannot serve r*: rebuild it at r_n and attempt again, same h, same noise
@@ -1053,6 +1034,22 @@ elif off_next < -0.5 * Lx:
 """
     else:
         off_next = "off_next = off"
+    # the end of a fixed step, for each mobile disk once (ddx, ddy) is set: the blow-up bound, the
+    # particle observers, the list's displacement record, and the move (wrapped at t + dt)
+    move = f"""
+if not (abs(ddx - gdot * y * dt) < max_step and abs(ddy) < max_step):
+    status = 2
+    break
+{part_obs}
+delta[i, 0] += ddx - gdot * ref_y[i] * dt
+delta[i, 1] += ddy
+d2 = delta[i, 0] * delta[i, 0] + delta[i, 1] * delta[i, 1]
+if d2 > maxd2:
+    maxd2 = d2
+x, y = {wrap}(x + ddx, y + ddy, Lx, Ly, off_next)
+pos[i, 0] = x
+pos[i, 1] = y
+""".strip("\n")
     if not two_stage:
         # One force evaluation: forces at r_n, then each disk moves by the displacement. The
         # new positions belong to t + dt, so a disk crossing y = +-Ly/2 is wrapped with the
@@ -1075,18 +1072,7 @@ for i in range(n_mobile):
     fy = force[i, 1]
     iz = iz_all[i]
 {_indent(disp, 1)}
-    if not (abs(ddx - gdot * y * dt) < max_step and abs(ddy) < max_step):
-        status = 2
-        break
-{_indent(part_obs, 1)}
-    delta[i, 0] += ddx - gdot * ref_y[i] * dt
-    delta[i, 1] += ddy
-    d2 = delta[i, 0] * delta[i, 0] + delta[i, 1] * delta[i, 1]
-    if d2 > maxd2:
-        maxd2 = d2
-    x, y = {wrap}(x + ddx, y + ddy, Lx, Ly, off_next)
-    pos[i, 0] = x
-    pos[i, 1] = y
+{_indent(move, 1)}
 if status != 0:
     break
 """
@@ -1122,6 +1108,31 @@ for i in range(n_mobile, n):
     pos2[i, 0] = pos[i, 0]
     pos2[i, 1] = pos[i, 1]
 """
+        # the predictor (Euler) of both two-stage loops: r* = r + displacement into pos2 (wrapped
+        # at t + dt), the displacement into pdisp, and maxp2, r*'s largest squared distance from
+        # the list's reference (a NaN sticks: it fails the skin criterion)
+        predictor = f"""
+# predictor (Euler): r* = r + displacement, and its distance from the list's reference
+maxp2 = 0.0
+for i in range(n_mobile):
+    x = pos[i, 0]
+    y = pos[i, 1]
+    fx = force[i, 0]
+    fy = force[i, 1]
+    iz = iz_all[i]
+{_indent(disp, 1)}
+    pdisp[i, 0] = ddx
+    pdisp[i, 1] = ddy
+    ex = delta[i, 0] + ddx - gdot * ref_y[i] * dt
+    ey = delta[i, 1] + ddy
+    d2 = ex * ex + ey * ey
+    if d2 > maxp2 or d2 != d2:  # a NaN sticks: it fails the criterion below
+        maxp2 = d2
+    x, y = {wrap}(x + ddx, y + ddy, Lx, Ly, off_next)
+    pos2[i, 0] = x
+    pos2[i, 1] = y
+{pred_fixed.strip(chr(10))}
+""".strip("\n")
         pairs2 = "sel2, scratch2" if second_list else "sel, scratch"
         call_fast2 = ", ".join(["pos2", "diam", "owner", "nbr", "npairs", pairs2, "force2", "Lx",
                                 "Ly", "off_next", "reach"] + pot_args)
@@ -1149,26 +1160,7 @@ while True:
     if rmin < min_ratio:
         status = 3
         break
-    # predictor: r* = r + displacement, and its distance from the list's reference
-    maxp2 = 0.0
-    for i in range(n_mobile):
-        x = pos[i, 0]
-        y = pos[i, 1]
-        fx = force[i, 0]
-        fy = force[i, 1]
-        iz = iz_all[i]
-{_indent(disp, 2)}
-        pdisp[i, 0] = ddx
-        pdisp[i, 1] = ddy
-        ex = delta[i, 0] + ddx - gdot * ref_y[i] * dt
-        ey = delta[i, 1] + ddy
-        d2 = ex * ex + ey * ey
-        if d2 > maxp2 or d2 != d2:  # a NaN sticks: it fails the criterion below
-            maxp2 = d2
-        x, y = {wrap}(x + ddx, y + ddy, Lx, Ly, off_next)
-        pos2[i, 0] = x
-        pos2[i, 1] = y
-{_indent(pred_fixed, 1)}
+{_indent(predictor, 1)}
     if 2.0 * math.sqrt(maxp2) + r_list * (1.0 - sigma_min(strain + gdot * dt - strain_build)) < skin:
         break
     if built:
@@ -1194,18 +1186,7 @@ for i in range(n_mobile):
     fx2 = force2[i, 0]
     fy2 = force2[i, 1]
 {_indent(corr, 1)}
-    if not (abs(ddx - gdot * y * dt) < max_step and abs(ddy) < max_step):
-        status = 2
-        break
-{_indent(part_obs, 1)}
-    delta[i, 0] += ddx - gdot * ref_y[i] * dt
-    delta[i, 1] += ddy
-    d2 = delta[i, 0] * delta[i, 0] + delta[i, 1] * delta[i, 1]
-    if d2 > maxd2:
-        maxd2 = d2
-    x, y = {wrap}(x + ddx, y + ddy, Lx, Ly, off_next)
-    pos[i, 0] = x
-    pos[i, 1] = y
+{_indent(move, 1)}
 if status != 0:
     break
 """
@@ -1234,8 +1215,8 @@ if status != 0:
                          f"    rmin2 = res2[0]{m2}\nelse:\n    {fast2_avg}")
         chunk_src = _adaptive_chunk(
             chunk_args=chunk_args, rebuild=rebuild, force_call=force_call, samp_set=samp_set,
-            n_obs=len(observers), off_next=off_next, disp=disp, corr=corr, part_obs=part_obs,
-            pred_fixed=pred_fixed, fast2=fast2_avg, walls_code=walls_code,
+            n_obs=len(observers), off_next=off_next, predictor=predictor, corr=corr, part_obs=part_obs,
+            fast2=fast2_avg, walls_code=walls_code,
             box_code=box_code, finish_code=finish_code, wrap=wrap, noisy=noise is not None,
             draw_into=draw_into, gap_check=gap_check, walls=boundary.walls(), second_list=second_list,
             averaging=averaging)
