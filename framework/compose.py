@@ -347,7 +347,20 @@ else:
     return take, restore
 
 
-def _adaptive_chunk(*, chunk_args, rebuild, force_call, samp_set, n_obs, off_next, predictor, corr, part_obs,
+# the start of every run_chunk: the cell and the shear state, unpacked from box (see Simulation)
+_CHUNK_HEAD = """\
+    n = pos.shape[0]
+    Lx = box[0]
+    Ly = box[1]
+    off = box[2]
+    strain = box[3]
+    band_half = box[4]
+    inv_area = 1.0 / (Lx * 2.0 * band_half)
+    V = box[5]
+    strain_build = box[6]"""
+
+
+def _adaptive_chunk(*, chunk_args, rebuild, force_call, samp_set, n_obs, off_next, predictor, corrector, part_obs,
                     fast2, walls_code, box_code, finish_code, wrap, noisy, draw_into, gap_check,
                     walls, second_list, averaging) -> str:
     """run_chunk of an adaptive integrator (``Integrator.adaptive``): sub-steps within macro steps.
@@ -436,16 +449,7 @@ while True:  # one attempt per pass
 {_indent(fast2, 2)}
         err2 = 0.0
         for i in range(n_mobile):
-            x = pos[i, 0]
-            y = pos[i, 1]
-            fx = force[i, 0]
-            fy = force[i, 1]
-            iz = iz_all[i]
-            px = pdisp[i, 0]
-            py = pdisp[i, 1]
-            fx2 = force2[i, 0]
-            fy2 = force2[i, 1]
-{_indent(corr, 3)}
+{_indent(corrector, 3)}
             cdisp[i, 0] = ddx
             cdisp[i, 1] = ddy
             ex = ddx - px
@@ -550,15 +554,7 @@ done += 1
     return f"""
 @njit(cache=True)
 def run_chunk({chunk_args}):
-    n = pos.shape[0]
-    Lx = box[0]
-    Ly = box[1]
-    off = box[2]
-    strain = box[3]
-    band_half = box[4]
-    inv_area = 1.0 / (Lx * 2.0 * band_half)
-    V = box[5]
-    strain_build = box[6]
+{_CHUNK_HEAD}
     status = 0
     done = 0
     npairs = start[n]
@@ -1108,6 +1104,20 @@ for i in range(n_mobile, n):
     pos2[i, 0] = pos[i, 0]
     pos2[i, 1] = pos[i, 1]
 """
+        # the corrector of both two-stage loops, per mobile disk: the start-of-step state, the
+        # predictor's displacement and the forces at r*, then the integrator's corrector fragment
+        corrector = f"""
+x = pos[i, 0]
+y = pos[i, 1]
+fx = force[i, 0]
+fy = force[i, 1]
+iz = iz_all[i]
+px = pdisp[i, 0]
+py = pdisp[i, 1]
+fx2 = force2[i, 0]
+fy2 = force2[i, 1]
+{corr.strip(chr(10))}
+""".strip("\n")
         # the predictor (Euler) of both two-stage loops: r* = r + displacement into pos2 (wrapped
         # at t + dt), the displacement into pdisp, and maxp2, r*'s largest squared distance from
         # the list's reference (a NaN sticks: it fails the skin criterion)
@@ -1176,16 +1186,7 @@ if rmin2 < min_ratio:
     break
 maxd2 = 0.0
 for i in range(n_mobile):
-    x = pos[i, 0]
-    y = pos[i, 1]
-    fx = force[i, 0]
-    fy = force[i, 1]
-    iz = iz_all[i]
-    px = pdisp[i, 0]
-    py = pdisp[i, 1]
-    fx2 = force2[i, 0]
-    fy2 = force2[i, 1]
-{_indent(corr, 1)}
+{_indent(corrector, 1)}
 {_indent(move, 1)}
 if status != 0:
     break
@@ -1215,7 +1216,7 @@ if status != 0:
                          f"    rmin2 = res2[0]{m2}\nelse:\n    {fast2_avg}")
         chunk_src = _adaptive_chunk(
             chunk_args=chunk_args, rebuild=rebuild, force_call=force_call, samp_set=samp_set,
-            n_obs=len(observers), off_next=off_next, predictor=predictor, corr=corr, part_obs=part_obs,
+            n_obs=len(observers), off_next=off_next, predictor=predictor, corrector=corrector, part_obs=part_obs,
             fast2=fast2_avg, walls_code=walls_code,
             box_code=box_code, finish_code=finish_code, wrap=wrap, noisy=noise is not None,
             draw_into=draw_into, gap_check=gap_check, walls=boundary.walls(), second_list=second_list,
@@ -1224,15 +1225,7 @@ if status != 0:
         chunk_src = f"""
 @njit(cache=True)
 def run_chunk({chunk_args}):
-    n = pos.shape[0]
-    Lx = box[0]
-    Ly = box[1]
-    off = box[2]
-    strain = box[3]
-    band_half = box[4]
-    inv_area = 1.0 / (Lx * 2.0 * band_half)
-    V = box[5]
-    strain_build = box[6]{wall_init}
+{_CHUNK_HEAD}{wall_init}
     status = 0
     done = 0
     # per-pair scratch of the fast force path: owner (the i of each listed pair), the pairs in
