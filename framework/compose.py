@@ -360,7 +360,7 @@ _CHUNK_HEAD = """\
     strain_build = box[6]"""
 
 
-def _adaptive_chunk(*, chunk_args, rebuild, force_call, samp_set, n_obs, off_next, predictor, corrector, part_obs,
+def _adaptive_chunk(*, chunk_args, rebuild, force_call, samp_set, n_obs, off_next, predictor, corrector, move_tail,
                     fast2, walls_code, box_code, finish_code, wrap, noisy, draw_into, gap_check,
                     walls, second_list, averaging) -> str:
     """run_chunk of an adaptive integrator (``Integrator.adaptive``): sub-steps within macro steps.
@@ -494,15 +494,7 @@ while True:  # one attempt per pass
         iz = iz_all[i]
         ddx = cdisp[i, 0]
         ddy = cdisp[i, 1]
-{_indent(part_obs, 2)}
-        delta[i, 0] += ddx - gdot * ref_y[i] * dt
-        delta[i, 1] += ddy
-        d2 = delta[i, 0] * delta[i, 0] + delta[i, 1] * delta[i, 1]
-        if d2 > maxd2:
-            maxd2 = d2
-        x, y = {wrap}(x + ddx, y + ddy, Lx, Ly, off_next)
-        pos[i, 0] = x
-        pos[i, 1] = y
+{_indent(move_tail, 2)}
 {_indent(walls_code, 1)}
 {_indent(averaging["add"], 1)}
     strain += gdot * dt
@@ -1032,10 +1024,7 @@ elif off_next < -0.5 * Lx:
         off_next = "off_next = off"
     # the end of a fixed step, for each mobile disk once (ddx, ddy) is set: the blow-up bound, the
     # particle observers, the list's displacement record, and the move (wrapped at t + dt)
-    move = f"""
-if not (abs(ddx - gdot * y * dt) < max_step and abs(ddy) < max_step):
-    status = 2
-    break
+    move_tail = f"""
 {part_obs}
 delta[i, 0] += ddx - gdot * ref_y[i] * dt
 delta[i, 1] += ddy
@@ -1046,6 +1035,8 @@ x, y = {wrap}(x + ddx, y + ddy, Lx, Ly, off_next)
 pos[i, 0] = x
 pos[i, 1] = y
 """.strip("\n")
+    move = ("if not (abs(ddx - gdot * y * dt) < max_step and abs(ddy) < max_step):\n"
+            "    status = 2\n    break\n" + move_tail)
     if not two_stage:
         # One force evaluation: forces at r_n, then each disk moves by the displacement. The
         # new positions belong to t + dt, so a disk crossing y = +-Ly/2 is wrapped with the
@@ -1216,7 +1207,7 @@ if status != 0:
                          f"    rmin2 = res2[0]{m2}\nelse:\n    {fast2_avg}")
         chunk_src = _adaptive_chunk(
             chunk_args=chunk_args, rebuild=rebuild, force_call=force_call, samp_set=samp_set,
-            n_obs=len(observers), off_next=off_next, predictor=predictor, corrector=corrector, part_obs=part_obs,
+            n_obs=len(observers), off_next=off_next, predictor=predictor, corrector=corrector, move_tail=move_tail,
             fast2=fast2_avg, walls_code=walls_code,
             box_code=box_code, finish_code=finish_code, wrap=wrap, noisy=noise is not None,
             draw_into=draw_into, gap_check=gap_check, walls=boundary.walls(), second_list=second_list,

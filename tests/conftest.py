@@ -93,3 +93,33 @@ class CLASS_NAME(Potential):
 def spring_plugin():
     """spring_plugin(kind, class_name): the source of the spring potential plugin under that name."""
     return lambda kind, cls: SPRING_PLUGIN.replace("KIND", kind).replace("CLASS_NAME", cls)
+
+
+@pytest.fixture(scope="session")
+def sheared_pair():
+    """sheared_pair(k, c, gdot, zeta, T): the exact motion of two tiny disks joined by the spring
+    plugin (force -(k + c r^2) q on each, q = r_0 - r_1) under shear gamma_dot, for the
+    deterministic order tests. Returns (exact, separation): exact(q0) is q(T) from a tight ODE
+    solution of dq/dt = gamma_dot q_y e_x - (2/zeta)(k + c |q|^2) q; separation(sim) is the
+    simulated q, minimum image across the Lees-Edwards boundary."""
+    from scipy.integrate import solve_ivp
+
+    def make(k, c, gdot, zeta, T):
+        def rhs(t, q):
+            g = 2.0 * (k + c * (q[0] ** 2 + q[1] ** 2)) / zeta
+            return [gdot * q[1] - g * q[0], -g * q[1]]
+
+        def exact(q0):
+            return solve_ivp(rhs, (0.0, T), q0, method="DOP853", rtol=1e-13, atol=1e-15).y[:, -1]
+
+        def separation(sim):
+            (dx, dy), L, offset = sim.positions[0] - sim.positions[1], sim.state.Ly, sim.state.offset
+            if dy > L / 2:
+                dy, dx = dy - L, dx - offset
+            elif dy < -L / 2:
+                dy, dx = dy + L, dx + offset
+            return np.array([dx - sim.state.Lx * round(dx / sim.state.Lx), dy])
+
+        return exact, separation
+
+    return make

@@ -22,7 +22,6 @@ import sys
 import numpy as np
 import pytest
 from scipy import integrate, stats
-from scipy.integrate import solve_ivp
 
 from rheosim import registry
 from rheosim.simulation import Simulation, SimulationError
@@ -171,20 +170,6 @@ K_DET, C_DET, GDOT, T_DET, L_DET = 10.0, 40.0, 1.0, 1.0, 10.0
 ZETA0 = 3 * math.pi
 
 
-def _relative_ode(t, q):
-    g = 2.0 * (K_DET + C_DET * (q[0] ** 2 + q[1] ** 2)) / ZETA0
-    return [GDOT * q[1] - g * q[0], -g * q[1]]
-
-
-def _minimum_image(dq, offset, L):
-    dx, dy = dq
-    if dy > L / 2:
-        dy, dx = dy - L, dx - offset
-    elif dy < -L / 2:
-        dy, dx = dy + L, dx + offset
-    return np.array([dx - L * round(dx / L), dy])
-
-
 PAIRS = {"bulk": ([0.3, 0.2], [0.4, 0.5]), "crossing": ([1.0, L_DET / 2 - 0.12], [0.3, 0.4])}
 
 
@@ -196,20 +181,21 @@ def _spring_run(make_scene, make_snapshot, where, integrator):
                       shear_rate=GDOT, observers=[], integrator=integrator)
     sim = Simulation(spec, state=make_snapshot(pos0, np.full(2, 1e-8), L=L_DET))
     sim.run(steps=round(T_DET / integrator["dt"]))
-    return sim, _minimum_image(sim.positions[0] - sim.positions[1], sim.state.offset, L_DET)
+    return sim
 
 
 @pytest.mark.parametrize("where", sorted(PAIRS))
-def test_deterministic_error_decreases_with_the_tolerance(toy, make_scene, make_snapshot, where):
+def test_deterministic_error_decreases_with_the_tolerance(toy, make_scene, make_snapshot, where, sheared_pair):
     """No noise, shear through the Lees-Edwards boundary, macro step 0.01: the error at T against a
     tight ODE solution falls about tenfold per decade of tolerance (Heun steps sized so that the
     Euler estimate meets it: global error ~ tolerance), with more sub-steps each time."""
     q0 = np.array(PAIRS[where][1], float)
-    ref = solve_ivp(_relative_ode, (0.0, T_DET), q0, method="DOP853", rtol=1e-13, atol=1e-15).y[:, -1]
+    exact, separation = sheared_pair(K_DET, C_DET, GDOT, ZETA0, T_DET)
+    ref = exact(q0)
     errors, subs = [], []
     for tol in (1e-4, 1e-5, 1e-6, 1e-7):
-        sim, q = _spring_run(make_scene, make_snapshot, where, {"kind": AD, "dt": 0.01, "tolerance": tol})
-        errors.append(float(np.linalg.norm(q - ref)))
+        sim = _spring_run(make_scene, make_snapshot, where, {"kind": AD, "dt": 0.01, "tolerance": tol})
+        errors.append(float(np.linalg.norm(separation(sim) - ref)))
         subs.append(sim.integrator_stats["accepted"])
         assert sim.state.strain == pytest.approx(GDOT * sim.integrator_stats["time"], rel=1e-12)
     assert all(a < b for a, b in zip(subs, subs[1:])), subs
@@ -218,8 +204,8 @@ def test_deterministic_error_decreases_with_the_tolerance(toy, make_scene, make_
 
 
 def test_a_tolerance_that_never_binds_is_heun_bitwise(toy, make_scene, make_snapshot):
-    sim, _ = _spring_run(make_scene, make_snapshot, "crossing", {"kind": AD, "dt": 0.01, "tolerance": 1.0})
-    heun, _ = _spring_run(make_scene, make_snapshot, "crossing", {"kind": "heun", "dt": 0.01})
+    sim = _spring_run(make_scene, make_snapshot, "crossing", {"kind": AD, "dt": 0.01, "tolerance": 1.0})
+    heun = _spring_run(make_scene, make_snapshot, "crossing", {"kind": "heun", "dt": 0.01})
     st = sim.integrator_stats
     assert st["accepted"] == 100 and st["rejected"] == 0 and st["min_dt"] == st["max_dt"] == 0.01
     np.testing.assert_array_equal(sim.positions, heun.positions)

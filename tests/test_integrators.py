@@ -19,7 +19,6 @@ import sys
 
 import numpy as np
 import pytest
-from scipy.integrate import solve_ivp
 
 from rheosim import registry
 from rheosim.simulation import Simulation, SimulationError
@@ -161,21 +160,6 @@ def test_ou_stationary_variance_gives_each_schemes_weak_order(toy, make_scene, m
 K_DET, C_DET, GDOT, T_DET, L_DET = 10.0, 40.0, 1.0, 1.0, 10.0
 
 
-def _relative_ode(t, q):
-    """dq/dt for a pair under shear: gamma_dot q_y e_x - (2/zeta)(k + c |q|^2) q."""
-    g = 2.0 * (K_DET + C_DET * (q[0] ** 2 + q[1] ** 2)) / ZETA0
-    return [GDOT * q[1] - g * q[0], -g * q[1]]
-
-
-def _minimum_image(dq, offset, L):
-    dx, dy = dq
-    if dy > L / 2:
-        dy, dx = dy - L, dx - offset
-    elif dy < -L / 2:
-        dy, dx = dy + L, dx + offset
-    return np.array([dx - L * round(dx / L), dy])
-
-
 PAIRS = {  # centre, initial q = r_0 - r_1
     "bulk": ([0.3, 0.2], [0.4, 0.5]),
     "straddling": ([1.0, L_DET / 2], [0.3, 0.4]),           # symmetric about the boundary: nobody crosses
@@ -184,12 +168,14 @@ PAIRS = {  # centre, initial q = r_0 - r_1
 
 
 @pytest.mark.parametrize("where", sorted(PAIRS))
-def test_deterministic_trajectory_error_converges_at_each_schemes_order(toy, make_scene, make_snapshot, where):
+def test_deterministic_trajectory_error_converges_at_each_schemes_order(toy, make_scene, make_snapshot, where,
+                                                                       sheared_pair):
     """No noise, a nonlinear spring, shear gamma_dot = 1 through Lees-Edwards boundaries: the error
     of q(T) against a tight ODE solution falls as dt^2 for Heun and as dt for EM and LM (which
     without noise is EM, bitwise)."""
     centre, q0 = (np.array(v, float) for v in PAIRS[where])
-    ref = solve_ivp(_relative_ode, (0.0, T_DET), q0, method="DOP853", rtol=1e-13, atol=1e-15).y[:, -1]
+    exact, separation = sheared_pair(K_DET, C_DET, GDOT, ZETA0, T_DET)
+    ref = exact(q0)
     pos0 = np.array([centre + q0 / 2, centre - q0 / 2])
     pos0[:, 1] -= L_DET * (pos0[:, 1] >= L_DET / 2)  # into the cell (strain 0: no x shift)
     errors = {}
@@ -201,7 +187,7 @@ def test_deterministic_trajectory_error_converges_at_each_schemes_order(toy, mak
                               shear_rate=GDOT, observers=[], integrator={"kind": integ, "dt": T_DET / nsteps})
             sim = Simulation(spec, state=make_snapshot(pos0, np.full(2, 1e-8), L=L_DET))
             sim.run(steps=nsteps)
-            q = _minimum_image(sim.positions[0] - sim.positions[1], sim.state.offset, L_DET)
+            q = separation(sim)
             err.append(float(np.linalg.norm(q - ref)))
             finals[integ, nsteps] = sim.positions
         errors[integ] = np.array(err)

@@ -21,7 +21,7 @@ increments of one Wiener process whatever the rejections: no bias towards "easy"
 
 The schedule (see :class:`rheosim.components.Integrator`): ``dt`` is the macro step, the
 largest step and the clock. A sub-step never crosses a multiple of dt, so observers sample
-at t = step dt exactly (the start-of-step positions and forces, like every integrator),
+on that grid (at the macro step's start; a time-averaged one, the stress, over its sub-steps),
 ``run(steps=n)`` advances the time by n dt and chunks end on that grid: a run does not
 depend on its chunking, bitwise. The strain and the Lees-Edwards offset advance by
 gamma_dot h per accepted sub-step. The stack is empty at every multiple of dt; what persists
@@ -42,6 +42,8 @@ from pydantic import Field
 from rheosim.components import Integrator
 from rheosim.registry import register
 
+from .heun import Heun
+
 
 @register
 class AdaptiveHeun(Integrator):
@@ -56,16 +58,8 @@ class AdaptiveHeun(Integrator):
     factor_min: ClassVar[float] = 0.2
     factor_max: ClassVar[float] = 2.0
     error_exponent: ClassVar[float] = 0.5  # 1/2: the deterministic order of Euler's local error
-    displacement = """
-ddx = dt * (gdot * y + fx * iz)
-ddy = dt * (fy * iz)
-{noise}
-"""
-    corrector = """
-ddx = 0.5 * dt * ((gdot * y + fx * iz) + (gdot * (y + py) + fx2 * iz))
-ddy = 0.5 * dt * (fy * iz + fy2 * iz)
-{noise}
-"""
+    displacement = Heun.displacement  # the embedded pair: Euler predictor, Heun corrector
+    corrector = Heun.corrector
     dt: float | None = Field(
         None, gt=0,
         description="macro step [time]: the largest sub-step and the clock of the schedule (observers' every, "
