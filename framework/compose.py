@@ -347,6 +347,9 @@ else:
     return take, restore
 
 
+# the start of each mobile disk's update in the step loops: its position and the force on it
+_DISK_STATE = "x = pos[i, 0]\ny = pos[i, 1]\nfx = force[i, 0]\nfy = force[i, 1]\niz = iz_all[i]"
+
 # the start of every run_chunk: the cell and the shear state, unpacked from box (see Simulation)
 _CHUNK_HEAD = """\
     n = pos.shape[0]
@@ -487,11 +490,7 @@ while True:  # one attempt per pass
     # accepted: the disks move to r_heun
     maxd2 = 0.0
     for i in range(n_mobile):
-        x = pos[i, 0]
-        y = pos[i, 1]
-        fx = force[i, 0]
-        fy = force[i, 1]
-        iz = iz_all[i]
+{_indent(_DISK_STATE, 2)}
         ddx = cdisp[i, 0]
         ddy = cdisp[i, 1]
 {_indent(move_tail, 2)}
@@ -1053,11 +1052,7 @@ if rmin < min_ratio:
 {_indent(off_next, 0)}
 maxd2 = 0.0
 for i in range(n_mobile):
-    x = pos[i, 0]
-    y = pos[i, 1]
-    fx = force[i, 0]
-    fy = force[i, 1]
-    iz = iz_all[i]
+{_indent(_DISK_STATE, 1)}
 {_indent(disp, 1)}
 {_indent(move, 1)}
 if status != 0:
@@ -1098,11 +1093,7 @@ for i in range(n_mobile, n):
         # the corrector of both two-stage loops, per mobile disk: the start-of-step state, the
         # predictor's displacement and the forces at r*, then the integrator's corrector fragment
         corrector = f"""
-x = pos[i, 0]
-y = pos[i, 1]
-fx = force[i, 0]
-fy = force[i, 1]
-iz = iz_all[i]
+{_indent(_DISK_STATE, 0)}
 px = pdisp[i, 0]
 py = pdisp[i, 1]
 fx2 = force2[i, 0]
@@ -1116,11 +1107,7 @@ fy2 = force2[i, 1]
 # predictor (Euler): r* = r + displacement, and its distance from the list's reference
 maxp2 = 0.0
 for i in range(n_mobile):
-    x = pos[i, 0]
-    y = pos[i, 1]
-    fx = force[i, 0]
-    fy = force[i, 1]
-    iz = iz_all[i]
+{_indent(_DISK_STATE, 1)}
 {_indent(disp, 1)}
     pdisp[i, 0] = ddx
     pdisp[i, 1] = ddy
