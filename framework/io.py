@@ -44,11 +44,11 @@ ENERGY_NOTE = ("units: d = 1 (mean diameter), eta_f = 1; E is the energy unit in
 
 def _phi_of_gap(sim, gap: np.ndarray) -> np.ndarray:
     """The mobile disks' area fraction for wall gaps ``gap`` [d]: the free area between the wall
-    planes changes by Lx dLy from the start's."""
+    planes differs from the state's by Lx (gap - Ly)."""
     st = sim.state
     d = st.diameters[:st.n_mobile]
-    area0 = sim._area0 if sim._area0 is not None else st.Lx * sim._gap0
-    return float(np.sum(np.pi * d * d / 4.0)) / (area0 + st.Lx * (gap - sim._gap0))
+    area = st.area if st.area is not None else st.Lx * st.Ly
+    return float(np.sum(np.pi * d * d / 4.0)) / (area + st.Lx * (gap - st.Ly))
 
 
 def _estimate(series: np.ndarray) -> tuple[float, float, float, str]:

@@ -156,7 +156,6 @@ class Simulation:
                 raise SpecError(f"boundary.wall_drag = {zeta_wall:.3g} is too light for dt = {self.dt:.3g}: "
                                 f"dt k Lx / zeta_w = {ratio:.2g} > 1 (k = {k:.3g}, Lx = {st.Lx:.3g}); "
                                 f"raise it to at least {self.dt * k * st.Lx:.3g} or lower the time step")
-        self._gap0, self._area0 = st.Ly, st.area
         self._box = np.array([st.Lx, st.Ly, st.offset, st.strain,
                               spec.boundary.band_half_width(st.Ly), self.gamma_dot * st.Ly / 2, st.strain,
                               p_wall, zeta_wall])
@@ -452,9 +451,10 @@ class Simulation:
         self.state.offset = float(self._box[2])
         self.state.strain = float(self._box[3])
         if self.moving_walls:  # the gap, and the free area between the wall planes with it
-            self.state.Ly = float(self._box[1])
-            if self._area0 is not None:
-                self.state.area = self._area0 + self.state.Lx * (self.state.Ly - self._gap0)
+            gap = float(self._box[1])
+            if self.state.area is not None:
+                self.state.area += self.state.Lx * (gap - self.state.Ly)
+            self.state.Ly = gap
         if self.adaptive:
             self.state.integrator = {"dt_next": float(self._ad_f[0]), "time": float(self._ad_f[5]),
                                      "draws": int(self._ad_i[0]),
