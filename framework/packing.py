@@ -101,13 +101,30 @@ def _check_common(n, phi, seed, dmin, dmax, aspect, max_overlap):
     return n, phi, seed, dmin, dmax, aspect, max_overlap
 
 
-def draw_diameters(n: int, rng: np.random.Generator, dmin: float = 0.5, dmax: float = 1.5) -> np.ndarray:
-    """Draw n diameters uniformly in [dmin, dmax] (units of the mean diameter d)."""
+SIZE_SAMPLING = ("stratified", "independent")
+
+
+def draw_diameters(n: int, rng: np.random.Generator, dmin: float = 0.5, dmax: float = 1.5,
+                   sizes: str = "stratified") -> np.ndarray:
+    """Draw n diameters, each uniform in [dmin, dmax] (units of the mean diameter d).
+
+    ``"independent"``: n independent draws; the sample's mean diameter then scatters by
+    (dmax - dmin)/sqrt(12 n) around 1 (2 % at n = 200), and with it every stress in units of d.
+    ``"stratified"`` (default): one draw in each of n equal slices of [dmin, dmax], in random
+    order (Latin-hypercube sampling): each d_i is still uniform, but the sample's moments match the
+    distribution's to O(1/n) (mean within (dmax - dmin)/sqrt(12 n^3)), so seeds differ in their
+    arrangement and noise, not in their size distribution.
+    """
     n = _check_int("n", n, 0)
     if not isinstance(rng, np.random.Generator):
         raise ValueError(f"rng: must be a numpy.random.Generator, got {type(rng).__name__}")
     dmin, dmax = _check_sizes(dmin, dmax)
-    return rng.uniform(dmin, dmax, n)
+    if sizes == "independent":
+        return rng.uniform(dmin, dmax, n)
+    if sizes != "stratified":
+        raise ValueError(f"sizes: must be one of {SIZE_SAMPLING}, got {sizes!r}")
+    slot = rng.permutation(n) + rng.uniform(0.0, 1.0, n)
+    return dmin + (dmax - dmin) * slot / max(n, 1)
 
 
 # ----------------------------------------------------------------------------- kernels
@@ -159,10 +176,10 @@ def _freeze(pos, diam, wall, Lx, Ly, area, phi):
 
 
 def periodic_packing(n: int, phi: float, seed: int, dmin: float = 0.5, dmax: float = 1.5,
-                     aspect: float = 1.0, max_overlap: float = 0.01) -> Packing:
+                     aspect: float = 1.0, max_overlap: float = 0.01, sizes: str = "stratified") -> Packing:
     """Random packing of n polydisperse disks, periodic in x and y, at area fraction phi.
 
-    Diameters are uniform in [dmin, dmax] (units of d); the box, Ly = aspect * Lx, is sized from
+    Diameters are uniform in [dmin, dmax] (units of d; ``sizes`` as in draw_diameters); the box, Ly = aspect * Lx, is sized from
     the drawn diameters so that sum(pi d_i^2/4) / (Lx Ly) = phi (to rounding). Overlaps are relaxed
     until the largest (d_ij - r_ij)/d_ij < max_overlap. Raises ValueError on bad input, and for
     phi above jamming (~0.84-0.85) where max_overlap cannot be reached.
@@ -170,7 +187,7 @@ def periodic_packing(n: int, phi: float, seed: int, dmin: float = 0.5, dmax: flo
     n, phi, seed, dmin, dmax, aspect, max_overlap = _check_common(n, phi, seed, dmin, dmax, aspect,
                                                                   max_overlap)
     rng = np.random.default_rng(seed)
-    diam = draw_diameters(n, rng, dmin, dmax)
+    diam = draw_diameters(n, rng, dmin, dmax, sizes)
     area = float(np.sum(np.pi * diam * diam / 4.0)) / phi
     Lx = math.sqrt(area / aspect)
     Ly = aspect * Lx
@@ -262,8 +279,10 @@ def _walls(Lx, seed, dmin, dmax, wall_layer):
 
 
 def wall_packing(n: int, phi: float, seed: int, dmin: float = 0.5, dmax: float = 1.5,
-                 aspect: float = 1.0, max_overlap: float = 0.01, wall_layer: float = 1.5) -> Packing:
-    """Random packing of n mobile disks between two rough walls, periodic in x only.
+                 aspect: float = 1.0, max_overlap: float = 0.01, wall_layer: float = 1.5,
+                 sizes: str = "stratified") -> Packing:
+    """Random packing of n mobile disks between two rough walls, periodic in x only (the mobile
+    diameters drawn with ``sizes`` as in draw_diameters).
 
     Each wall is a row of glued disks of the same size law (uniform in [dmin, dmax], units of d)
     whose centres lie on the wall plane y = +Ly/2 or -Ly/2, with edge-to-edge gaps of at most
@@ -286,7 +305,7 @@ def wall_packing(n: int, phi: float, seed: int, dmin: float = 0.5, dmax: float =
     if wall_layer <= 0.0:
         raise ValueError(f"wall_layer: must be > 0, got {wall_layer}")
     rng = np.random.default_rng(seed)
-    diam = draw_diameters(n, rng, dmin, dmax)
+    diam = draw_diameters(n, rng, dmin, dmax, sizes)
     free = float(np.sum(np.pi * diam * diam / 4.0)) / phi
     # Lx solves aspect Lx^2 - inside(Lx) = free; inside changes only when a row gains or loses
     # a disk, so the iteration reaches an exact fixed point within a few steps.

@@ -68,6 +68,11 @@ class SystemSpec(_Frozen):
     d_max: float = Field(1.5, ge=D_MAX_RANGE[0], le=D_MAX_RANGE[1],
                          description="largest diameter [d, the mean diameter]",
                          json_schema_extra={"bounds_reason": _D_WHY})
+    sizes: Literal["stratified", "independent"] = Field(
+        "stratified",
+        description="how the n diameters are drawn: 'stratified', one in each of n equal slices of "
+        "[d_min, d_max] (the sample's mean diameter is 1 to O(1/n), so seeds differ only in arrangement "
+        "and noise), or 'independent' uniform draws (the mean scatters by 2 % at n = 200, and every stress with it)")
     aspect: float = Field(1.0, gt=0.05, le=20.0, description="cell height over width Ly/Lx [-]")
     drag: Literal["uniform", "per_size"] | float = Field(
         "uniform",

@@ -22,9 +22,9 @@ def initial_state(spec) -> State:
     try:
         if spec.boundary.walls():
             p = wall_packing(s.n, s.phi, s.seed, dmin=s.d_min, dmax=s.d_max, aspect=s.aspect,
-                             wall_layer=spec.boundary.wall_layer)
+                             wall_layer=spec.boundary.wall_layer, sizes=s.sizes)
         else:
-            p = periodic_packing(s.n, s.phi, s.seed, dmin=s.d_min, dmax=s.d_max, aspect=s.aspect)
+            p = periodic_packing(s.n, s.phi, s.seed, dmin=s.d_min, dmax=s.d_max, aspect=s.aspect, sizes=s.sizes)
     except ValueError as err:
         name, _, rest = str(err).partition(": ")
         if name in _PACKING_FIELDS:  # (the packing's own max_overlap is not a scene field)

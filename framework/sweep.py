@@ -96,9 +96,17 @@ class SweepSpec(_Frozen):
 
     @model_validator(mode="after")
     def _names(self):
+        from .store_template import BOOKKEEPING  # (imports this module)
+
         dims = [self.axis_name(p) for p in self.grid]
         if len(set(dims)) != len(dims) or "system" in dims:
             raise ValueError(f"grid: axis names {dims} collide (or use 'system'); rename them with names = {{path = name}}")
+        for path in self.grid:
+            dim = self.axis_name(path)
+            if dim in BOOKKEEPING or dim == "status":
+                raise ValueError(f"grid.{path}: its axis name {dim!r} is also a variable every sweep store keeps "
+                                 f"({BOOKKEEPING.get(dim, ('point status',))[0]}); name the axis otherwise, "
+                                 f"e.g. names = {{\"{path}\" = \"{dim}_axis\"}}")
         for path in self.names:
             if path not in self.grid:
                 raise ValueError(f"names.{path}: not a grid path")

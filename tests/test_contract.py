@@ -5,6 +5,7 @@ every caller and recorded, and the framework names no built-in component."""
 from __future__ import annotations
 
 import json
+import math
 import re
 import sys
 import textwrap
@@ -85,7 +86,7 @@ def test_a_compile_error_names_the_plugin_the_file_and_the_line(tmp_path, make_s
     try:
         import contract_bad_observer  # noqa: F401 (registers)
 
-        sim = rheosim.Simulation(make_scene([{"kind": "harmonic"}], n=4, observers=[{"kind": "contract_bad"}]))
+        sim = rheosim.Simulation(make_scene([{"kind": "harmonic"}], n=12, observers=[{"kind": "contract_bad"}]))
         with pytest.raises(CompileError) as info:
             sim.run(steps=2)
     finally:
@@ -147,8 +148,9 @@ def test_rheosim_run_honours_the_stiffness_rule_and_records_it(tmp_path):
     assert kn == pytest.approx(1000.0 * history[-1]["P"], rel=1e-12) and kn != 1000.0
     assert json.loads(ds.attrs["spec"])["potentials"][0]["kn"] == pytest.approx(kn, rel=1e-12)
     assert json.loads(ds.attrs["stiffness_rule"])["kn_over_P"] == 1000.0
-    # and the production's own pressure is within the calibration tolerance of k_n/1000
-    assert float(ds.P.values.ravel()[0]) == pytest.approx(kn / 1000.0, rel=0.5)
+    # and the production's own pressure agrees with the last calibration run's within their errors
+    p, p_err = float(ds.P.values.ravel()[0]), float(ds.P_err.values.ravel()[0])
+    assert abs(p - history[-1]["P"]) < 4.0 * math.hypot(p_err, history[-1]["P_err"]), (p, p_err, history[-1])
 
 
 BUILT_IN = ("harmonic", "generalized_entropic", "entropic_log", "brownian", "lees_edwards", "pressure_walls",

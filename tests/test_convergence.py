@@ -63,7 +63,7 @@ kind = "brownian"
 kind = "stress"
 every = 2
 [run]
-strain = 20.0
+strain = 120.0
 """)
     out = tmp_path / "c.zarr"
     res = CliRunner().invoke(app, ["converge", str(scene), "--out", str(out), "--integrators",
@@ -76,7 +76,7 @@ strain = 20.0
     assert an.tau_stat.dims[-1] == "fraction"
     # statistical error of a prefix falls with its length, and a shorter prefix costs less time
     st = an.P_stat.isel(system=0).values
-    ratio = st[..., 1] / st[..., -1]  # a quarter of the run against all of it: about 2
+    ratio = st[..., 1] / st[..., -1]  # a quarter of the run against all of it: about 2 (measured 1.9)
     assert np.isfinite(ratio).sum() >= 3 and 1.3 < np.nanmean(ratio) < 3.0
     w = an.wall_time_s.isel(system=0).values
     assert np.all(np.diff(w, axis=-1) > 0)

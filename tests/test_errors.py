@@ -130,6 +130,41 @@ def test_unconverged_blocking_is_flagged_and_mean_with_error_is_conservative():
     assert m.stderr >= b.stderr
 
 
+def _coverage(x: np.ndarray, **kw) -> float:
+    """rms reported stderr over the replica-to-replica scatter of the means (1 if honest)."""
+    e = np.array([block_average(row, **kw).stderr for row in x])
+    return float(np.sqrt(np.mean(e**2)) / x.mean(axis=1).std(ddof=1))
+
+
+def _ar1_rows(a: float, n: int, rows: int, seed: int) -> np.ndarray:
+    return np.array([ar1(a, n, seed + r) for r in range(rows)])
+
+
+def test_the_envelope_is_honest_on_short_series():
+    # n = 531, tau_int = 19.5: 14 effective samples, like a 2-strain stress series (issue 10).
+    # Jonsson's level alone reads the error bar 5 % low here (measured 0.948 over 500 series,
+    # +-0.03); the envelope over two coarser levels gives 1.06 (its maximum of noisy estimates is
+    # slightly conservative).
+    x = _ar1_rows(0.95, 531, 500, 70_000)
+    assert 0.97 < _coverage(x) < 1.12
+    assert _coverage(x, envelope_blocks=None) < 0.96
+
+
+def test_the_envelope_sees_a_slow_mode_that_the_decorrelation_test_misses():
+    # a fast AR(1) (tau 19.5) plus a slow one (tau 200, amplitude 0.3): in 531 samples the slow
+    # part is invisible to the test at >= 16 blocks; the coarser blocks of the envelope see it
+    fast = _ar1_rows(0.95, 531, 500, 80_000)
+    slow = _ar1_rows(0.995, 531, 500, 90_000)
+    x = fast + 0.3 * slow
+    assert _coverage(x) > 0.88  # measured 0.91 (+-0.03)
+    assert _coverage(x, envelope_blocks=None) < 0.83  # measured 0.79
+
+
+def test_envelope_blocks_is_checked():
+    with pytest.raises(ValueError, match="envelope_blocks"):
+        block_average(np.zeros(64), envelope_blocks=32)
+
+
 def test_mean_with_error_axis():
     rng = np.random.default_rng(3)
     x = rng.standard_normal((3, 2048, 2))

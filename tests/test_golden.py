@@ -5,7 +5,9 @@ recorded from the main before the composer was split into slots).
 
 Each case is a small scene (24 disks) run for a fixed number of steps in several chunks; its
 fingerprint is the SHA-256 of the final positions, of every observer's samples and of the
-Dataset's summary values. Record with ``RHEOSIM_RECORD_GOLDEN=1 python -m pytest
+Dataset's summary values (the means, and apart from them their error bars, which change when the
+estimator does: the blocking envelope of issue 10 was such a change). Cases pin
+``system.sizes = "independent"``, the size sampling they were recorded with. Record with ``RHEOSIM_RECORD_GOLDEN=1 python -m pytest
 tests/test_golden.py`` (only from a main whose results are the reference).
 """
 from __future__ import annotations
@@ -72,7 +74,7 @@ CHUNK = 70
 
 def scene(case: dict) -> dict:
     """The scene dict of a case."""
-    system = {"n": 24, "phi": case["phi"], "kT": 1.0, "seed": 11, "drag": case["drag"]}
+    system = {"n": 24, "phi": case["phi"], "kT": 1.0, "seed": 11, "drag": case["drag"], "sizes": "independent"}
     system["Pe"] = case["Pe"]
     d = {"system": system, "potentials": case["potentials"], "boundary": case["boundary"],
          "integrator": case["integrator"], "observers": case["observers"],
@@ -103,8 +105,10 @@ def fingerprint(case: dict) -> dict:
     ds = rheosim.results_dataset(sim)
     summary = sorted(v for v in ds.data_vars if ds[v].ndim <= 2 and "sample" not in ds[v].dims
                      and ds[v].dtype.kind == "f" and not v.endswith("_seconds") and v != "steps_per_second")
-    out["summary"] = _digest(*[ds[v].values for v in summary])
-    out["summary_names"] = ",".join(summary)
+    means = [v for v in summary if not v.endswith("_err")]
+    out["summary"] = _digest(*[ds[v].values for v in means])
+    out["summary_names"] = ",".join(means)
+    out["summary_errors"] = _digest(*[ds[v].values for v in summary if v.endswith("_err")])
     out["first_position"] = repr(float(sim.state.positions[0, 0]))
     return out
 

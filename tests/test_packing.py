@@ -92,6 +92,22 @@ def test_diameters_uniform():
     assert stats.kstest(e, "uniform", args=(0.8, 0.4)).pvalue > 1e-3
 
 
+def test_stratified_sizes_match_the_distribution_and_each_disk_is_still_uniform():
+    # one draw per slice of [0.5, 1.5]: the sample mean is 1 within (1/sqrt(12)) n^-3/2 (here
+    # 1e-4 at n = 200), against 0.02 for independent draws; each d_i is marginally uniform
+    n = 200
+    strat = np.array([draw_diameters(n, np.random.default_rng(s)) for s in range(400)])
+    indep = np.array([draw_diameters(n, np.random.default_rng(s), sizes="independent") for s in range(400)])
+    assert strat.mean(axis=1).std() < 3 * math.sqrt(1 / 12) * n**-1.5
+    assert indep.mean(axis=1).std() == pytest.approx(math.sqrt(1 / 12 / n), rel=0.1)
+    assert np.array_equal(np.floor((np.sort(strat[0]) - 0.5) * n), np.arange(n))  # one per slice
+    assert stats.kstest(strat[:, 0], "uniform", args=(0.5, 1.0)).pvalue > 1e-3  # disk 0 over seeds
+    # second moment too: <d^2> = 13/12 for uniform [0.5, 1.5]
+    assert np.abs((strat**2).mean(axis=1) - 13 / 12).max() < 1e-3
+    with pytest.raises(ValueError, match="sizes: must be one of"):
+        draw_diameters(10, np.random.default_rng(0), sizes="sorted")
+
+
 def test_jammed_phi_is_refused():
     with pytest.raises(ValueError, match=r"^phi: .*jam"):
         periodic_packing(100, 0.89, seed=1)

@@ -75,7 +75,7 @@ def _sweeps() -> dict[str, dict]:
                                                  "potentials": [{"kind": "harmonic", "kn": 1e4}]}},
                             "cold": {"set": {"system.kT": 0.5}, "remove": ["noise"]}},
                 "grid": {"system.Pe": {"logspace": [-2, 0], "num": 2}, "potentials.0.kn": [1e3, 1e4]},
-                "names": {"potentials.0.kn": "kn"}, "retry_failed": True}
+                "names": {"potentials.0.kn": "k_n"}, "retry_failed": True}
     return {"pe_scan": tomllib.loads((EXAMPLES / "pe_scan.toml").read_text()), "variants": variants}
 
 

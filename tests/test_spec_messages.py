@@ -156,8 +156,20 @@ def test_sweep_fields_are_strict_and_finite():
 def test_a_grid_path_through_a_value_is_refused_naming_the_axis():
     assert sweep_refusal(grid={"system.phi.x": [1, 2]}) == \
         "sweep point system=rigid__x=1: grid['system.phi.x']: system.phi is 0.7, not a table  [from base.system.phi]"
-    assert sweep_refusal(grid={"potentials.3.kn": [1, 2]}) == \
-        "sweep point system=rigid__kn=1: grid['potentials.3.kn']: no list element 3 in potentials  [from base.potentials]"
+    assert sweep_refusal(grid={"potentials.3.kn": [1, 2]}, names={"potentials.3.kn": "k_n"}) == \
+        "sweep point system=rigid__k_n=1: grid['potentials.3.kn']: no list element 3 in potentials  [from base.potentials]"
+
+
+def test_an_axis_named_like_a_store_variable_is_refused_with_a_rename():
+    # a sweep over potentials.0.kn is named kn by default, and every store keeps the stiffness
+    # each point used (after calibration) as the variable kn
+    msg = sweep_refusal(grid={"potentials.0.kn": [1e3, 1e4]})
+    assert "grid.potentials.0.kn: its axis name 'kn' is also a variable every sweep store keeps " \
+        "(contact stiffness used (after calibration, if any)); name the axis otherwise, " \
+        "e.g. names = {\"potentials.0.kn\" = \"kn_axis\"}" in msg, msg
+    assert "'status'" in sweep_refusal(grid={"system.phi": [0.7]}, names={"system.phi": "status"})
+    assert parse_sweep({**copy.deepcopy(SWEEP), "grid": {"potentials.0.kn": [1e3, 1e4]},
+                        "names": {"potentials.0.kn": "kn_axis"}}).axes()["kn_axis"] == [1e3, 1e4]
     assert sweep_refusal(base={**BASE, "run": {}}) == ("sweep point system=rigid__phi=0.7: invalid scene spec:\n"
                                                       "  give run.strain or run.steps  [from base.run.strain, base.run.steps]")
 

@@ -8,6 +8,8 @@ reported standard errors and their ratio (1 for honest error bars), the fraction
 mean lies beyond two reported errors of the ensemble mean (about 5 % expected), the drift of P
 between the two halves of the production, and the integrated autocorrelation time of P from the
 ensemble (pooled over seeds) against the one each run estimates for itself. About 10-30 s.
+Its numbers, before and after the blocking envelope and the stratified sizes, are in
+docs/accuracy.md ("Are the error bars honest?").
 """
 import sys
 

@@ -53,6 +53,10 @@ class MeanEstimate:
     method: str  # "blocking" or "autocorrelation", optionally with a ":flag" suffix
 
 
+# the error bar is the largest estimate over the chosen blocking level and this many coarser ones
+# (blocks up to 4 times as long), as long as they keep envelope_blocks blocks (see block_average)
+ENVELOPE_LEVELS = 2
+
 # chi^2 99 % quantiles for 1..64 degrees of freedom (scipy.stats.chi2.ppf(0.99, k))
 _CHI2_99 = np.array([
     6.634897, 9.210340, 11.344867, 13.276704, 15.086272, 16.811894, 18.475307, 20.090235,
@@ -103,7 +107,7 @@ def _finish(mean, var_mean, var, n, method) -> MeanEstimate:
     return MeanEstimate(float(mean), float(np.sqrt(var_mean)), float(tau), float(n_eff), int(n), method)
 
 
-def block_average(x, min_blocks: int = 16) -> MeanEstimate:
+def block_average(x, min_blocks: int = 16, envelope_blocks: int | None = 8) -> MeanEstimate:
     """Flyvbjerg-Petersen blocking with Jonsson's automatic choice of level.
 
     The series is repeatedly halved by averaging neighbouring pairs (an odd
@@ -128,6 +132,17 @@ def block_average(x, min_blocks: int = 16) -> MeanEstimate:
     ~ tau_int / b); ``n_k - 3`` makes it unbiased for uncorrelated blocks.
     ``tau_int = stderr^2 n / (2 s^2)``, ``s^2`` the sample variance (ddof=1).
 
+    The error bar is then the upper envelope of the plateau: the largest of these estimates over
+    the chosen level and the ``ENVELOPE_LEVELS`` = 2 coarser ones (blocks up to 4 times as long)
+    that still have ``envelope_blocks`` blocks (8 by default; None: the chosen level alone,
+    Jonsson's estimator as published). A stress series of
+    a dense suspension carries slow, intermittent excursions (several strain units) on top of
+    its fast decorrelation; the test at >= 16 blocks cannot see them, the coarser blocks can.
+    Over 64 seeds of sheared scenes this raised the error bars from 0.68-0.95 of the
+    seed-to-seed scatter to 0.79-1.06 (docs/accuracy.md, "Are the error bars honest?"); for an
+    AR(1) series it gives 1.03-1.10 of the exact error (the maximum of noisy estimates is
+    slightly conservative).
+
     Fewer than ``2 * min_blocks`` samples: ``stderr`` nan and method
     ``"blocking:too-few-samples"``.  If no level passes, or only the deepest
     one does (so the plateau cannot be confirmed), the deepest level's
@@ -136,6 +151,9 @@ def block_average(x, min_blocks: int = 16) -> MeanEstimate:
     """
     if min_blocks < 4:
         raise ValueError(f"min_blocks must be >= 4, got {min_blocks}")
+    floor = min_blocks if envelope_blocks is None else envelope_blocks
+    if not 4 <= floor <= min_blocks:
+        raise ValueError(f"envelope_blocks must lie in [4, min_blocks = {min_blocks}], got {envelope_blocks}")
     a = _as_series(x)
     deg = _degenerate(a, "blocking")
     if deg is not None:
@@ -147,7 +165,7 @@ def block_average(x, min_blocks: int = 16) -> MeanEstimate:
 
     y = a - mean
     s2, g, nk = [], [], []
-    while y.size >= min_blocks:
+    while y.size >= floor:
         m = y.size
         d = y - y.mean()
         s2.append(float(np.dot(d, d)) / m)
@@ -155,11 +173,13 @@ def block_average(x, min_blocks: int = 16) -> MeanEstimate:
         nk.append(m)
         m2 = m - (m % 2)
         y = 0.5 * (y[0:m2:2] + y[1:m2:2])
-    levels = len(s2)
     s2 = np.array(s2)
     g = np.array(g)
     nk = np.array(nk, dtype=np.float64)
-    used = nk * 2.0 ** np.arange(levels)  # original samples entering level k
+    used = nk * 2.0 ** np.arange(len(nk))  # original samples entering level k
+    var_levels = (s2 + 2.0 * g) / (nk - 3.0) * used / n  # Var(mean) read at each level
+    levels = int(np.count_nonzero(nk >= min_blocks))  # the levels the decorrelation test sees
+    s2, g, nk = s2[:levels], g[:levels], nk[:levels]
 
     with np.errstate(divide="ignore", invalid="ignore"):
         r = np.where(s2 > 0, g / s2 + (nk - 1) / nk**2, 0.0)
@@ -171,7 +191,7 @@ def block_average(x, min_blocks: int = 16) -> MeanEstimate:
     k = int(np.argmax(passed)) if passed.any() else levels - 1
     if not passed.any() or (k == levels - 1 and levels > 1):
         method = "blocking:unconverged"
-    var_mean = (s2[k] + 2.0 * g[k]) / (nk[k] - 3.0) * used[k] / n
+    var_mean = float(np.max(var_levels[k:k + ENVELOPE_LEVELS + 1]))
     return _finish(mean, var_mean, a.var(ddof=1), n, method)
 
 

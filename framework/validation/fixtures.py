@@ -15,9 +15,12 @@ from ..state import State
 # ----------------------------------------------------------------------------- scenes and states
 
 def scene(potentials, *, n=64, phi=0.8, kT=1.0, Pe=None, shear_rate=None, noise=True, integrator=None,
-          every=10, contacts=True, seed=3, **run):
-    """A scene dict of the TOML shape (stress and contacts observers sampled every ``every`` steps)."""
-    system = {"n": n, "phi": phi, "kT": kT, "seed": seed}
+          every=10, contacts=True, seed=3, sizes="independent", **run):
+    """A scene dict of the TOML shape (stress and contacts observers sampled every ``every`` steps).
+    ``sizes`` is "independent", the draws the recorded numbers of docs/stability.md were measured
+    with (with the stratified default the seed-3 compressed packing of 64 disks is another one,
+    which its 20 000 relaxation steps do not bring to a stable minimum)."""
+    system = {"n": n, "phi": phi, "kT": kT, "seed": seed, "sizes": sizes}
     if Pe is not None:
         system["Pe"] = Pe
     else:
