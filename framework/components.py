@@ -238,6 +238,15 @@ class Observer(Component):
     ``finish_code`` runs once per sample with the accumulators, ``inv_area``, ``n_mobile``,
     ``Lx, Ly``. Buffers start at zero.
 
+    ``kernels`` (default none): module-level ``@njit`` functions the fragments may call, by the
+    field names ``{name}`` given as keys (the loop imports each, as for a potential's kernel).
+    ``keeps_rows`` (default True): each sample is a row of the buffer, and the Simulation keeps the
+    rows as ``samples``. False: the loop counts no rows, so no sample is kept (memory does not grow
+    with the run); ``{row}`` stays 0 and ``{buf}`` is scratch, zero at each chunk's start. Such an
+    observer keeps its results in the float64 array its ``parameters`` returns (``{p}``): a
+    Simulation calls ``parameters`` once and passes that same array to every chunk, so state in it
+    survives chunking; ``dataset`` reads it back from ``sim.observer_params``.
+
     ``time_average`` (default False): the accumulators of a sample are those of the force the
     scheme applies over the step, not of the start of the step alone. With a two-stage integrator
     (Heun) that is the average of the two evaluations, (a(r_n) + a(r*))/2; with the adaptive one,
@@ -257,6 +266,8 @@ class Observer(Component):
     units: ClassVar[dict[str, str]] = {}  # column -> units string of the Dataset (default "")
     summary: ClassVar[bool] = True  # False: series only (no per-column means), e.g. a trajectory
     needs: ClassVar[tuple[str, ...]] = ()  # names the fragments read from the boundary (Boundary.provides)
+    kernels: ClassVar[dict] = {}  # field name -> module-level @njit function the fragments call
+    keeps_rows: ClassVar[bool] = True  # False: no sample rows kept; state lives in the parameters array
     every: int = Field(10, ge=1, description="sampling period [steps]")
 
     def values(self, ctx: Context) -> list[str]:
@@ -306,5 +317,6 @@ class Observer(Component):
         return data, coords
 
     def parameters(self, ctx: Context) -> tuple[float, ...]:
-        """Scalars the fragments read as ``{p}[k]``."""
+        """Scalars the fragments read as ``{p}[k]`` (a tuple; or a float64 array, which the same
+        Simulation passes to every chunk: see ``keeps_rows``)."""
         return ()

@@ -32,6 +32,7 @@ _BUILTIN_MODULES = (
     "rheosim.plugins.observers.contacts",
     "rheosim.plugins.observers.trajectory",
     "rheosim.plugins.observers.wall_gap",
+    "rheosim.plugins.observers.stress_correlation",
 )
 
 _registry: dict[str, dict[str, type]] = {kind: {} for kind in KINDS}

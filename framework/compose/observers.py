@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 
 from .names import check_fragment
 from .plan import label
-from .text import fill, indent
+from .text import fill, indent, kernel_ref
 
 
 @dataclass
@@ -43,6 +43,8 @@ def observer_code(plan) -> ObserverCode:
         out.acc_names.append(accs)
         fields = {f"acc{m}": a for m, a in enumerate(accs)}
         fields.update(buf=f"buf{k}", row=f"row{k}", p=f"Q{k}")
+        for name, func in obs.kernels.items():  # the observer's own compiled helpers
+            fields[name] = plan.imports.get(kernel_ref(func)) or plan.use(func, f"obs{k}_{name}")
         if obs.pair_code.strip():
             out.pair_blocks.append((k, _block(obs, "pair_code", fields, provided)))
         if obs.particle_code.strip():
@@ -79,6 +81,10 @@ def sampling(plan, obs: ObserverCode) -> None:
         obs.part_obs = "ux = gdot * y + fx * iz\nuy = fy * iz\n" + obs.part_obs
     obs.averaged = [k for k, o in enumerate(observers) if plan.two_stage and o.n_accumulators and o.time_average]
     all_accs = obs.all_accs
+
+    def count(k: int) -> str:  # the row count of a sample (none for an observer without rows)
+        return f"\n    rows[{k}] += 1" if observers[k].keeps_rows else ""
+
     finish, avg_zero, avg_add, avg_finish = [], [], [], []
     slot = 6
     for k, code in obs.finish_blocks:
@@ -86,7 +92,7 @@ def sampling(plan, obs: ObserverCode) -> None:
         if k in obs.averaged and not plan.adaptive:
             unpack = "".join(f"\n    {a} = 0.5 * (res[{1 + all_accs.index(a)}] + res2[{1 + all_accs.index(a)}])"
                              for a in accs)
-            finish.append(f"if samp{k}:{unpack}\n{indent(code, 1)}\n    rows[{k}] += 1")
+            finish.append(f"if samp{k}:{unpack}\n{indent(code, 1)}{count(k)}")
             continue
         if k in obs.averaged:
             slots = range(slot, slot + len(accs))
@@ -97,10 +103,10 @@ def sampling(plan, obs: ObserverCode) -> None:
                 f"\n    ad_f[{q}] += 0.5 * h * (res[{1 + all_accs.index(a)}] + res2[{1 + all_accs.index(a)}])"
                 for q, a in zip(slots, accs)))
             unpack = "".join(f"\n    {a} = ad_f[{q}] / dt_macro" for q, a in zip(slots, accs))
-            avg_finish.append(f"if samp{k}:{unpack}\n{indent(code, 1)}\n    rows[{k}] += 1")
+            avg_finish.append(f"if samp{k}:{unpack}\n{indent(code, 1)}{count(k)}")
             continue
         unpack = "".join(f"\n    {a} = res[{1 + all_accs.index(a)}]" for a in accs)
-        finish.append(f"if samp{k}:{unpack}\n{indent(code, 1)}\n    rows[{k}] += 1")
+        finish.append(f"if samp{k}:{unpack}\n{indent(code, 1)}{count(k)}")
     obs.finish_code = "\n".join(finish)
     obs.averaging = {"snapshot": [k for k in range(len(observers)) if k not in obs.averaged],
                      "zero": "\n".join(avg_zero), "add": "\n".join(avg_add), "finish": "\n".join(avg_finish)}
