@@ -19,7 +19,8 @@ eta_s/eta_f = 1 + eta/eta_f. The model has no hydrodynamic interactions beyond t
 drag, so it underestimates eta_s in the dilute regime (the paper's point in its Fig. 1).
 (a): the Brownian eta_s/eta_f(Pe) at each simulated phi, its plateaus as horizontal lines.
 (b): 1 + eta_H and 1 + eta_B per phi with the laws of Fig. 3 (eta_H ~ (phi_J - phi)^-2;
-eta_B from Eq. 4 with the straight-line eps_c(phi)).
+eta_B from Eq. 4 with the straight-line eps_c(phi)), and 1 + eta_B from Green-Kubo at Pe = 0
+(Fig. 3's second estimate, sweeps brownian_gk_<phi>).
 
 Data: the sweeps of Fig. 3 (brownian_pair + brownian_map), run here, or read from another
 recipe store of the same mode with ``--from fig3.zarr`` (nothing is run then). Modes: as Fig. 3.
@@ -41,7 +42,7 @@ MODES = {mode: {"shared": shared.PARAMS[mode]} for mode in ("full", "quick", "sm
 
 
 def sweeps(mode: str) -> dict:
-    return {**shared.brownian_pair(mode), **shared.brownian_map(mode)}
+    return {**shared.brownian_pair(mode), **shared.brownian_map(mode), **shared.brownian_gk(mode)}
 
 
 def read_csv(path) -> dict:
@@ -78,6 +79,11 @@ def analyse(inputs, mode: str, csv=None, source=None) -> xr.Dataset:
         "eta_s_B_law": (1.0 + laws.eta_B_eq4).assign_attrs(long_name="1 + eta_H((1 + eps_c(phi))^2 phi) (Eq. 4)"),
     })
     data = xr.merge([data, fits_dataset(fits)], combine_attrs="drop")
+    gk = figure_data.gk_grid(inputs)
+    if gk is not None:  # the Green-Kubo eta_B at Pe = 0 (Fig. 3's second estimate)
+        data = xr.merge([data, xr.Dataset({
+            "eta_s_B_gk": (1.0 + gk.eta_B_gk).assign_attrs(units="1", long_name="1 + eta_B/eta_f, Green-Kubo at Pe = 0"),
+            "eta_s_B_gk_err": gk.eta_B_gk_err.assign_attrs(units="1")})], join="outer", combine_attrs="drop")
     files = [csv] if isinstance(csv, str | Path) else list(csv or [])
     pts = [read_csv(f) for f in files]
     if pts:
@@ -99,8 +105,10 @@ def table(data: xr.Dataset) -> str:
     lines.append("Plateaus, eta_s/eta_f:")
     for phi in data.phi.values:
         d = data.sel(phi=phi)
+        gk = (f"   Green-Kubo (Pe = 0) {pm(float(d.eta_s_B_gk), float(d.eta_s_B_gk_err))}"
+              if "eta_s_B_gk" in data and np.isfinite(float(d.eta_s_B_gk)) else "")
         lines.append(f"  phi = {phi:<6g} low Pe {pm(float(d.eta_s_B), float(d.eta_s_B_err)):>16s}   "
-                     f"high Pe {pm(float(d.eta_s_H), float(d.eta_s_H_err))}")
+                     f"high Pe {pm(float(d.eta_s_H), float(d.eta_s_H_err))}{gk}")
     if "csv_x" in data:
         lines.append(f"Overlaid: {int(data.sizes['csv_point'])} points from {data.attrs.get('csv_files')}")
     lines.append(f"Data from: {data.attrs.get('source', 'run here')}. Paper: {shared.PAPER['eta_H']}")
@@ -124,6 +132,10 @@ def plot(data: xr.Dataset, png) -> None:
                            ("eta_s_H", dict(marker="^", color="tab:green", mfc="none"), "1 + η_H (high Pe)")):
         y, e = figure_style.positive(data[var], data[f"{var}_err"])
         ax2.errorbar(data.phi, y, e, ls="none", capsize=2, label=label, **st)
+    if "eta_s_B_gk" in data:
+        y, e = figure_style.positive(data.eta_s_B_gk, data.eta_s_B_gk_err)
+        ax2.errorbar(data.phi, y, e, ls="none", capsize=2, marker="D", mfc="none", color="tab:purple",
+                     label="1 + η_B (Green–Kubo, Pe = 0)")
     ax2.plot(data.phi_curve, figure_style.positive(data.eta_s_H_law), "k-", lw=1, label="fitted law, high Pe")
     ax2.plot(data.phi_curve, figure_style.positive(data.eta_s_B_law), "k-", lw=1, alpha=0.5, label="Eq. 4, low Pe")
     if "csv_x" in data:

@@ -37,6 +37,23 @@ def brownian_grid(inputs) -> xr.Dataset:
     return out
 
 
+GK = ("eta_gk", "G_inf", "t_gk", "P")
+
+
+def gk_grid(inputs) -> xr.Dataset | None:
+    """The Green-Kubo eta_B of the brownian_gk sweeps (one per phi) on phi: eta_B_gk, G_inf, t_gk,
+    P0 with their errors; None when the inputs hold none."""
+    keys = sorted(k for k in inputs.keys() if k.startswith("brownian_gk_"))
+    if not keys:
+        return None
+    parts = [pick(inputs.grid(k), GK).sel(system="brownian", drop=True).isel(Pe=0, drop=True) for k in keys]
+    out = xr.concat(parts, dim="phi").sortby("phi")
+    names = {"eta_gk": "eta_B_gk", "eta_gk_err": "eta_B_gk_err", "P": "P0_gk", "P_err": "P0_gk_err"}
+    out = out.rename({k: v for k, v in names.items() if k in out})
+    out.attrs = {}
+    return out
+
+
 def union(*parts: xr.Dataset) -> xr.Dataset:
     """Grids of different systems on the union of their coordinates (NaN where a system has no point)."""
     out = xr.concat(list(parts), dim="system", join="outer", combine_attrs="drop")

@@ -27,6 +27,7 @@ analogue_pair      analogue (eps_c = EPS_C_LONG) x PHI_PAIR    fig 2, 4, 5
 brownian_map       brownian x other phi x Pe                   fig 1, 2, 3, 6
 rigid              rigid x phi, at one shear rate              fig 4
 rigid_pressure     rigid x J, imposed P between walls          fig 4
+brownian_gk_<phi>  brownian at Pe = 0, Green-Kubo eta_B         fig 1, 3
 =================  =========================================  ===================
 
 A Pe scan is stored as two sweeps, ``<key>_lowpe`` (Pe <= 1) and ``<key>_highpe`` (Pe > 1),
@@ -35,8 +36,10 @@ intervals (see :func:`sheared_base`); :func:`grid` joins them along Pe.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
+import numpy as np
 from rheosim.sweep import parse_sweep
 
 EPS_C_LONG = 0.15    # d: the analogue of Figs. 2, 4, 5 (paper: results independent of eps_c > d/10)
@@ -74,6 +77,9 @@ class Params:
     stress_every_high: int = 20
     chunk: int = 50_000                 # steps per compiled call
     seed: int = 1
+    gk_phi: tuple[float, ...] = ()      # the Green-Kubo eta_B runs at Pe = 0 (brownian_gk)
+    gk_time: float = 1000.0             # their production [eta_f d^3/kT]
+    gk_equilibration: float = 50.0      # discarded before it [eta_f d^3/kT]
 
 
 def _half_decades(lo: int, hi: int) -> tuple[float, ...]:
@@ -95,7 +101,8 @@ PARAMS = {
                    stiffness={"kn_over_P": 1.0e4, "tolerance": 0.05, "max_iterations": 6,
                               "strain": 0.5, "equilibration_strain": 0.3},
                    j_pressure=(1e-4, 3e-4, 1e-3, 3e-3, 1e-2), pressure_settle_strain=5.0,
-                   stress_every=500, stress_every_high=50),
+                   stress_every=500, stress_every_high=50,
+                   gk_phi=(0.50, 0.60, 0.65, 0.70, 0.73, 0.76, 0.79, 0.82), gk_time=3000.0, gk_equilibration=200.0),
     # N = 100, Pe from 0.01 (the low-Pe plateau at phi = 0.73 lies below: not reached),
     # strain 1 after 0.3, a looser calibration: every figure in under 15 minutes on 2 cores
     "quick": Params(n=100, pe=_half_decades(-2, 2), phi_pair=(0.73, 0.82), phi_map=(0.60, 0.67),
@@ -104,14 +111,16 @@ PARAMS = {
                     stiffness={"kn_over_P": 1.0e4, "tolerance": 0.15, "max_iterations": 3,
                                "strain": 0.2, "equilibration_strain": 0.1},
                     j_pressure=(3e-4, 1e-3, 3e-3, 1e-2), pressure_settle_strain=1.0,
-                    stress_every=200, stress_every_high=20),
+                    stress_every=200, stress_every_high=20,
+                    gk_phi=(0.60, 0.67, 0.73, 0.82), gk_time=1000.0, gk_equilibration=50.0),
     # seconds: tiny N, two points per sweep, a few hundredths of strain (CI)
     "smoke": Params(n=32, pe=(0.3, 3.0), phi_pair=(0.73,), phi_map=(0.65,), phi_rigid=(0.74, 0.78),
                     rigid_pe=1.0, equilibration_strain=0.02, strain=0.1,
                     stiffness={"kn_over_P": 1.0e4, "tolerance": 0.5, "max_iterations": 2,
                                "strain": 0.05, "equilibration_strain": 0.02},
                     j_pressure=(3e-3, 1e-2), pressure_settle_strain=0.02,
-                    kn_start=1.0e5, stress_every=5, stress_every_high=5, chunk=20_000),
+                    kn_start=1.0e5, stress_every=5, stress_every_high=5, chunk=20_000,
+                    gk_phi=(0.73,), gk_time=1.0, gk_equilibration=0.2),
 }
 
 
@@ -221,6 +230,46 @@ def rigid_pressure(mode: str) -> dict:
     base["run"]["equilibration_strain"] = p.equilibration_strain + p.pressure_settle_strain
     return {"rigid_pressure": sweep("rigid_pressure", base, {"rigid_pressure": rigid(p)},
                                     {"system.phi": [PHI_PRESSURE_START], "system.Pe": list(p.j_pressure)})}
+
+
+# The Green-Kubo runs (Pe = 0) have no strain clock, so the [stiffness] rule cannot calibrate them:
+# k_n = 1e4 P0 from the zero-shear pressure P0 [kT/d^2] of N = 100 Brownian disks measured at
+# these phi (20 time units after 20, at k_n = 1e4 P0 itself), interpolated log-linearly in phi
+P_ZERO_SHEAR = {0.50: 1.66, 0.60: 3.4, 0.67: 5.8, 0.73: 9.4, 0.82: 45.0}
+GK_EVERY = 5  # steps between the correlator's samples (a contact relaxes in ~10 at dt = 0.05 zeta/k_n)
+
+
+def kn_zero_shear(phi: float) -> float:
+    """k_n = 1e4 P0(phi) [kT/d^2], two significant digits (P_ZERO_SHEAR)."""
+    xs = sorted(P_ZERO_SHEAR)
+    p0 = math.exp(float(np.interp(phi, xs, [math.log(P_ZERO_SHEAR[x]) for x in xs])))
+    return float(f"{1.0e4 * p0:.2g}")
+
+
+def gk_key(phi: float) -> str:
+    return f"brownian_gk_{round(phi * 100):d}"
+
+
+def brownian_gk(mode: str) -> dict:
+    """Green-Kubo eta_B at Pe = 0, one sweep per phi (its own k_n = kn_zero_shear(phi) and run
+    length in steps): Brownian harmonic disks in a Lees-Edwards box at rest, the stress_correlation
+    observer (and the stress, for P0). Sweep keys gk_key(phi)."""
+    p = PARAMS[mode]
+    out = {}
+    for phi in p.gk_phi:
+        kn = kn_zero_shear(phi)
+        dt = 0.05 * 3 * math.pi / ((1 - phi) * kn)  # the default dt_fraction of the drag at phi
+        base = {
+            "system": {"n": p.n, "phi": phi, "kT": 1.0, "Pe": 0.0, "seed": p.seed},
+            "potentials": [harmonic(kn)], "boundary": {"kind": "lees_edwards"},
+            "integrator": {"kind": "euler_maruyama", "dt_fraction": 0.05},
+            "observers": [{"kind": "stress_correlation", "every": GK_EVERY}, {"kind": "stress", "every": p.stress_every}],
+            "run": {"equilibration_steps": int(math.ceil(p.gk_equilibration / dt)),
+                    "steps": int(math.ceil(p.gk_time / dt)), "chunk": p.chunk},
+        }
+        out[gk_key(phi)] = sweep(gk_key(phi), base, {"brownian": brownian(p)},
+                                 {"system.phi": [phi], "system.Pe": [0.0]})
+    return out
 
 
 def mode_note(mode: str) -> str:

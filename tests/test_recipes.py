@@ -16,13 +16,15 @@ import pytest
 import xarray as xr
 from rheosim.analysis.fits import get_fit
 from rheosim.recipe_runner import RecipeError, available, output_paths, run_recipe
-from rheosim.recipes import fig1, fig4, figure_data, shared
+from rheosim.recipes import fig1, fig3, fig4, figure_data, shared
+from rheosim.recipes import shared as shared_mod
 
 RECIPES = ["fig1", "fig2", "fig3", "fig4", "fig5", "fig6"]
 DATA_VARS = {
-    "fig1": ["eta_s", "eta_s_err", "eta_s_B", "eta_s_H", "eta_s_H_law", "eta_s_B_law", "fit_value"],
+    "fig1": ["eta_s", "eta_s_err", "eta_s_B", "eta_s_H", "eta_s_H_law", "eta_s_B_law", "fit_value", "eta_s_B_gk"],
     "fig2": ["eta", "eta_err", "regime", "Pe_low_plateau_end", "Pe_high_plateau_start"],
-    "fig3": ["eta_B", "eta_B_err", "eta_H", "eta_H_err", "eps_c", "eta_H_law", "eta_B_eq4", "fit_value"],
+    "fig3": ["eta_B", "eta_B_err", "eta_H", "eta_H_err", "eps_c", "eta_H_law", "eta_B_eq4", "fit_value",
+             "eta_B_gk", "eta_B_gk_err", "eta_B_used", "eta_B_source", "eps_c_gk"],
     "fig4": ["mu", "mu_err", "J", "J_err", "mu_reduced", "mu_c_phi", "a_phi", "fit_value", "fit_error"],
     "fig5": ["P_reduced", "P_reduced_err", "P0_reduced", "P0_reduced_err", "P0_law"],
     "fig6": ["eta_sizes", "eta_sizes_err", "eps_c_visc", "eps_c_gh", "g", "cage_time", "msd"],
@@ -178,8 +180,9 @@ def test_figures_share_sweeps_in_one_store(smoke, tmp_path):
     root, reports = smoke
     shared = tmp_path / "figs.zarr"
     shutil.copytree(root / "fig2.zarr", shared)
-    rep = run_recipe("fig3", shared, "smoke", workers=1)          # fig 3 needs only sweeps fig 2 ran
-    assert rep.ran == 0 and rep.total == reports["fig3"].total
+    rep = run_recipe("fig3", shared, "smoke", workers=1)          # fig 2's sweeps, and its own Green-Kubo ones
+    n_gk = len(shared_mod.brownian_gk("smoke"))
+    assert n_gk == 1 and rep.ran == n_gk and rep.total == reports["fig3"].total
     assert output_paths("fig3", shared)[0].exists()             # figs_fig3.png
     xr.open_zarr(shared, group="figures/fig3", consolidated=False)
     xr.open_zarr(shared, group="figures/fig2", consolidated=False)
@@ -312,3 +315,41 @@ def test_plateau_laws_recover_phi_J_and_eps_c():
     assert np.nanmax(np.abs(eps - 0.05)) < 0.005 and np.isfinite(eps).sum() >= 3
     line = [f for f in fits if f.label.startswith("eps_c")][0]
     assert line.ok and abs(line.params["slope"]) < 0.05
+
+
+def test_green_kubo_estimate_fills_the_missing_plateau_and_its_stiffness_rule():
+    """Fig. 3's second eta_B: the Green-Kubo value where the sheared plateau is NaN, the plateau
+    elsewhere, eps_c_gk from Eq. 4 with the Green-Kubo values (exact for eta_B = eta_H((1.05)^2 phi));
+    the Pe = 0 runs' k_n = 1e4 P0 at the tabulated phi and log-linear between."""
+    phis = np.array([0.50, 0.55, 0.60, 0.65, 0.70])
+    pes = np.logspace(-3, 2, 11)
+    eta_H = 2.0 * (0.84 - phis) ** -2.0
+    eta_B = 2.0 * (0.84 - 1.05 ** 2 * phis) ** -2.0
+    step = 1.0 / (1.0 + (pes / 0.1) ** 2)
+    eta = eta_H[:, None] + (eta_B - eta_H)[:, None] * step[None, :]
+    ds = xr.Dataset({"eta": (("system", "phi", "Pe"), eta[None]), "eta_err": (("system", "phi", "Pe"), 0.002 * eta[None])},
+                    coords={"system": ["brownian"], "phi": phis, "Pe": pes})
+    ds["mu"] = ds.eta * 0 + 0.1
+    ds["mu_err"] = ds.mu * 0.01
+    ds["J"] = ds.mu / ds.eta
+    laws, fits = figure_data.plateau_laws(ds)
+    laws["eta_B"][-1] = np.nan                                   # the plateau out of reach at 0.70
+    gk = xr.Dataset({"eta_B_gk": ("phi", eta_B[2:]), "eta_B_gk_err": ("phi", 0.01 * eta_B[2:]),
+                     "t_gk": ("phi", np.ones(3))}, coords={"phi": phis[2:]})
+    data = fig3.with_green_kubo(laws, gk, fits)
+    assert list(data.eta_B_source.values) == ["sheared plateau"] * 4 + ["Green-Kubo"]
+    np.testing.assert_allclose(data.eta_B_used.values, np.r_[laws.eta_B.values[:4], eta_B[-1]])
+    assert np.isnan(data.eps_c_gk.values[:2]).all()
+    # the same inversion as the plateau's eps_c (NaN where (1 + eps_c)^2 phi leaves the fitted range)
+    np.testing.assert_allclose(data.eps_c_gk.values[2:4], laws.eps_c.values[2:4], rtol=5e-3, equal_nan=True)
+    assert abs(float(data.eps_c_gk.sel(phi=0.60)) - 0.05) < 0.005
+    assert "Green-Kubo eta_B" in fig3.table(data.assign_coords(Pe=pes))
+    p0 = shared_mod.P_ZERO_SHEAR
+    assert shared_mod.kn_zero_shear(0.60) == 1e4 * p0[0.60]
+    mid = shared_mod.kn_zero_shear(0.70)
+    assert mid == pytest.approx(1e4 * (p0[0.67] * p0[0.73]) ** 0.5, rel=0.01)   # geometric mean, 2 digits
+    sw = shared_mod.brownian_gk("quick")
+    assert sorted(sw) == ["brownian_gk_60", "brownian_gk_67", "brownian_gk_73", "brownian_gk_82"]
+    base = sw["brownian_gk_73"].base
+    assert base["system"]["Pe"] == 0.0 and base["potentials"][0]["kn"] == 1e4 * p0[0.73]
+    assert base["observers"][0]["kind"] == "stress_correlation"

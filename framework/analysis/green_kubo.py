@@ -95,8 +95,8 @@ def green_kubo(t, C, T: float, area: float, kT: float, noise_sigmas: float = 2.0
             f"tail {pref * tail:.4g} added")
     if t_eff > 0.1 * T and not warning:
         warning = f"the run is only {T / t_eff:.0f} times the integral's range: lengthen it"
-    if tail > stat and not warning:
-        warning = "the exponential tail beyond the cut-off exceeds the statistical error"
+    if tail > 2.0 * stat and not warning:
+        warning = "the exponential tail beyond the cut-off is over twice the statistical error: run longer"
     g_err = pref * math.sqrt(2.0) * noise[-1]
     return GreenKubo(eta=pref * total, eta_err=pref * err, stat_err=pref * stat, tail=pref * tail,
                      t_cut=float(t[b]), G_inf=pref * float(C[0]), G_inf_err=float(g_err),
