@@ -96,6 +96,14 @@ class Simulation:
                                                 spec.integrator, list(spec.observers),
                                                 gap_check=self.max_gap_closure is not None)
         self.compose_seconds = time.perf_counter() - t0
+        self._gpu = None
+        if spec.run.backend == "cuda":  # the same run_chunk contract, generated for the GPU
+            from .gpu.backend import GpuLoop, check_available, unsupported
+
+            why = unsupported(spec, self.max_gap_closure is not None)
+            if why:
+                raise SpecError(f'run.backend = "cuda": {why}')
+            check_available()
         # run-time arrays
         n = st.diameters.shape[0]
         self._iz = 1.0 / zeta_i
@@ -145,6 +153,8 @@ class Simulation:
                           for obs in spec.observers]
         # an integrator with state of its own between chunks (adaptive_heun: its controller and noise stack)
         self.loop_state = spec.integrator.loop_state(self)
+        if spec.run.backend == "cuda":
+            self._gpu = GpuLoop(self)
         self.precision = None  # a PrecisionOutcome after run_scene with a precision rule
 
     # ------------------------------------------------------------------ set-up helpers
@@ -250,7 +260,7 @@ class Simulation:
         values = self._chunk_values(nsteps, step0, record, bufs, rows)
         t0 = time.perf_counter()
         try:
-            out = self.composition.call(values)
+            out = (self._gpu or self.composition).call(values)
         except numba.core.errors.NumbaError as err:  # a plugin fragment that does not compile
             raise CompileError(describe_compile_error(err, self.composition)) from None
         self.last_chunk_seconds = time.perf_counter() - t0

@@ -125,6 +125,10 @@ class RunSpec(_Frozen):
     equilibration_strain: float = Field(0.0, ge=0, description="strain run and discarded first [-]")
     equilibration_steps: int = Field(0, ge=0, description="steps run and discarded first [-]")
     chunk: int = Field(10_000, ge=1, le=10_000_000, description="steps per compiled call [-]")
+    backend: Literal["cpu", "cuda"] = Field(
+        "cpu", description="where the chunk loop runs: 'cpu' (Numba), or 'cuda' (a GPU through numba-cuda, "
+        "pip install \"rheosim[cuda]\"; one-stage fixed-step integrators, lees_edwards, stress and contacts "
+        "observers; NUMBA_ENABLE_CUDASIM=1 runs it in the CUDA simulator)")
     skin: float = Field(0.3, gt=0, le=2.0, description="Verlet skin [d]")
     max_overlap: float = Field(
         0.3, gt=0, lt=1.0, description="stop when an overlap (d_ij - r)/d_ij exceeds this [-]"

@@ -1,0 +1,70 @@
+"""Run under NUMBA_ENABLE_CUDASIM=1 by tests/test_gpu.py: the CUDA backend against the CPU loop on
+tiny scenes; prints one JSON line of measured differences."""
+import json
+import sys
+
+import numpy as np
+
+import rheosim
+from rheosim.simulation import SimulationError
+
+
+def scene(backend, *, pots=None, integ="euler_maruyama", noise=True, n=12, steps=200, chunk=70, dt=None):
+    d = {"system": {"n": n, "phi": 0.7, "kT": 1.0, "Pe": 1.0, "seed": 3},
+         "potentials": pots or [{"kind": "harmonic", "kn": 1e3}], "integrator": {"kind": integ},
+         "observers": [{"kind": "stress", "every": 5}, {"kind": "contacts", "every": 7}],
+         "run": {"steps": steps, "chunk": chunk, "backend": backend}}
+    if dt is not None:
+        d["integrator"]["dt"] = dt
+        d["run"]["max_dt_stiffness"] = 2.0
+    if noise:
+        d["noise"] = {"kind": "brownian"}
+    return d
+
+
+def compare(steps, threads=None, **kw):
+    a = rheosim.Simulation(scene("cpu", steps=steps, **kw)).run(steps=steps)
+    b = rheosim.Simulation(scene("cuda", steps=steps, **kw))
+    if threads:
+        b._gpu.threads = threads
+    b.run(steps=steps)
+    scale = float(np.abs(a.state.positions).max())
+    out = {"pos": float(np.abs(a.state.positions - b.state.positions).max() / scale),
+           "offset": abs(float(a._box[2] - b._box[2])), "step": [a.state.step, b.state.step]}
+    for name in ("stress", "contacts"):
+        va, vb = a.samples[name].values, b.samples[name].values
+        out[name] = float(np.abs(va - vb).max() / np.abs(va).max()) if va.shape == vb.shape else -1.0
+        out[name + "_rows"] = [len(va), len(vb)]
+    return out, b
+
+
+def main():
+    res = {}
+    import time
+    t0 = time.perf_counter()
+    em_steps = int(sys.argv[1]) if len(sys.argv) > 1 else 1000
+    res["em"], em = compare(em_steps, chunk=em_steps // 3 + 1)
+    res["em_seconds"] = time.perf_counter() - t0
+    res["lm"], _ = compare(150, integ="leimkuhler_matthews")
+    res["entropic"], _ = compare(150, pots=[{"kind": "generalized_entropic", "kn": 1e3, "eps_c": 0.1}], noise=False)
+    runs = []
+    for threads in (3, 8):
+        sim = rheosim.Simulation(scene("cuda", steps=100))
+        sim._gpu.threads = threads
+        runs.append(sim.run(steps=100))
+    res["threads_equal"] = bool(np.array_equal(runs[0].state.positions, runs[1].state.positions)
+                                and np.array_equal(runs[0].samples["stress"].values, runs[1].samples["stress"].values))
+    stops = []
+    for backend in ("cpu", "cuda"):
+        sim = rheosim.Simulation(scene(backend, steps=50, dt=0.01, noise=False, pots=[{"kind": "harmonic", "kn": 6e3}]))
+        try:
+            sim.run(steps=50)
+            stops.append(None)
+        except SimulationError as err:
+            stops.append([err.step, str(err).split(":")[1].strip()[:40]])
+    res["blowup"] = stops
+    print(json.dumps(res))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
