@@ -1,7 +1,8 @@
 """The CUDA backend (run.backend = "cuda") against the CPU loop, in the CUDA simulator
 (NUMBA_ENABLE_CUDASIM=1, in a subprocess so that this process's Numba is untouched): the same
 scene on both gives the same positions, offset and samples to rounding (measured: bit for bit for
-harmonic contacts with Brownian noise, 1e-16 for the entropic analogue); the kernel's results do
+harmonic contacts with Brownian noise, 1e-16 for the entropic analogue), a plugin's potential
+whose kernel calls another njit function included; the kernel's results do
 not depend on its block size; a blow-up stops both at the same step with the same message; and a
 scene the backend cannot run is refused before anything runs, naming the field."""
 from __future__ import annotations
@@ -31,7 +32,7 @@ def measured():
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
-@pytest.mark.parametrize("case", ["em", "lm", "entropic"])
+@pytest.mark.parametrize("case", ["em", "lm", "entropic", "plugin"])
 def test_cpu_and_gpu_agree_step_by_step(measured, case):
     r = measured[case]
     assert r["step"][0] == r["step"][1]

@@ -102,50 +102,77 @@ class GpuLoop:
 
     def call(self, values: dict):
         """Run ``values['nsteps']`` steps on the device; same arguments and result as run_chunk."""
+        return self.call_many([values])[0]
+
+    def call_many(self, many: list[dict]) -> list[tuple[int, int]]:
+        """One launch for several systems of this scene (the same components and N; their own
+        state, seeds, shear rates, potentials' parameters), one block each: an ensemble. All run
+        the same steps (``nsteps``, ``step0``, ``record``); returns each one's (status, done)."""
         from numba import cuda
 
-        n, nsteps = self.n, int(values["nsteps"])  # 0 steps: compiles the kernel, changes nothing
-        nl = values["nl"]
-        ctl = np.array([[int(nl[0]), 0, 0, 0]], dtype=np.float64)
-        rows = np.asarray(values["rows"], dtype=np.int64)[None, :].copy()
-        bufs = [np.asarray(values[f"buf{k}"])[None] for k in range(len(self.spec.observers))]
+        n, S = self.n, len(many)
+        first = many[0]
+        nsteps = int(first["nsteps"])  # 0 steps: compiles the kernel, changes nothing
+        for v in many:
+            if (int(v["nsteps"]), int(v["step0"]), bool(v["record"])) != (nsteps, int(first["step0"]), bool(first["record"])):
+                raise ValueError("an ensemble's systems run the same steps: nsteps, step0 and record must agree")
+            if v["pos"].shape != first["pos"].shape:
+                raise ValueError(f"an ensemble's systems have the same N: {v['pos'].shape[0]} != {first['pos'].shape[0]}")
+            if (v["max_step"], v["min_ratio"]) != (first["max_step"], first["min_ratio"]):
+                raise ValueError("an ensemble's systems share run.max_step and run.max_overlap")
+        if self._nbr.shape[0] != S:  # (another ensemble size: the lists are rebuilt)
+            self._nbr = cuda.device_array((S, n, self.maxnb), dtype=np.int32)
+            self._nnb = cuda.device_array((S, n), dtype=np.int32)
+            for v in many:
+                v["nl"][0] = 1
         d = cuda.to_device
-        row = lambda a: np.asarray(a, dtype=np.float64)[None]  # noqa: E731
-        pos = d(np.asarray(values["pos"])[None])
-        box = d(np.asarray(values["box"])[None])
-        delta = d(np.asarray(values["delta"])[None])
-        ref_y = d(np.asarray(values["ref_y"])[None])
-        dbufs = [d(b) for b in bufs]
-        dctl, drows = d(ctl), d(rows)
-        args = [nsteps, int(values["step0"]), bool(values["record"]), pos, d(row(values["diam"])),
-                d(row(values["iz_all"])), d(row(values["sz"])), box, cuda.device_array((1, n, 2)), self._nbr,
-                self._nnb, delta, ref_y, dctl, cuda.device_array((1, self.threads, 4)),
-                d(np.asarray(values["every"], dtype=np.int64)), drows,
-                d(np.array([values["gdot"]], float)), d(np.array([values["dt"]], float)),
-                d(np.array([values["skin"]], float)), d(np.array([values["r_list"]], float)),
-                d(np.array([values["reach"]], float)), float(values["max_step"]), float(values["min_ratio"]),
-                d(np.array([values["noise_key"]], np.uint64)), d(np.array([values["noise_amp"]], float))]
-        args += [d(np.asarray(values[f"P{k}"], dtype=np.float64).reshape(1, -1)) for k in range(len(self.spec.potentials))]
-        args += dbufs
-        qs = [d(np.asarray(values[f"Q{k}"], dtype=np.float64).reshape(1, -1) if np.size(values[f"Q{k}"])
-                else np.zeros((1, 1))) for k in range(len(self.spec.observers))]
+
+        def stack(name, dtype=np.float64):
+            return d(np.stack([np.asarray(v[name], dtype=dtype) for v in many]))
+
+        def scalars(name, dtype=np.float64):
+            return d(np.array([v[name] for v in many], dtype=dtype))
+
+        n_obs = len(self.spec.observers)
+        ctl = d(np.array([[int(v["nl"][0]), 0, 0, 0] for v in many], dtype=np.float64))
+        rows = d(np.stack([np.asarray(v["rows"], dtype=np.int64) for v in many]))
+        pos, box, delta, ref_y = stack("pos"), stack("box"), stack("delta"), stack("ref_y")
+        bufs = [stack(f"buf{k}") for k in range(n_obs)]
+        args = [nsteps, int(first["step0"]), bool(first["record"]), pos, stack("diam"), stack("iz_all"), stack("sz"),
+                box, cuda.device_array((S, n, 2)), self._nbr, self._nnb, delta, ref_y, ctl,
+                cuda.device_array((S, self.threads, 4)), d(np.asarray(first["every"], dtype=np.int64)), rows,
+                scalars("gdot"), scalars("dt"), scalars("skin"), scalars("r_list"), scalars("reach"),
+                float(first["max_step"]), float(first["min_ratio"]), scalars("noise_key", np.uint64),
+                scalars("noise_amp")]
+        args += [d(np.stack([np.asarray(v[f"P{k}"], dtype=np.float64).ravel() for v in many]))
+                 for k in range(len(self.spec.potentials))]
+        args += bufs
+        args += [d(np.stack([np.asarray(v[f"Q{k}"], dtype=np.float64).ravel() if np.size(v[f"Q{k}"]) else np.zeros(1)
+                             for v in many])) for k in range(n_obs)]
         with warnings.catch_warnings():
             # the simulator runs the uint64 arithmetic of the counter-based noise in numpy scalars
             warnings.filterwarnings("ignore", "overflow encountered", RuntimeWarning)
-            self.kernel[1, self.threads](*args, *qs)
-        ctl = dctl.copy_to_host()
-        values["pos"][:] = pos.copy_to_host()[0]
-        values["box"][:] = box.copy_to_host()[0]
-        values["delta"][:] = delta.copy_to_host()[0]
-        values["ref_y"][:] = ref_y.copy_to_host()[0]
-        for k, b in enumerate(dbufs):
-            values[f"buf{k}"][:] = b.copy_to_host()[0]
-        values["rows"][:] = drows.copy_to_host()[0]
-        status, done = int(ctl[0, 1]), int(ctl[0, 2])
-        nl[0] = int(ctl[0, 0])
-        if status == 1:  # a disk has more neighbours than the list holds: a larger list, rebuilt next chunk
-            need = int(ctl[0, 3])
-            self.maxnb = int(need * 1.25) + 8
-            self._nbr = cuda.device_array((1, n, self.maxnb), dtype=np.int32)
-            nl[1] = need * n
-        return status, done
+            self.kernel[S, self.threads](*args)
+        out_ctl = ctl.copy_to_host()
+        host = {"pos": pos.copy_to_host(), "box": box.copy_to_host(), "delta": delta.copy_to_host(),
+                "ref_y": ref_y.copy_to_host(), "rows": rows.copy_to_host()}
+        host_bufs = [b.copy_to_host() for b in bufs]
+        results = []
+        grow = 0
+        for q, v in enumerate(many):
+            for name, arr in host.items():
+                v[name][:] = arr[q]
+            for k, b in enumerate(host_bufs):
+                v[f"buf{k}"][:] = b[q]
+            status, done = int(out_ctl[q, 1]), int(out_ctl[q, 2])
+            v["nl"][0] = int(out_ctl[q, 0])
+            if status == 1:  # a disk has more neighbours than the list holds: a larger list, rebuilt next chunk
+                grow = max(grow, int(out_ctl[q, 3]))
+                v["nl"][1] = int(out_ctl[q, 3]) * n
+            results.append((status, done))
+        if grow:  # a new list for every system: each rebuilds it at its next step
+            self.maxnb = int(grow * 1.25) + 8
+            self._nbr = cuda.device_array((S, n, self.maxnb), dtype=np.int32)
+            for v in many:
+                v["nl"][0] = 1
+        return results

@@ -3,10 +3,48 @@ tiny scenes; prints one JSON line of measured differences."""
 import json
 import sys
 
+import math
+from typing import Literal
+
 import numpy as np
+from numba import njit
 
 import rheosim
+from rheosim.components import Potential
+from rheosim.registry import register
 from rheosim.simulation import SimulationError
+
+
+@njit
+def _three_halves(h):
+    return h * math.sqrt(h)
+
+
+@njit
+def hertz_force(r, dij, p):
+    """A plugin's kernel that calls another njit function: both are compiled for the device."""
+    overlap = dij - r
+    if overlap > 0.0:
+        return p[0] * _three_halves(overlap)
+    return 0.0
+
+
+@register
+class GpuHertz(Potential):
+    """Hertzian contact, registered in-process (as a plugin would be)."""
+
+    kind: Literal["gpu_hertz"] = "gpu_hertz"
+    kn: float = 1e3
+    kernel = hertz_force
+
+    def parameters(self, ctx):
+        return (float(self.kn),)
+
+    def reach(self, ctx):
+        return 0.0
+
+    def stiffness(self, ctx):
+        return float(self.kn)
 
 
 def scene(backend, *, pots=None, integ="euler_maruyama", noise=True, n=12, steps=200, chunk=70, dt=None):
@@ -47,6 +85,7 @@ def main():
     res["em_seconds"] = time.perf_counter() - t0
     res["lm"], _ = compare(150, integ="leimkuhler_matthews")
     res["entropic"], _ = compare(150, pots=[{"kind": "generalized_entropic", "kn": 1e3, "eps_c": 0.1}], noise=False)
+    res["plugin"], _ = compare(150, pots=[{"kind": "gpu_hertz", "kn": 1e3}, {"kind": "harmonic", "kn": 1e2}])
     runs = []
     for threads in (3, 8):
         sim = rheosim.Simulation(scene("cuda", steps=100))
