@@ -240,8 +240,18 @@ class Simulation:
         return self
 
     def _run_chunk(self, nsteps: int, record: bool) -> int:
+        chunk = self._chunk_begin(nsteps, record)
+        t0 = time.perf_counter()
+        try:
+            out = (self._gpu or self.composition).call(chunk["values"])
+        except numba.core.errors.NumbaError as err:  # a plugin fragment that does not compile
+            raise CompileError(describe_compile_error(err, self.composition)) from None
+        self.last_chunk_seconds = time.perf_counter() - t0
+        return self._chunk_end(chunk, out)
+
+    def _chunk_begin(self, nsteps: int, record: bool) -> dict:
+        """The arguments of one chunk (``values``) with its sample buffers and the last good state."""
         st = self.state
-        spec = self.spec
         step0 = st.step
         # an adaptive run resumed inside a macro step (after a list overflow) sampled it already,
         # except for the time-averaged observers, which write its sample at its end
@@ -258,12 +268,15 @@ class Simulation:
                 self._nl.copy())
         good_loop = self.loop_state.snapshot() if self.loop_state is not None else None
         values = self._chunk_values(nsteps, step0, record, bufs, rows)
-        t0 = time.perf_counter()
-        try:
-            out = (self._gpu or self.composition).call(values)
-        except numba.core.errors.NumbaError as err:  # a plugin fragment that does not compile
-            raise CompileError(describe_compile_error(err, self.composition)) from None
-        self.last_chunk_seconds = time.perf_counter() - t0
+        return {"step0": step0, "record": record, "resumed": resumed, "bufs": bufs, "rows": rows, "good": good,
+                "good_loop": good_loop, "values": values}
+
+    def _chunk_end(self, chunk: dict, out) -> int:
+        """Book a chunk's result: samples, step count, state; a stop restores the last good state
+        and raises SimulationError; returns the steps done."""
+        st, spec = self.state, self.spec
+        step0, record, resumed, bufs, rows = (chunk[k] for k in ("step0", "record", "resumed", "bufs", "rows"))
+        good, good_loop = chunk["good"], chunk["good_loop"]
         status, done = out[0], out[1]
         if self.loop_state is not None:
             self.loop_state.returned(out[2:])

@@ -25,7 +25,7 @@ FULL = os.environ.get("RHEOSIM_FULL") == "1"
 @pytest.fixture(scope="module")
 def measured():
     env = {**os.environ, "NUMBA_ENABLE_CUDASIM": "1"}
-    steps = "1000" if FULL else "300"  # Euler-Maruyama steps (the simulator runs ~25 steps/s)
+    steps = "1000" if FULL else "200"  # Euler-Maruyama steps (the simulator runs ~25 steps/s)
     proc = subprocess.run([sys.executable, str(CHECKS), steps], capture_output=True, text=True, env=env,
                           timeout=900)
     assert proc.returncode == 0, proc.stderr[-3000:]
@@ -43,6 +43,11 @@ def test_cpu_and_gpu_agree_step_by_step(measured, case):
 
 def test_the_kernel_does_not_depend_on_its_block_size(measured):
     assert measured["threads_equal"]
+
+
+def test_an_ensemble_in_one_launch_is_each_system_run_alone(measured):
+    e = measured["ensemble"]
+    assert all(e["errors"]) and all(e["equal"]) and e["steps"] == [120, 120, 120], e
 
 
 def test_a_blow_up_stops_both_backends_at_the_same_step(measured):

@@ -26,6 +26,7 @@ from ..specs import SpecError
 from .device import device_function
 from .source import kernel_source
 
+_KERNELS: dict[str, object] = {}
 SUPPORTED = "one-stage fixed-step integrators (euler_maruyama, leimkuhler_matthews), lees_edwards, stress and contacts"
 
 
@@ -90,8 +91,12 @@ class GpuLoop:
             ns[f"pot{k}"] = device_function(pot.kernel)
         if spec.noise is not None:
             ns["noise_kernel"] = device_function(spec.noise.kernel)
-        exec(compile(self.source, "<rheosim.gpu chunk_kernel>", "exec"), ns)
-        self.kernel = cuda.jit(ns["chunk_kernel"])
+        # one compiled kernel per generated source and the device functions it calls
+        self.key = (self.source, tuple(sorted((k, id(v)) for k, v in ns.items() if k not in ("cuda", "math", "np"))))
+        if self.key not in _KERNELS:
+            exec(compile(self.source, "<rheosim.gpu chunk_kernel>", "exec"), ns)
+            _KERNELS[self.key] = cuda.jit(ns["chunk_kernel"])
+        self.kernel = _KERNELS[self.key]
         self.n = sim.state.diameters.shape[0]
         n = self.n
         self.threads = _threads(n)

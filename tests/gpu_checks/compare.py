@@ -102,7 +102,29 @@ def main():
         except SimulationError as err:
             stops.append([err.step, str(err).split(":")[1].strip()[:40]])
     res["blowup"] = stops
+    res["ensemble"] = ensemble()
     print(json.dumps(res))
+
+
+
+
+def ensemble():
+    """Three systems (other seeds and shear rates) in one launch against each run alone."""
+    from rheosim.gpu.ensemble import run_ensemble
+
+    def spec(seed, pe):
+        d = scene("cuda", steps=120, chunk=50)
+        d["system"] = {**d["system"], "seed": seed, "Pe": pe}
+        return d
+
+    together = [rheosim.Simulation(spec(seed, pe)) for seed, pe in ((1, 1.0), (2, 1.0), (3, 2.0))]
+    errors = run_ensemble(together, steps=120)
+    alone = [rheosim.Simulation(spec(seed, pe)).run(steps=120) for seed, pe in ((1, 1.0), (2, 1.0), (3, 2.0))]
+    return {"errors": [e is None for e in errors],
+            "equal": [bool(np.array_equal(a.state.positions, b.state.positions)
+                           and np.array_equal(a.samples["stress"].values, b.samples["stress"].values))
+                      for a, b in zip(together, alone)],
+            "steps": [s.state.step for s in together]}
 
 
 if __name__ == "__main__":
