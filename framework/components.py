@@ -97,12 +97,19 @@ class Noise(Component):
     Optional ``batch_kernel(key, step, amp, sz, out)``: fill every row i of ``out`` (n_mobile, 2)
     with exactly ``kernel(key, step, i, amp * sz[i])`` in one call; the loop then draws a step's
     noise for all disks at once, which vectorizes the generator. ``None``: per-disk calls.
+
+    The index ``i`` the kernels receive is the disk's permanent id: in a spatially sorted loop
+    (``run.sort``) the composer passes ``ids[i]``, so a disk's noise does not depend on where it
+    is stored. Optional ``batch_kernel_at(key, step, amp, sz, ids, out)``: row i gets exactly
+    ``kernel(key, step, ids[i], amp * sz[i])``; a sorted loop uses it, and without it calls the
+    per-disk kernel (the plain ``batch_kernel`` numbers rows by their index, which sorting moves).
     """
 
     component: ClassVar[str] = "noise"
     family: ClassVar[str] = "brownian"  # the system label of a scene with this noise (not a component name)
     kernel: ClassVar[Callable]
     batch_kernel: ClassVar[Callable | None] = None
+    batch_kernel_at: ClassVar[Callable | None] = None
 
     def amplitude(self, ctx: Context) -> float:
         """Displacement scale a such that the displacement of disk i is a * sqrt(zeta/zeta_i) * N(0,1)."""

@@ -9,6 +9,7 @@ Public API (all callable from Python and from jitted code)::
     key = seed_key(seed)                      # uint64 key from a user seed >= 0
     z0, z1 = normal_pair(key, step, index)    # two independent N(0, 1)
     normal_pairs(key, step, index0, out)      # out[k] = normal_pair(key, step, index0 + k)
+    normal_pairs_at(key, step, ids, out)      # out[k] = normal_pair(key, step, ids[k])
     u0, u1 = uniform_pair(key, step, index)   # two independent U(0, 1), never 0 or 1
     w0, w1 = threefry2x64(c0, c1, k0, k1)     # the raw 128-bit block (uint64, uint64)
 
@@ -60,7 +61,7 @@ import numpy as np
 from numba import njit, types
 from numba.extending import overload
 
-__all__ = ["normal_pair", "normal_pairs", "uniform_pair", "seed_key", "threefry2x64"]
+__all__ = ["normal_pair", "normal_pairs", "normal_pairs_at", "uniform_pair", "seed_key", "threefry2x64"]
 
 _U64 = np.uint64
 
@@ -264,6 +265,31 @@ def normal_pairs(key, step, index0, out):
             w1s[k] = w1
         for k in range(m):
             c1 = ib + _U64(k)
+            out[b + k, 0] = _normal_from_word(w0s[k], c0, c1, k0, _DOM_RETRY0)
+            out[b + k, 1] = _normal_from_word(w1s[k], c0, c1, k0, _DOM_RETRY1)
+
+
+@njit(cache=True)
+def normal_pairs_at(key, step, ids, out):
+    """``out[k] = normal_pair(key, step, ids[k])`` for every row k of ``out`` (shape (n, 2)).
+
+    The noise keyed by a permanent disk id rather than the array index (spatially sorted loops):
+    bit-identical to :func:`normal_pairs` when ``ids = arange(n) + index0``, and as fast (the
+    counters are read from ``ids``, the Threefry loop stays branch-free and vectorized).
+    """
+    n = out.shape[0]
+    c0 = _U64(step)
+    k0 = _U64(key)
+    w0s = np.empty(_BLOCK, dtype=np.uint64)
+    w1s = np.empty(_BLOCK, dtype=np.uint64)
+    for b in range(0, n, _BLOCK):
+        m = min(_BLOCK, n - b)
+        for k in range(m):
+            w0, w1 = _tf2x64_13(c0, _U64(ids[b + k]), k0, _DOM_NORMAL)
+            w0s[k] = w0
+            w1s[k] = w1
+        for k in range(m):
+            c1 = _U64(ids[b + k])
             out[b + k, 0] = _normal_from_word(w0s[k], c0, c1, k0, _DOM_RETRY0)
             out[b + k, 1] = _normal_from_word(w1s[k], c0, c1, k0, _DOM_RETRY1)
 

@@ -16,6 +16,7 @@ from .registry import STRESS_OBSERVER, components
 from .rng import seed_key
 from .scene_rules import check_boundary_needs, choose_dt, gap_closure
 from .specs import SpecError, parse_scene, scene_json
+from .spatial_sort import sort_mode
 from .start_state import initial_state
 from .state import State
 from .stops import START_OVERLAP, STATUS_MESSAGES, status_details
@@ -91,13 +92,17 @@ class Simulation:
         noise_ctx = Context(**{**ctx.__dict__, "dt": 1.0}) if self.adaptive else ctx
         self.noise_amp = spec.noise.amplitude(noise_ctx) if spec.noise is not None else 0.0
         self.noise_key = np.uint64(seed_key(system.seed))
+        # run.sort: the loop reorders the disks in space at list rebuilds (its own working arrays,
+        # ``ids[k]`` the permanent id of the disk stored at k); self.state stays in id order
+        n = st.diameters.shape[0]
+        self.sort = sort_mode(spec.run, n, self.adaptive)
         t0 = time.perf_counter()
         self.composition: Composition = compose(list(spec.potentials), spec.noise, spec.boundary,
                                                 spec.integrator, list(spec.observers),
-                                                gap_check=self.max_gap_closure is not None)
+                                                gap_check=self.max_gap_closure is not None, sort=self.sort)
         self.compose_seconds = time.perf_counter() - t0
-        # run-time arrays
-        n = st.diameters.shape[0]
+        # run-time arrays (per disk: in id order; a sorted loop gets them gathered, see _disk_values)
+        self._ids = np.arange(n, dtype=np.int64)
         self._iz = 1.0 / zeta_i
         self._wall_sign = st.wall.astype(np.float64)
         self._sz = np.sqrt(zeta_ref / zeta_i)
@@ -245,7 +250,7 @@ class Simulation:
             bufs.append(np.zeros((nsamp, len(cols))))
         rows = np.zeros(len(bufs), dtype=np.int64)
         good = (st.positions.copy(), self._box.copy(), self._delta.copy(), self._ref_y.copy(),
-                self._nl.copy())
+                self._nl.copy(), self._ids.copy())
         good_loop = self.loop_state.snapshot() if self.loop_state is not None else None
         values = self._chunk_values(nsteps, step0, record, bufs, rows)
         t0 = time.perf_counter()
@@ -262,7 +267,7 @@ class Simulation:
             if status == 6:  # seen at the force pass that follows the step (or the chunk's last)
                 bad_step -= 1
             details = status_details(self, status)
-            st.positions[:], self._box[:], self._delta[:], self._ref_y[:], self._nl[:] = good
+            st.positions[:], self._box[:], self._delta[:], self._ref_y[:], self._nl[:], self._ids[:] = good
             # the list and the gap history belong to the failed step: rebuild both on a rerun
             self._nl[0] = 1
             self._r2hist[:] = 0.0
@@ -281,6 +286,8 @@ class Simulation:
                        f"run.max_overlap), or start from the built-in packing")
             raise SimulationError(f"stopped at step {bad_step}: {msg}. The state is kept at step "
                                   f"{st.step} (the last good one).", st.copy(), bad_step)
+        if self.sort != "none":  # the working order back to id order
+            st.positions[self._ids] = values["pos"]
         st.step = step0 + done
         self.steps_run += done
         if record:
@@ -324,6 +331,7 @@ class Simulation:
         values = {
             "nsteps": nsteps, "step0": step0, "record": record, "pos": st.positions, "diam": st.diameters,
             "n_mobile": st.n_mobile, "wall_sign": self._wall_sign, "iz_all": self._iz, "sz": self._sz,
+            "ids": self._ids, "sort_every": spec.run.sort_every,
             "force": self._force, "start": self._start, "nbr": self._nbr, "delta": self._delta,
             "ref_y": self._ref_y, "box": self._box, "nl": self._nl, "gdot": self.gamma_dot, "dt": self.dt,
             "skin": spec.run.skin, "reach": self.reach, "r_list": self._r_list, "max_step": spec.run.max_step,
@@ -332,6 +340,12 @@ class Simulation:
             "noise_key": self.noise_key, "noise_amp": self.noise_amp, "every": self._every, "rows": rows,
             "max_closure": self.max_gap_closure, "gap_diag": self._gap_diag, "r2hist": self._r2hist,
         }
+        if self.sort != "none":
+            # the loop permutes its own copies, gathered here in its working order from the id-order
+            # state (which the user may have changed between runs); _run_chunk scatters them back
+            ids = self._ids
+            values.update(pos=st.positions[ids], diam=st.diameters[ids], wall_sign=self._wall_sign[ids],
+                          iz_all=self._iz[ids], sz=self._sz[ids])
         if self.loop_state is not None:
             values.update(self.loop_state.values())
         values.update({f"P{k}": p for k, p in enumerate(self.potential_params)})
@@ -363,6 +377,10 @@ class Simulation:
             self.samples[obs.kind] = Samples(self.observer_columns[k], steps, values)
 
     # ------------------------------------------------------------------ reading the state
+    def disk_id(self, k: int) -> int:
+        """The permanent id (the index in ``state``) of the disk the loop stores at ``k``."""
+        return int(self._ids[k]) if 0 <= k < self._ids.size else k
+
     @property
     def positions(self) -> np.ndarray:
         return self.state.positions.copy()

@@ -135,6 +135,15 @@ class RunSpec(_Frozen):
         "Measured (docs/stability.md): a compressed packing goes unstable above 0.35, dense sheared "
         "runs are biased above about 0.3, a pair of mobile disks overshoots above 0.5; the default "
         "dt_fraction is 0.05. Raise it only for scenes known to tolerate it (an isolated spring)")
+    sort: Literal["auto", "none", "cell", "hilbert"] = Field(
+        "auto",
+        description="spatial sorting of the disks at neighbour-list rebuilds, so that disks close in space are "
+        "close in memory (the noise is keyed by each disk's permanent id and every output is in id order, so "
+        "a sorted run agrees with an unsorted one to rounding): 'cell' row by row of cells, 'hilbert' along "
+        "a Hilbert curve, 'none' never; 'auto': 'cell' from SORT_AUTO_MIN_N = 20000 disks on (measured in "
+        "docs/performance.md), 'none' below and with an adaptive integrator")
+    sort_every: int = Field(1, ge=1, le=1_000_000, description="sort at every sort_every-th neighbour-list "
+                            "rebuild (the first one included) [-]")
     max_gap_closure: Annotated[float, Field(gt=0, le=1.0)] | Literal["auto", "off"] | None = Field(
         "auto",
         description="stop when a step closes the gap of a pair in range by more than this fraction of it, or "

@@ -44,7 +44,7 @@ def status_details(sim, status: int) -> dict:
         scaling = ("the noise dominates a change at small dt, change ~ sqrt(dt)" if noisy
                    else "change ~ dt for a drift")
         # the fraction is of the smaller gap: (g - g2)/g closing, (g2 - g)/g2 opening
-        out.update(c=c, g=g, g2=g2, i=int(i), j=int(j), f=f, dt_ok=dt_ok, scaling=scaling,
+        out.update(c=c, g=g, g2=g2, i=sim.disk_id(int(i)), j=sim.disk_id(int(j)), f=f, dt_ok=dt_ok, scaling=scaling,
                    change="opened the gap" if opened else "closed the gap",
                    which="the new gap" if opened else "it")
     if status == 7:

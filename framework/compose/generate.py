@@ -10,7 +10,8 @@ from .gap_check import GAP_SCAN_ARGS, gap_history_scan
 from .noise import noise_code
 from .observers import declare_observer_args, observer_code, sampling
 from .plan import Plan, label
-from .text import fill
+from .sort import check_sort, sort_code
+from .text import fill, indent
 
 def check_integrator(integrator: Integrator) -> None:
     """Refuse an integrator whose class variables the composer cannot honour, naming the fault."""
@@ -69,7 +70,7 @@ else:
 def _rebuild(plan, second_list: bool) -> str:
     """The neighbour-list rebuild at the start of a step (with the gap check's scan before it)."""
     rebuild = f"""
-if nl[0] != 0:{{prescan}}
+if nl[0] != 0:{{prescan}}{{sort}}
     count = build_pairs(pos, diam, Lx, Ly, off, {plan.boundary.periodic_y}, reach + skin, start, nbr)
     nl[2] += 1
     if count > nbr.size:
@@ -98,14 +99,17 @@ if nl[0] != 0:{{prescan}}
         # the history gap check scans the old list before it is renumbered, and clears the history
         "prescan": f"\n    qc = gap_scan({GAP_SCAN_ARGS})\n    if qc > max_closure:\n        status = 6\n        break"
                    if history else "",
-        "reset": "\n    for k in range(count):\n        r2hist[k] = 0.0" if history else ""})
+        "reset": "\n    for k in range(count):\n        r2hist[k] = 0.0" if history else "",
+        # a sorted loop reorders the disks before the list is built (the old list scanned first)
+        "sort": indent(sort_code(plan), 1) and "\n" + indent(sort_code(plan), 1)})
 
 
 def build(potentials: list[Potential], noise: Noise | None, boundary: Boundary, integrator: Integrator,
-          observers: list[Observer], gap_check: bool = False) -> tuple[str, Plan]:
+          observers: list[Observer], gap_check: bool = False, sort: str = "none") -> tuple[str, Plan]:
     """(source, plan): the loop module's text and the plan with its declared arguments."""
     check_integrator(integrator)
-    plan = Plan(list(potentials), noise, boundary, integrator, list(observers), gap_check=gap_check)
+    plan = Plan(list(potentials), noise, boundary, integrator, list(observers), gap_check=gap_check, sort=sort)
+    check_sort(plan)
     gap_mode = plan.gap_mode
     if gap_check:
         plan.declare("max_closure", "framework: gap check")
@@ -186,11 +190,13 @@ def build(potentials: list[Potential], noise: Noise | None, boundary: Boundary, 
     return "\n".join(header) + "\n\n" + forces_src + "\n" + fast_src + "\n" + chunk_src, plan
 
 
-def generate_source(potentials, noise, boundary, integrator, observers, gap_check: bool = False) -> str:
+def generate_source(potentials, noise, boundary, integrator, observers, gap_check: bool = False,
+                    sort: str = "none") -> str:
     """The text of the loop module for this combination of components.
 
     ``gap_check``: emit the gap-closure check (``run.max_gap_closure``, status 6): each step's
     displacements are compared, pair by pair, with the gaps of the pairs in range at the start
-    of the step; with it off (the default) the loop has none of its code.
+    of the step; with it off (the default) the loop has none of its code. ``sort``: ``"cell"`` or
+    ``"hilbert"`` for a spatially sorted loop (``run.sort``, see sort.py); ``"none"`` emits none of it.
     """
-    return build(potentials, noise, boundary, integrator, observers, gap_check)[0]
+    return build(potentials, noise, boundary, integrator, observers, gap_check, sort)[0]

@@ -19,7 +19,7 @@ _STATE = {"i", "x", "y", "fx", "fy", "iz"}
 SLOT_NAMES: dict[str, set[str]] = {
     # observers
     "pair_code": {"i", "j", "dx", "dy", "r", "dij", "f", "fx", "fy", "w", "k", "reach", "pos", "diam"},
-    "particle_code": _STATE | {"ux", "uy"},
+    "particle_code": _STATE | {"ux", "uy", "disk"},
     "finish_code": {"inv_area"},
     # integrators
     "displacement": _STATE | {"ddx", "ddy"},

@@ -38,6 +38,9 @@ def noise_code(plan) -> NoiseCode:
     m_noise = integrator.noise_steps
     out = NoiseCode()
     noise_batch = noise.batch_kernel if noise is not None else None
+    noise_at = getattr(noise, "batch_kernel_at", None)
+    if plan.sorted and noise_at is None:
+        noise_batch = None  # the per-disk kernel, called with the disk's id
     if plan.adaptive:
         if noise_batch is not None:
             batch = plan.use(noise_batch, "noise_batch_kernel")
@@ -48,19 +51,23 @@ def noise_code(plan) -> NoiseCode:
                                                f"    {dest}[i, 0], {dest}[i, 1] = {kick}(noise_key, cnt, i, {amp} * sz[i])")
         out.draws = None if noise is None else "nx0 = kicks0[i, 0]\nny0 = kicks0[i, 1]"
     elif noise_batch is not None:
-        batch = plan.use(noise_batch, "noise_batch_kernel")
+        # a sorted loop keys each row by the disk's permanent id (batch_kernel_at), drawn before
+        # a rebuild's sort and permuted by it
+        batch = plan.use(noise_at if plan.sorted else noise_batch, "noise_batch_kernel")
+        ids = "ids, " if plan.sorted else ""
         kicks = [f"kicks{k}" for k in range(m_noise)]
+        plan.disk_arrays += [(a, "pairs") for a in kicks] if plan.sorted else []
         out.batch_alloc = "\n".join(f"{a} = np.empty((n_mobile, 2))" for a in kicks)
-        out.batch_alloc += "".join(f"\n{batch}(noise_key, {step_plus(k, 'step0')}, noise_amp, sz, kicks{k})"
+        out.batch_alloc += "".join(f"\n{batch}(noise_key, {step_plus(k, 'step0')}, noise_amp, sz, {ids}kicks{k})"
                                    for k in range(m_noise - 1))
         last = m_noise - 1
-        out.batch_call = f"{batch}(noise_key, {step_plus(last)}, noise_amp, sz, kicks{last})"
+        out.batch_call = f"{batch}(noise_key, {step_plus(last)}, noise_amp, sz, {ids}kicks{last})"
         if m_noise > 1:
             out.batch_rotate = f"{', '.join(kicks)} = {', '.join(kicks[1:] + kicks[:1])}"
         out.draws = "\n".join(f"nx{k} = kicks{k}[i, 0]\nny{k} = kicks{k}[i, 1]" for k in range(m_noise))
     elif noise is not None:
         kick = plan.use(noise.kernel, "noise_kernel")
-        out.draws = "\n".join(f"nx{k}, ny{k} = {kick}(noise_key, {step_plus(k)}, i, noise_amp * sz[i])"
+        out.draws = "\n".join(f"nx{k}, ny{k} = {kick}(noise_key, {step_plus(k)}, {plan.disk_index()}, noise_amp * sz[i])"
                               for k in range(m_noise))
     update = textwrap.dedent(integrator.noise_update).strip("\n")
     check_fragment(update, integrator, "noise_update")

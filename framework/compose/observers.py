@@ -76,7 +76,8 @@ def sampling(plan, obs: ObserverCode) -> None:
     observers = plan.observers
     obs.part_obs = "\n".join(f"if samp{k}:\n{indent(code, 1)}" for k, code in obs.particle_blocks)
     if obs.particle_blocks:
-        obs.part_obs = "ux = gdot * y + fx * iz\nuy = fy * iz\n" + obs.part_obs
+        # ``disk``: the permanent id of disk i, where per-disk output goes (i itself unsorted)
+        obs.part_obs = f"ux = gdot * y + fx * iz\nuy = fy * iz\ndisk = {plan.disk_index()}\n" + obs.part_obs
     obs.averaged = [k for k, o in enumerate(observers) if plan.two_stage and o.n_accumulators and o.time_average]
     all_accs = obs.all_accs
     finish, avg_zero, avg_add, avg_finish = [], [], [], []

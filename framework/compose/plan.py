@@ -52,8 +52,12 @@ class Plan:
     integrator: Integrator
     observers: list[Observer]
     gap_check: bool = False
+    sort: str = "none"  # run.sort resolved: "none", "cell" or "hilbert" (see sort.py)
     imports: dict[tuple[str, str], str] = field(default_factory=dict)
     args: list[Arg] = field(default_factory=list)
+    # sorted loops: the per-disk arrays the sort permutes, (name, "pairs" for (m, 2) else "rows"),
+    # declared by the features that hold them (the framework's below, the noise's batches)
+    disk_arrays: list[tuple[str, str]] = field(default_factory=list)
 
     def __post_init__(self):
         self.adaptive = bool(self.integrator.adaptive)
@@ -71,6 +75,16 @@ class Plan:
         self.moves_walls_y = bool(self.boundary.moves_walls_y)
         for name in CORE_ARGS:
             self.declare(name, "framework")
+        self.sorted = self.sort != "none"
+        if self.sorted:
+            self.declare("ids", "framework: spatial sort")
+            self.declare("sort_every", "framework: spatial sort")
+            self.disk_arrays += [("pos", "pairs"), ("diam", "rows"), ("wall_sign", "rows"), ("iz_all", "rows"),
+                                 ("sz", "rows"), ("ids", "rows")]
+
+    def disk_index(self, i: str = "i") -> str:
+        """The expression of disk ``i``'s permanent id in the loop (``ids[i]`` when sorted)."""
+        return f"ids[{i}]" if self.sorted else i
 
     def use(self, func, alias: str) -> str:
         """Import a kernel into the loop module under ``alias``; returns the alias."""

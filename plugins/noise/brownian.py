@@ -8,7 +8,7 @@ from numba import njit
 
 from rheosim.components import Context, Noise
 from rheosim.registry import register
-from rheosim.rng import normal_pair, normal_pairs
+from rheosim.rng import normal_pair, normal_pairs, normal_pairs_at
 
 
 @njit
@@ -28,6 +28,17 @@ def brownian_kicks(key, step, amp, sz, out):
         out[i, 1] = a * out[i, 1]
 
 
+@njit
+def brownian_kicks_at(key, step, amp, sz, ids, out):
+    """Every row i of ``out``: exactly brownian_kick(key, step, ids[i], amp * sz[i]) (the noise keyed by
+    the permanent disk id ``ids[i]``, for spatially sorted loops), drawn as one batch."""
+    normal_pairs_at(key, step, ids, out)
+    for i in range(out.shape[0]):
+        a = amp * sz[i]
+        out[i, 0] = a * out[i, 0]
+        out[i, 1] = a * out[i, 1]
+
+
 @register
 class Brownian(Noise):
     """Thermal noise at the scene's kT: displacement variance 2 kT dt / zeta_i per component."""
@@ -35,6 +46,7 @@ class Brownian(Noise):
     kind: Literal["brownian"] = "brownian"
     kernel = brownian_kick
     batch_kernel: ClassVar[Callable | None] = brownian_kicks
+    batch_kernel_at: ClassVar[Callable | None] = brownian_kicks_at
 
     def amplitude(self, ctx: Context) -> float:
         if not ctx.kT > 0:

@@ -38,10 +38,11 @@ class Trajectory(Observer):
     every: int = Field(100, ge=1, description="steps between frames [steps]; memory 16 N bytes per frame")
     summary: ClassVar[bool] = False  # series only: no per-column mean in the results
     # ``off`` and ``strain`` are the loop's Lees-Edwards offset and strain at the start of the
-    # step, the same instant as the start-of-step x, y (the composer's locals, see compose.py)
+    # step, the same instant as the start-of-step x, y (the composer's locals, see compose.py);
+    # ``disk`` is the disk's permanent id (its index unless the loop is sorted: run.sort)
     particle_code = """
-{buf}[{row}, i] = x
-{buf}[{row}, {p}[0] + i] = y
+{buf}[{row}, disk] = x
+{buf}[{row}, {p}[0] + disk] = y
 {buf}[{row}, 2 * {p}[0]] = off
 {buf}[{row}, 2 * {p}[0] + 1] = strain
 """

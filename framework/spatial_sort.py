@@ -1,0 +1,135 @@
+"""Spatial order of the disks (``run.sort``): the permutation that stores disks close in space
+close in memory, and the in-place permutation of the loop's per-disk arrays.
+
+The loop calls these at neighbour-list rebuilds (see :mod:`rheosim.compose.sort`). The order is a
+pure function of the positions and of the current storage order (a stable counting sort by a
+cell key), so a run stays reproducible and independent of its chunking; sorting a sorted order
+again changes nothing. Mobile disks stay in ``[0, n_mobile)`` and wall disks in ``[n_mobile, n)``:
+each range is sorted on its own.
+
+Keys, on a grid of square cells at least ``width`` [d] wide: ``cell`` numbers the cells row by
+row (y, then x); ``hilbert`` along a Hilbert curve over the grid (better locality in both
+directions, the ordering of rows being lost under shear instead).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+MODES = ("cell", "hilbert")
+# run.sort = "auto" sorts from this many disks on (docs/performance.md: below it the whole state
+# stays in the caches and the sort gains nothing measurable)
+SORT_AUTO_MIN_N = 20_000
+
+
+def sort_mode(run, n: int, adaptive: bool) -> str:
+    """run.sort resolved for a scene of ``n`` disks: "none", "cell" or "hilbert"."""
+    if run.sort == "auto":
+        return "cell" if n >= SORT_AUTO_MIN_N and not adaptive else "none"
+    if run.sort != "none" and adaptive:
+        from .specs import SpecError
+
+        raise SpecError(f"run.sort = {run.sort!r} needs a fixed-step integrator (an adaptive one keeps "
+                        "per-disk noise between attempts that the sort does not permute): use run.sort = "
+                        "'none' or 'auto'")
+    return run.sort
+
+
+@njit(cache=True)
+def _hilbert_index(side, x, y):
+    """Position of cell (x, y) along the Hilbert curve filling a side x side grid (side a power of 2)."""
+    d = 0
+    s = side // 2
+    while s > 0:
+        rx = 1 if (x & s) > 0 else 0
+        ry = 1 if (y & s) > 0 else 0
+        d += s * s * ((3 * rx) ^ ry)
+        if ry == 0:  # rotate the quadrant
+            if rx == 1:
+                x = side - 1 - x
+                y = side - 1 - y
+            x, y = y, x
+        s //= 2
+    return d
+
+
+@njit(cache=True)
+def _keys(pos, lo, hi, Lx, Ly, periodic_y, width, hilbert, key):
+    """Cell key of each disk in [lo, hi); returns the number of distinct keys possible."""
+    ncx = max(1, int(Lx // width))
+    ymin = -0.5 * Ly
+    height = Ly
+    if not periodic_y and hi > lo:
+        ymin = pos[lo, 1]
+        ymax = pos[lo, 1]
+        for i in range(lo, hi):
+            ymin = min(ymin, pos[i, 1])
+            ymax = max(ymax, pos[i, 1])
+        height = ymax - ymin + 1e-9
+    ncy = max(1, int(height // width))
+    side = 1
+    while side < max(ncx, ncy):
+        side *= 2
+    for i in range(lo, hi):
+        cx = int(math.floor((pos[i, 0] / Lx + 0.5) * ncx))
+        cx = min(max(cx, 0), ncx - 1)
+        cy = int((pos[i, 1] - ymin) / height * ncy)
+        cy = min(max(cy, 0), ncy - 1)
+        key[i] = _hilbert_index(side, cx, cy) if hilbert else cy * ncx + cx
+    return side * side if hilbert else ncx * ncy
+
+
+@njit(cache=True)
+def _counting_sort(key, nkeys, lo, hi, perm):
+    """perm[lo:hi] = the indices lo..hi-1 in increasing key, stable."""
+    count = np.zeros(nkeys + 1, dtype=np.int64)
+    for i in range(lo, hi):
+        count[key[i] + 1] += 1
+    for c in range(nkeys):
+        count[c + 1] += count[c]
+    for i in range(lo, hi):
+        c = key[i]
+        perm[lo + count[c]] = i
+        count[c] += 1
+
+
+@njit(cache=True)
+def spatial_order(pos, n_mobile, Lx, Ly, periodic_y, width, hilbert):
+    """The permutation ``perm`` (new index k holds old disk perm[k]) that sorts the mobile disks and,
+    apart, the wall disks by cell key; ``width`` the cell width [d], ``hilbert`` the key."""
+    n = pos.shape[0]
+    perm = np.empty(n, dtype=np.int64)
+    key = np.empty(n, dtype=np.int64)
+    for lo, hi in ((0, n_mobile), (n_mobile, n)):
+        if hi > lo:
+            nkeys = _keys(pos, lo, hi, Lx, Ly, periodic_y, width, hilbert, key)
+            _counting_sort(key, nkeys, lo, hi, perm)
+    return perm
+
+
+@njit(cache=True)
+def permute_rows(a, perm):
+    """a[k] <- a[perm[k]] for every row k of ``a`` (1-D or 2-D; rows beyond perm's mobile part
+    must map into themselves, as spatial_order's do)."""
+    old = a.copy()
+    for k in range(a.shape[0]):
+        a[k] = old[perm[k]]
+
+
+@njit(cache=True)
+def permute_pairs(a, perm):
+    """a[k, :2] <- a[perm[k], :2] for every row k of an (m, 2) array."""
+    old = a.copy()
+    for k in range(a.shape[0]):
+        p = perm[k]
+        a[k, 0] = old[p, 0]
+        a[k, 1] = old[p, 1]
+
+
+def locality(start: np.ndarray, nbr: np.ndarray) -> float:
+    """Mean |i - j| over the listed pairs of a half pair list (CSR): how far apart in memory the
+    disks of a pair are (about N/3 for a random order, a few rows of cells for a sorted one)."""
+    owner = np.repeat(np.arange(start.size - 1), np.diff(start))
+    return float(np.abs(nbr[: start[-1]] - owner).mean()) if start[-1] else 0.0
