@@ -7,8 +7,9 @@
 ``--sort``: the spatial-sorting scan (run.sort): for each N, Brownian and athermal (the same
 scene without noise), unsorted (run.sort = "none") and sorted ("cell", "hilbert"), from one
 packing per N (N >= 200 000: a 62 500-disk packing tiled k x k, packing such sizes directly takes
-too long; a tiled state is a valid periodic packing of the larger cell). The N = 1000 reference is
-measured again at the end, so that the ratios compare runs made in the same conditions.
+too long; a tiled state is a valid periodic packing of the larger cell). Each case runs in
+segments alternating with the same case at N = 1000, so that the ratio to N = 1000 is measured in
+the same conditions on a shared machine.
 
 Scene: Lees-Edwards shear at Pe = 0.1 (kT = 1), harmonic contacts k_n = 1e4, Euler-Maruyama at
 the default dt, Brownian noise, the stress sampled every 100 steps (the scene of
@@ -93,28 +94,63 @@ def bench(n: int, phi: float, seconds: float, noise: bool = True, sort: str = "n
             "packing_s": round(packing_s, 2), "loadavg_1min": round(os.getloadavg()[0], 2)}
 
 
-def sort_scan(ns, seconds: float) -> None:
-    """The run.sort scan (see the module docstring): one JSON line per case, then the ratios."""
-    rows = []
-    for n in list(ns) + ([1000] if 1000 in ns else []):
+class _Case:
+    """One warmed-up Simulation of the sort scan, timed in segments of ``steps`` steps."""
+
+    def __init__(self, n: int, noise: bool, sort: str, state, seconds: float):
+        self.n, self.noise = n, noise
+        self.sim = Simulation(parse_scene(scene(n, 0.8, noise, sort)), state=state)
+        self.sim.run(steps=50, record=False)  # compile / load, first neighbour list
+        t = time.perf_counter()
+        self.sim.run(steps=50, record=False)
+        # a segment of ~seconds, and at least 30 steps (at N = 10^6 a Brownian run rebuilds every ~10)
+        self.steps = max(30, int(seconds / ((time.perf_counter() - t) / 50)))
+        self.builds0, self.steps0, self.times = int(self.sim._nl[2]), self.sim.steps_run, []
+
+    def segment(self) -> float:
+        t = time.perf_counter()
+        self.sim.run(steps=self.steps)
+        self.times.append((time.perf_counter() - t) / self.steps / self.n * 1e9)
+        return self.times[-1]
+
+    def row(self) -> dict:
+        from rheosim.spatial_sort import locality
+
+        sim = self.sim
+        per = float(np.median(self.times))
+        return {"N": self.n, "noise": self.noise, "sort": sim.sort, "ns_per_particle_step": round(per, 2),
+                "steps_per_s": round(1e9 / (per * self.n), 1), "timed_steps": self.steps * len(self.times),
+                "builds_per_1000_steps": round((int(sim._nl[2]) - self.builds0) / (sim.steps_run - self.steps0) * 1000, 2),
+                "pair_index_distance": round(locality(sim._start, sim._nbr), 1)}
+
+
+def sort_scan(ns, seconds: float, rounds: int = 5) -> None:
+    """The run.sort scan (see the module docstring): for each N > 1000 and noise, the three sorts at
+    N and at N = 1000 run in alternating segments, ``rounds`` of each, so that every ratio to
+    N = 1000 compares segments run minutes apart at most; one JSON line per case (medians, and the
+    median over the rounds of the ratio to the N = 1000 segment of the same round, sort and noise)."""
+    ref_state, _ = packing(1000, 0.8)
+    for n in [m for m in ns if m != 1000]:
         state, packing_s = packing(n, 0.8)
         for noise in (True, False):
-            for sort in ("none", "cell", "hilbert"):
-                # at least 3 x 50 timed steps: at N = 10^6 a Brownian run rebuilds its list every ~10
-                row = bench(n, 0.8, seconds, noise, sort, state=state, min_steps=50)
-                row["packing_s"] = round(packing_s, 2)
-                rows.append(row)
-                print(json.dumps({"scan": "sort", **row}), flush=True)
-    ref = {}
-    for r in rows:  # the last N = 1000 rows (the repeat) are the reference
-        if r["N"] == 1000:
-            ref[(r["noise"], r["sort"])] = r["ns_per_particle_step"]
-    for r in rows:
-        key = (r["noise"], r["sort"])
-        if key in ref:
-            print(json.dumps({"summary": "ratio to N = 1000, same noise and sort", "N": r["N"], "noise": r["noise"],
-                              "sort": r["sort"], "ratio": round(r["ns_per_particle_step"] / ref[key], 2),
-                              "ratio_to_unsorted_1000": round(r["ns_per_particle_step"] / ref[(r["noise"], "none")], 2)}))
+            cases = [(_Case(1000, noise, s, ref_state, seconds / 4), _Case(n, noise, s, state, seconds))
+                     for s in ("none", "cell", "hilbert")]
+            ratios = {s: [] for s in ("none", "cell", "hilbert")}
+            for _ in range(rounds):
+                for ref, big in cases:
+                    r0 = ref.segment()
+                    r1 = big.segment()
+                    ratios[big.sim.sort].append(r1 / r0)
+            unsorted_ref = cases[0][0].row()["ns_per_particle_step"]
+            for ref, big in cases:
+                out = big.row()
+                rr = ref.row()
+                out.update(ref_1000_ns=rr["ns_per_particle_step"],
+                           ratio_to_1000=round(float(np.median(ratios[out["sort"]])), 3),
+                           ratio_to_unsorted_1000=round(out["ns_per_particle_step"] / unsorted_ref, 3),
+                           packing_s=round(packing_s, 1), loadavg_1min=round(os.getloadavg()[0], 2))
+                print(json.dumps({"scan": "sort", **out}), flush=True)
+            del cases
 
 
 def main(argv=None) -> int:

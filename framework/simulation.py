@@ -101,7 +101,7 @@ class Simulation:
                                                 spec.integrator, list(spec.observers),
                                                 gap_check=self.max_gap_closure is not None, sort=self.sort)
         self.compose_seconds = time.perf_counter() - t0
-        # run-time arrays (per disk: in id order; a sorted loop gets them gathered, see _disk_values)
+        # run-time arrays (per disk: in id order; a sorted loop gets them gathered, see _chunk_values)
         self._ids = np.arange(n, dtype=np.int64)
         self._iz = 1.0 / zeta_i
         self._wall_sign = st.wall.astype(np.float64)

@@ -7,9 +7,11 @@ cell key), so a run stays reproducible and independent of its chunking; sorting 
 again changes nothing. Mobile disks stay in ``[0, n_mobile)`` and wall disks in ``[n_mobile, n)``:
 each range is sorted on its own.
 
-Keys, on a grid of square cells at least ``width`` [d] wide: ``cell`` numbers the cells row by
-row (y, then x); ``hilbert`` along a Hilbert curve over the grid (better locality in both
-directions, the ordering of rows being lost under shear instead).
+Keys, on a grid of square cells at least ``width`` [d] wide (the list radius, so the grid is
+about that of the list's own cells): ``cell`` numbers the cells row by row (y, then x), the order
+in which the list build visits them; ``hilbert`` along a Hilbert curve over the grid. Measured
+(docs/performance.md): row order is the more local of the two for the list's 3 x 3 stencil
+(mean |i - j| of listed pairs 1340 against 1830 at 10^6 disks) and the faster.
 """
 from __future__ import annotations
 

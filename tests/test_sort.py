@@ -173,3 +173,21 @@ def test_unsorted_loop_has_no_sort_code():
     bare = type("Bare", (noise,), {"batch_kernel_at": None, "__module__": noise.__module__})
     src, _ = build(args[0], bare(), *args[2:], sort="cell")
     assert "noise_kernel(noise_key, step, ids[i], noise_amp * sz[i])" in src
+
+
+def test_a_stop_keeps_the_last_good_state_in_id_order():
+    """A blow-up stop (run.max_step exceeded by a noise kick) in a sorted run: the same step and the
+    same last good state (the start of the failing chunk, in id order) as unsorted."""
+    errs = {}
+    for sort in ("none", "cell"):
+        d = _scene(sort, chunk=20)
+        d["run"]["max_step"] = 0.014  # about 4.4 sigma of one step's kick: crossed at step 325
+        sim = rheosim.Simulation(d)
+        with pytest.raises(rheosim.SimulationError) as err:
+            sim.run(steps=1000)
+        errs[sort] = (err.value, sim)
+    plain, srt = errs["none"][0], errs["cell"][0]
+    assert srt.step == plain.step and srt.step > 40
+    assert srt.state.step == plain.state.step == 20 * (plain.step // 20)
+    assert np.abs(_image_diff(srt.state.positions, plain.state.positions, plain.state.Lx)).max() <= 1e-10
+    np.testing.assert_array_equal(errs["cell"][1].state.positions, srt.state.positions)
