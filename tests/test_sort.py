@@ -3,8 +3,8 @@ permanent-id order; it is independent of the chunking bit for bit; each disk's n
 id; and the sorted storage order is local in space.
 
 Horizon of the sorted-against-unsorted comparison: the two runs sum the pair forces in different
-orders, so they differ by rounding from the first step, and chaos amplifies it. Measured on these
-scenes (300 disks, phi = 0.8, Pe = 0.1, k_n = 10^4): the largest position difference is 0 to
+orders, so they differ by rounding from the first step, and chaos amplifies it. Measured on scenes
+like these (300 disks, phi = 0.8, Pe = 0.1, k_n = 10^4, seed 3): the largest position difference is 0 to
 4e-18 d at 200 steps, 4e-15 d at 1000 and 2.4e-14 d at 8000 steps (Lees-Edwards and walls alike),
 so at 200 steps a bound of 1e-10 d holds with four orders of margin and still catches any fault of
 the permutation (a disk given another's noise or drag moves by ~sqrt(2 kT dt/zeta) ~ 1e-3 d a step).
@@ -124,7 +124,8 @@ def test_scrambled_storage_gives_the_same_trajectory():
 @pytest.mark.parametrize("name", ["em_le_cell", "lm_walls_hilbert"])
 def test_sorted_order_is_local(name):
     """Mean |i - j| over the listed pairs: ~N/3 in the packing's random order, a few rows of cells
-    sorted (measured at N = 3000: 1000 unsorted; 70 cell, 75 Hilbert order)."""
+    sorted (measured at N = 3000: 1001 and 992 unsorted; 78 cell order, Lees-Edwards; 94 Hilbert
+    order, walls)."""
     boundary, integ, sort, every, obs = CASES[name]
     n = 3000
     got = {}
