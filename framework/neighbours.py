@@ -193,3 +193,116 @@ def pair_owners(start, n, owner):
     for i in range(n):
         for k in range(start[i], start[i + 1]):
             owner[k] = i
+
+
+@njit(cache=True, error_model="numpy")
+def build_pairs_half(pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr):
+    """The half pair list of :func:`build_pairs` (the same pairs, each once), built from half the
+    stencil: for disk i its own cell (j > i), the cell to its right and the three cells of the row
+    above (shifted by the Lees-Edwards offset across y = Ly/2); each pair of neighbouring cells is
+    then visited from one side only, so about 15 candidates per disk are tested instead of 27.
+
+    Used by the spatially sorted loops (run.sort), whose disks are stored in the row order of the
+    same cells: the listed j then need not exceed i, and the order of the pairs (hence the rounding
+    of the force sums) differs from build_pairs', which the unsorted loops keep bit for bit.
+    Returns the number of pairs; past ``nbr.size`` nothing is written (as build_pairs).
+    """
+    n = pos.shape[0]
+    dmax = 0.0
+    for i in range(n):
+        if diam[i] > dmax:
+            dmax = diam[i]
+    rc = dmax + extra
+    wmin = max(rc, math.sqrt(Lx * Ly / (2.0 * n)))
+    ncx = int(Lx // wmin)
+    ymin = pos[0, 1]
+    ymax = pos[0, 1]
+    for i in range(n):
+        ymin = min(ymin, pos[i, 1])
+        ymax = max(ymax, pos[i, 1])
+    if periodic_y:
+        ymin = -0.5 * Ly
+        height = Ly
+    else:
+        height = ymax - ymin + 1e-9
+    ncy = max(1, int(height // wmin))
+    if ncx < 3 or (periodic_y and ncy < 3):
+        return build_pairs(pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr)
+    cap = nbr.size
+    nc = ncx * ncy
+    cstart = np.zeros(nc + 1, dtype=np.int64)
+    cell = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        cx = _cell_x(pos[i, 0], Lx, ncx)
+        cy = int((pos[i, 1] - ymin) / height * ncy)
+        cy = min(max(cy, 0), ncy - 1)
+        c = cy * ncx + cx
+        cell[i] = c
+        cstart[c + 1] += 1
+    for c in range(nc):
+        cstart[c + 1] += cstart[c]
+    fill = cstart[:nc].copy()
+    sj = np.empty(n, dtype=np.int64)
+    sx = np.empty(n)
+    sy = np.empty(n)
+    sd = np.empty(n)
+    for i in range(n):  # increasing index within a cell
+        c = cell[i]
+        m = fill[c]
+        fill[c] = m + 1
+        sj[m] = i
+        sx[m] = pos[i, 0]
+        sy[m] = pos[i, 1]
+        sd[m] = diam[i]
+    hLx = 0.5 * Lx
+    hLy = 0.5 * Ly
+    count = 0
+    for i in range(n):
+        start[i] = min(count, cap)
+        xi = pos[i, 0]
+        yi = pos[i, 1]
+        di = diam[i]
+        c = cell[i]
+        cy = c // ncx
+        cx = c - cy * ncx
+        # ranges of the stencil's cells: own cell past i, the right-hand cell, the row above (3 cells)
+        for part in range(5):
+            if part == 0:
+                a = cstart[c]
+                b = cstart[c + 1]
+            elif part == 1:
+                c2 = cy * ncx + (cx + 1) % ncx
+                a = cstart[c2]
+                b = cstart[c2 + 1]
+            else:
+                cy2 = cy + 1
+                xs = xi
+                if cy2 >= ncy:
+                    if not periodic_y:
+                        break
+                    cy2 -= ncy
+                    xs = xi - offset
+                c2 = cy2 * ncx + (_cell_x(xs, Lx, ncx) + part - 3) % ncx
+                a = cstart[c2]
+                b = cstart[c2 + 1]
+            for m in range(a, b):
+                mu = np.uint64(m)
+                j = sj[mu]
+                dx = xi - sx[mu]
+                dy = yi - sy[mu]
+                if periodic_y:
+                    if dy > hLy:
+                        dy -= Ly
+                        dx -= offset
+                    elif dy < -hLy:
+                        dy += Ly
+                        dx += offset
+                if dx > hLx or dx < -hLx:
+                    dx -= Lx * math.floor(dx / Lx + 0.5)
+                rcut = 0.5 * (di + sd[mu]) + extra
+                ok = ((part != 0) | (j > i)) & (dx * dx + dy * dy < rcut * rcut)
+                if count < cap:
+                    nbr[np.uint64(count)] = j
+                count += np.int64(ok)
+    start[n] = min(count, cap)
+    return count

@@ -16,6 +16,7 @@ import pytest
 
 import rheosim
 from rheosim.compose import build
+from rheosim.neighbours import build_pairs, build_pairs_half
 from rheosim.registry import components
 from rheosim.rng import normal_pair, normal_pairs, normal_pairs_at, seed_key
 from rheosim.spatial_sort import SORT_AUTO_MIN_N, locality, sort_mode
@@ -169,6 +170,7 @@ def test_unsorted_loop_has_no_sort_code():
     assert owners["ids"] == owners["sort_every"] == "framework: spatial sort"
     assert "noise_batch_kernel(noise_key, step, noise_amp, sz, ids, kicks0)" in srt
     assert "permute_pairs(kicks0, perm)" in srt and "permute_rows(ids, perm)" in srt
+    assert "count = build_pairs_half(" in srt and "build_pairs_half" not in plain
     # a noise without batch_kernel_at is drawn disk by disk, with the disk's id
     noise = components("noise")["brownian"]
     bare = type("Bare", (noise,), {"batch_kernel_at": None, "__module__": noise.__module__})
@@ -192,3 +194,29 @@ def test_a_stop_keeps_the_last_good_state_in_id_order():
     assert srt.state.step == plain.state.step == 20 * (plain.step // 20)
     assert np.abs(_image_diff(srt.state.positions, plain.state.positions, plain.state.Lx)).max() <= 1e-10
     np.testing.assert_array_equal(errs["cell"][1].state.positions, srt.state.positions)
+
+
+def _pair_set(builder, pos, diam, Lx, Ly, off, periodic):
+    n = diam.size
+    start, nbr = np.zeros(n + 1, dtype=np.int64), np.zeros(200 * n, dtype=np.int64)
+    count = builder(pos, diam, Lx, Ly, off, periodic, 0.3, start, nbr)
+    owner = np.repeat(np.arange(n), np.diff(start))
+    pairs = {(min(a, b), max(a, b)) for a, b in zip(owner, nbr[:count])}
+    assert count == start[n] == len(pairs)  # each pair once
+    return pairs
+
+
+def test_half_stencil_build_lists_the_same_pairs():
+    """The sorted loops' list build (half the cell stencil) against build_pairs (the full one) on random
+    states: Lees-Edwards at random offsets, and walls (not periodic in y); dense and dilute, small cells."""
+    rng = np.random.default_rng(0)
+    for trial in range(24):
+        n = int(rng.integers(50, 800))
+        Lx, Ly = rng.uniform(5.5, 30.0, 2)
+        pos = np.column_stack([rng.uniform(-Lx / 2, Lx / 2, n), rng.uniform(-0.5 * Ly, 0.5 * Ly, n)])
+        diam = rng.uniform(0.5, 1.5, n)
+        periodic = trial % 3 != 0
+        off = rng.uniform(-Lx / 2, Lx / 2) if periodic else 0.0
+        want = _pair_set(build_pairs, pos, diam, Lx, Ly, off, periodic)
+        assert len(want) > n / 2
+        assert _pair_set(build_pairs_half, pos, diam, Lx, Ly, off, periodic) == want

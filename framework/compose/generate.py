@@ -71,7 +71,7 @@ def _rebuild(plan, second_list: bool) -> str:
     """The neighbour-list rebuild at the start of a step (with the gap check's scan before it)."""
     rebuild = f"""
 if nl[0] != 0:{{prescan}}{{sort}}
-    count = build_pairs(pos, diam, Lx, Ly, off, {plan.boundary.periodic_y}, reach + skin, start, nbr)
+    count = {"build_pairs_half" if plan.sorted else "build_pairs"}(pos, diam, Lx, Ly, off, {plan.boundary.periodic_y}, reach + skin, start, nbr)
     nl[2] += 1
     if count > nbr.size:
         nl[1] = count
@@ -182,6 +182,8 @@ def build(potentials: list[Potential], noise: Noise | None, boundary: Boundary, 
 
     header = ["import math", "", "import numpy as np", "from numba import njit", "",
               "from rheosim.neighbours import build_pairs, pair_owners, sigma_min"]
+    if plan.sorted:  # disks stored in the cells' row order: the half-stencil build (the same pairs)
+        header[-1] = "from rheosim.neighbours import build_pairs_half, pair_owners, sigma_min"
     if gap_check:
         # gaps below 1e-9 d_ij are rounding (glued wall disks at contact): not checked
         header += ["", f"GAP_FLOOR2 = {(1.0 + 1e-9) ** 2!r}"]
