@@ -1,7 +1,8 @@
 """Half Verlet pair list built from a cell list, correct under Lees-Edwards shifts and walls.
 
 The list holds each pair i < j once (CSR: ``start[i]:start[i+1]`` index ``nbr``) when
-r_ij < d_ij + reach + skin. It stays valid while no unlisted pair can come within range:
+r_ij < d_ij + reach + skin (:func:`build_pairs_half`, for spatially sorted disks: each pair once,
+under either of its disks). It stays valid while no unlisted pair can come within range:
 with delta_i the displacement of disk i relative to the affine motion of its position at
 build time and g the shear strain since build, any pair separation is F(g) R + delta_i - delta_j,
 so the list is rebuilt once 2 max|delta| + r_list (1 - sigma_min(g)) reaches the skin

@@ -5,7 +5,7 @@ id; and the sorted storage order is local in space.
 Horizon of the sorted-against-unsorted comparison: the two runs sum the pair forces in different
 orders, so they differ by rounding from the first step, and chaos amplifies it. Measured on scenes
 like these (300 disks, phi = 0.8, Pe = 0.1, k_n = 10^4, seed 3): the largest position difference is 0 to
-4e-18 d at 200 steps, 4e-15 d at 1000 and 2.4e-14 d at 8000 steps (Lees-Edwards and walls alike),
+1.1e-16 d at 200 steps, 3.6e-15 d at 1000 and 2.8e-14 d at 8000 steps (Lees-Edwards and walls alike),
 so at 200 steps a bound of 1e-10 d holds with four orders of margin and still catches any fault of
 the permutation (a disk given another's noise or drag moves by ~sqrt(2 kT dt/zeta) ~ 1e-3 d a step).
 """
