@@ -59,6 +59,7 @@ def test_a_blow_up_stops_both_backends_at_the_same_step(measured):
     ({"integrator": {"kind": "heun"}}, "integrator 'heun'"),
     ({"boundary": {"kind": "walls"}}, "boundary 'walls'"),
     ({"observers": [{"kind": "trajectory"}]}, "observer 'trajectory'"),
+    ({"run": {"steps": 10, "backend": "cuda", "sort": "cell"}}, "run.sort = 'cell'"),
 ])
 def test_a_scene_the_backend_cannot_run_is_refused_first(change, field):
     spec = {"system": {"n": 12, "phi": 0.7, "kT": 1.0, "Pe": 1.0}, "potentials": [{"kind": "harmonic"}],
