@@ -47,7 +47,7 @@ def test_the_kernel_does_not_depend_on_its_block_size(measured):
 
 def test_an_ensemble_in_one_launch_is_each_system_run_alone(measured):
     e = measured["ensemble"]
-    assert all(e["errors"]) and all(e["equal"]) and e["steps"] == [120, 120, 120], e
+    assert all(e["errors"]) and all(e["equal"]) and e["steps"] == [120, 120, 70], e
 
 
 def test_a_blow_up_stops_both_backends_at_the_same_step(measured):

@@ -113,16 +113,13 @@ class GpuLoop:
 
     def call_many(self, many: list[dict]) -> list[tuple[int, int]]:
         """One launch for several systems of this scene (the same components and N; their own
-        state, seeds, shear rates, potentials' parameters), one block each: an ensemble. All run
-        the same steps (``nsteps``, ``step0``, ``record``); returns each one's (status, done)."""
+        state, seeds, shear rates, potentials' parameters, step counts), one block each: an
+        ensemble. Returns each one's (status, done)."""
         from numba import cuda
 
         n, S = self.n, len(many)
         first = many[0]
-        nsteps = int(first["nsteps"])  # 0 steps: compiles the kernel, changes nothing
         for v in many:
-            if (int(v["nsteps"]), int(v["step0"]), bool(v["record"])) != (nsteps, int(first["step0"]), bool(first["record"])):
-                raise ValueError("an ensemble's systems run the same steps: nsteps, step0 and record must agree")
             if v["pos"].shape != first["pos"].shape:
                 raise ValueError(f"an ensemble's systems have the same N: {v['pos'].shape[0]} != {first['pos'].shape[0]}")
             if (v["max_step"], v["min_ratio"]) != (first["max_step"], first["min_ratio"]):
@@ -144,8 +141,16 @@ class GpuLoop:
         ctl = d(np.array([[int(v["nl"][0]), 0, 0, 0] for v in many], dtype=np.float64))
         rows = d(np.stack([np.asarray(v["rows"], dtype=np.int64) for v in many]))
         pos, box, delta, ref_y = stack("pos"), stack("box"), stack("delta"), stack("ref_y")
-        bufs = [stack(f"buf{k}") for k in range(n_obs)]
-        args = [nsteps, int(first["step0"]), bool(first["record"]), pos, stack("diam"), stack("iz_all"), stack("sz"),
+        def padded(name):  # systems of other lengths have other numbers of samples: the longest
+            arrs = [np.asarray(v[name], dtype=np.float64) for v in many]
+            out = np.zeros((S, max(a.shape[0] for a in arrs), arrs[0].shape[1]))
+            for q, a in enumerate(arrs):
+                out[q, :a.shape[0]] = a
+            return d(out)
+
+        bufs = [padded(f"buf{k}") for k in range(n_obs)]
+        # (0 steps for every system: compiles the kernel, changes nothing)
+        args = [scalars("nsteps", np.int64), scalars("step0", np.int64), scalars("record", np.int64), pos, stack("diam"), stack("iz_all"), stack("sz"),
                 box, cuda.device_array((S, n, 2)), self._nbr, self._nnb, delta, ref_y, ctl,
                 cuda.device_array((S, self.threads, 4)), d(np.asarray(first["every"], dtype=np.int64)), rows,
                 scalars("gdot"), scalars("dt"), scalars("skin"), scalars("r_list"), scalars("reach"),
@@ -170,7 +175,7 @@ class GpuLoop:
             for name, arr in host.items():
                 v[name][:] = arr[q]
             for k, b in enumerate(host_bufs):
-                v[f"buf{k}"][:] = b[q]
+                v[f"buf{k}"][:] = b[q, :v[f"buf{k}"].shape[0]]
             status, done = int(out_ctl[q, 1]), int(out_ctl[q, 2])
             v["nl"][0] = int(out_ctl[q, 0])
             if status == 1:  # a disk has more neighbours than the list holds: a larger list, rebuilt next chunk

@@ -7,55 +7,76 @@ import time
 from ..simulation import SimulationError
 
 
-def run_ensemble(sims: list, steps: int | None = None, strain: float | None = None,
-                 record: bool = True) -> list[SimulationError | None]:
+def _check(sims: list) -> None:
+    loop = sims[0]._gpu
+    for sim in sims:
+        if sim._gpu is None or sim._gpu.key != loop.key or sim._gpu.n != loop.n:
+            raise ValueError('an ensemble needs Simulations of one scene on run.backend = "cuda" '
+                             "(the same components and number of disks)")
+
+
+def run_ensemble(sims: list, steps, record: bool = True) -> list[SimulationError | None]:
     """Advance Simulations of one scene (``run.backend = "cuda"``; the same components and N,
-    their own seeds, state, shear rate and parameters) together by ``steps`` (or ``strain``, which
-    must then mean the same number of steps for all), as ``Simulation.run`` would one by one.
+    their own seeds, state, shear rate and parameters) together, as ``Simulation.run(steps=...)``
+    would one by one: ``steps`` is one count for all or one per system.
 
     Each system's samples, step count and stops are booked as by its own ``run``; a system that
     stops (a blow-up) leaves the ensemble, which goes on. Returns, per system, None or the
     SimulationError that stopped it. ``wall_seconds`` of each system counts the ensemble's time."""
     if not sims:
         return []
-    loop = sims[0]._gpu
-    for sim in sims:
-        if sim._gpu is None or sim._gpu.key != loop.key or sim._gpu.n != loop.n:
-            raise ValueError('run_ensemble needs Simulations of one scene on run.backend = "cuda" '
-                             "(the same components and number of disks)")
-    if (steps is None) == (strain is None):
-        raise ValueError("give exactly one of steps or strain")
-    if strain is not None:
-        counts = {sim.steps_for_strain(strain) for sim in sims}
-        if len(counts) > 1:
-            raise ValueError(f"strain {strain} is {sorted(counts)} steps for these systems: give steps")
-        steps = counts.pop()
+    _check(sims)
+    left = [int(steps)] * len(sims) if isinstance(steps, int) else [int(s) for s in steps]
+    if len(left) != len(sims) or min(left) < 0:
+        raise ValueError("steps: one count >= 0 for all systems or one per system")
     for sim in sims:
         sim.compile()
     errors: list[SimulationError | None] = [None] * len(sims)
-    live = list(range(len(sims)))
-    remaining = int(steps)
-    while remaining > 0 and live:
-        n = min(sims[live[0]].spec.run.chunk, remaining)
-        chunks = [sims[q]._chunk_begin(n, record) for q in live]
+    live = [q for q in range(len(sims)) if left[q] > 0]
+    loop = sims[0]._gpu
+    while live:
+        size = {q: min(sims[q].spec.run.chunk, left[q]) for q in live}
+        chunks = {q: sims[q]._chunk_begin(size[q], record) for q in live}
         t0 = time.perf_counter()
-        outs = loop.call_many([c["values"] for c in chunks])
+        outs = loop.call_many([chunks[q]["values"] for q in live])
         elapsed = time.perf_counter() - t0
         still = []
-        for q, chunk, out in zip(live, chunks, outs):
+        for q, out in zip(live, outs):
             sim = sims[q]
             sim.wall_seconds += elapsed
             if record:
                 sim.production_seconds += elapsed
             try:
-                done = sim._chunk_end(chunk, out)
-                while done < n:  # a list overflow: this system catches up alone, then rejoins
-                    done += sim._run_chunk(n - done, record)
-                still.append(q)
+                done = sim._chunk_end(chunks[q], out)
+                if done < size[q]:  # a list overflow: the list is larger now, the system goes on
+                    done += sim._run_chunk(size[q] - done, record) if out[0] == 1 else 0
+                left[q] -= done
+                if left[q] > 0:
+                    still.append(q)
             except SimulationError as err:
                 errors[q] = err
         live = still
-        remaining -= n
     for sim in sims:
         sim._collect()
+    return errors
+
+
+def run_scenes(sims: list) -> list[SimulationError | None]:
+    """``Simulation.run_scene`` for an ensemble: every system's equilibration (discarded), then its
+    production (recorded), each of its own length (strains become each system's step counts).
+    A [precision] rule is not run in an ensemble (refused)."""
+    if any(sim.spec.precision is not None for sim in sims):
+        raise ValueError("a scene with a [precision] rule runs alone (Simulation.run_scene), not in an ensemble")
+    errors: list[SimulationError | None] = [None] * len(sims)
+
+    def phase(counts, record):
+        live = [q for q in range(len(sims)) if errors[q] is None]
+        for q, err in zip(live, run_ensemble([sims[q] for q in live], [counts[q] for q in live], record)):
+            errors[q] = err
+
+    runs = [sim.spec.run for sim in sims]
+    phase([r.equilibration_steps for r in runs], False)
+    phase([sim.steps_for_strain(r.equilibration_strain) if r.equilibration_strain else 0
+           for sim, r in zip(sims, runs)], False)
+    phase([r.steps if r.steps is not None else sim.steps_for_strain(r.strain) for sim, r in zip(sims, runs)], True)
     return errors

@@ -1,6 +1,7 @@
 """The CUDA chunk kernel of a scene, generated from its components' slots.
 
-One thread block runs one system for a whole chunk of steps; its threads share the disks
+One thread block runs one system for a whole chunk of steps (each system its own count, first
+step and recording flag); its threads share the disks
 (disk i on thread i mod blockDim). Each step: (list rebuild) -> forces -> (samples) -> move, with
 a block barrier between phases. Per disk the kernel runs the same fragments as the CPU loop: the
 boundary's minimum image and wrap, the potentials' pair kernels, the noise kernel, the
@@ -44,6 +45,9 @@ noise_key = key_a[s]
 noise_amp = amp_a[s]
 maxnb = nbr.shape[2]
 rebuild = ctl[s, 0]
+nsteps = nsteps_a[s]
+step0 = step0_a[s]
+record = record_a[s] != 0
 status = 0
 done = 0"""
 
@@ -95,7 +99,7 @@ if {any_samp}:
 {indent(rows_up, 1)}
     cuda.syncthreads()
 """ if obs_fragments else ""
-    args = ["nsteps", "step0", "record", "pos", "diam", "iz_all", "sz", "box", "force", "nbr", "nnb", "delta",
+    args = ["nsteps_a", "step0_a", "record_a", "pos", "diam", "iz_all", "sz", "box", "force", "nbr", "nnb", "delta",
             "ref_y", "ctl", "tred", "every", "rows", "gdot_a", "dt_a", "skin_a", "r_list_a", "reach_a",
             "max_step", "min_ratio", "key_a", "amp_a"]
     args += [f"P{k}" for k in range(n_pot)] + [f"buf{k}" for k in range(len(obs_fragments))]

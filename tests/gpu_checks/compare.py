@@ -117,9 +117,10 @@ def ensemble():
         d["system"] = {**d["system"], "seed": seed, "Pe": pe}
         return d
 
+    counts = (120, 120, 70)
     together = [rheosim.Simulation(spec(seed, pe)) for seed, pe in ((1, 1.0), (2, 1.0), (3, 2.0))]
-    errors = run_ensemble(together, steps=120)
-    alone = [rheosim.Simulation(spec(seed, pe)).run(steps=120) for seed, pe in ((1, 1.0), (2, 1.0), (3, 2.0))]
+    errors = run_ensemble(together, steps=list(counts))
+    alone = [rheosim.Simulation(spec(seed, pe)).run(steps=c) for (seed, pe), c in zip(((1, 1.0), (2, 1.0), (3, 2.0)), counts)]
     return {"errors": [e is None for e in errors],
             "equal": [bool(np.array_equal(a.state.positions, b.state.positions)
                            and np.array_equal(a.samples["stress"].values, b.samples["stress"].values))
