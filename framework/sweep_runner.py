@@ -48,7 +48,6 @@ def _point_kn(spec) -> float:
 
 def run_point(store_path: str, point: Point) -> dict:
     """Claim, run and commit one point (runs on a worker). Returns {key, state, wall_time_s, message}."""
-    from .io import results_dataset
     from .simulation import Simulation, SimulationError
 
     store = SweepStore.open_light(store_path)
@@ -56,42 +55,61 @@ def run_point(store_path: str, point: Point) -> dict:
     if not store.claim(key):
         return {"key": key, "state": "skipped", "wall_time_s": 0.0, "message": "held by another process"}
     t0 = time.perf_counter()
-    who = {"host": socket.gethostname(), "pid": os.getpid(), "rheosim_version": __version__}
     try:
         with store.heartbeat(key):
             try:
                 sim = Simulation(parse_scene(point.scene))  # applies [stiffness] (sim.calibration)
-                spec, calib = sim.spec, sim.calibration
                 sim.run_scene()
             except SimulationError as err:
-                wall = time.perf_counter() - t0
-                st = err.state
-                last = xr.Dataset({"positions": (("disk", "xy"), st.positions),
-                                   "diameters": (("disk",), st.diameters),
-                                   "wall": (("disk",), st.wall.astype(np.int8))})
-                attrs = {**who, "message": str(err), "error_type": "SimulationError", "failed_at_step": int(err.step),
-                         "last_good_box": json.dumps({"Lx": st.Lx, "Ly": st.Ly, "strain": st.strain,
-                                                              "offset": st.offset, "step": st.step}),
-                         "spec": scene_json(parse_scene(point.scene)),
-                         "wall_time_s": wall}
-                store.commit(point, None, attrs, extra=last)
-                return {"key": key, "state": "failed", "wall_time_s": wall, "message": str(err)}
+                return commit_stopped(store, point, err, t0)
             except Exception as err:  # bad parameters, a plugin's error: recorded, the sweep goes on
-                wall = time.perf_counter() - t0
-                msg = f"{type(err).__name__}: {err}"
-                attrs = {**who, "message": msg, "error_type": type(err).__name__, "spec": scene_json(parse_scene(point.scene)),
-                         "traceback": traceback.format_exc(limit=8), "wall_time_s": wall}
-                store.commit(point, None, attrs)
-                return {"key": key, "state": "failed", "wall_time_s": wall, "message": msg}
-            ds = results_dataset(sim)
-            wall = time.perf_counter() - t0
-            attrs = {**who, "wall_time_s": wall, "run_wall_time_s": float(sim.wall_seconds),
-                     "steps_per_second": float(sim.steps_per_second), "steps": int(sim.steps_run),
-                     "dt": float(sim.dt), "phi_actual": float(sim.phi), "kn": _point_kn(spec), **calib}
-            store.commit(point, ds, attrs)
-            return {"key": key, "state": "done", "wall_time_s": wall, "message": ""}
+                return commit_error(store, point, err, t0)
+            return commit_done(store, point, sim, t0)
     finally:
         store.release(key)
+
+
+def _who() -> dict:
+    return {"host": socket.gethostname(), "pid": os.getpid(), "rheosim_version": __version__}
+
+
+def commit_stopped(store, point: Point, err, t0: float) -> dict:
+    """Record a point whose run stopped (a SimulationError), with its last good state."""
+    wall = time.perf_counter() - t0
+    st = err.state
+    last = xr.Dataset({"positions": (("disk", "xy"), st.positions),
+                       "diameters": (("disk",), st.diameters),
+                       "wall": (("disk",), st.wall.astype(np.int8))})
+    attrs = {**_who(), "message": str(err), "error_type": "SimulationError", "failed_at_step": int(err.step),
+             "last_good_box": json.dumps({"Lx": st.Lx, "Ly": st.Ly, "strain": st.strain,
+                                          "offset": st.offset, "step": st.step}),
+             "spec": scene_json(parse_scene(point.scene)),
+             "wall_time_s": wall}
+    store.commit(point, None, attrs, extra=last)
+    return {"key": point.key, "state": "failed", "wall_time_s": wall, "message": str(err)}
+
+
+def commit_error(store, point: Point, err: Exception, t0: float) -> dict:
+    """Record a point that could not run (bad parameters, a plugin's error), with the traceback."""
+    wall = time.perf_counter() - t0
+    msg = f"{type(err).__name__}: {err}"
+    attrs = {**_who(), "message": msg, "error_type": type(err).__name__, "spec": scene_json(parse_scene(point.scene)),
+             "traceback": traceback.format_exc(limit=8), "wall_time_s": wall}
+    store.commit(point, None, attrs)
+    return {"key": point.key, "state": "failed", "wall_time_s": wall, "message": msg}
+
+
+def commit_done(store, point: Point, sim, t0: float) -> dict:
+    """Record a point's results Dataset and its bookkeeping."""
+    from .io import results_dataset
+
+    ds = results_dataset(sim)
+    wall = time.perf_counter() - t0
+    attrs = {**_who(), "wall_time_s": wall, "run_wall_time_s": float(sim.wall_seconds),
+             "steps_per_second": float(sim.steps_per_second), "steps": int(sim.steps_run),
+             "dt": float(sim.dt), "phi_actual": float(sim.phi), "kn": _point_kn(sim.spec), **sim.calibration}
+    store.commit(point, ds, attrs)
+    return {"key": point.key, "state": "done", "wall_time_s": wall, "message": ""}
 
 
 def _die_with_parent(parent: int | None = None) -> None:  # pragma: no cover - runs in pool workers
@@ -165,6 +183,10 @@ def run_sweep(sweep: SweepSpec, out: str | Path, *, workers: int | None = None, 
     try:
         if scheduler is not None:
             _run_dask(scheduler, path, todo, record)
+        elif todo and parse_scene(todo[0].scene).run.backend == "cuda":
+            from .gpu.sweep_points import run_points_on_gpu
+
+            run_points_on_gpu(path, todo, record)
         elif (workers or os.cpu_count() or 1) == 1 or len(todo) <= 1:
             for p in todo:
                 record(run_point(path, p), 0)

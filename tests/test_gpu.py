@@ -50,6 +50,12 @@ def test_an_ensemble_in_one_launch_is_each_system_run_alone(measured):
     assert all(e["errors"]) and all(e["equal"]) and e["steps"] == [120, 120, 70], e
 
 
+def test_a_sweep_on_the_gpu_runs_its_points_as_an_ensemble_and_stores_what_the_cpu_does(measured):
+    r = measured["sweep"]
+    assert r["ran"] == [4, 4] and r["status"] == [4, 4], r  # every point done (status 1)
+    assert r["P"] <= 1e-10 and r["tau"] <= 1e-10, r
+
+
 def test_a_blow_up_stops_both_backends_at_the_same_step(measured):
     cpu, gpu = measured["blowup"]
     assert cpu is not None and cpu == gpu

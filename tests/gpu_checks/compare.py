@@ -103,6 +103,10 @@ def main():
             stops.append([err.step, str(err).split(":")[1].strip()[:40]])
     res["blowup"] = stops
     res["ensemble"] = ensemble()
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        res["sweep"] = sweep(tmp)
     print(json.dumps(res))
 
 
@@ -126,6 +130,26 @@ def ensemble():
                            and np.array_equal(a.samples["stress"].values, b.samples["stress"].values))
                       for a, b in zip(together, alone)],
             "steps": [s.state.step for s in together]}
+
+
+def sweep(tmp):
+    """A 4-point sweep (two Pe, two seeds) with run.backend = "cuda" against the same on the CPU."""
+    import xarray as xr
+
+    from rheosim.sweep import parse_sweep
+    from rheosim.sweep_runner import run_sweep
+
+    out = {}
+    for backend in ("cpu", "cuda"):
+        base = scene(backend, steps=60, chunk=25)
+        sw = parse_sweep({"name": f"gpu_{backend}", "base": base,
+                          "grid": {"system.Pe": [1.0, 2.0], "system.seed": [1, 2]}})
+        report = run_sweep(sw, f"{tmp}/{backend}.zarr", workers=1)
+        ds = xr.open_zarr(f"{tmp}/{backend}.zarr", consolidated=False).load()
+        out[backend] = (report.ran, ds)
+    a, b = out["cpu"][1], out["cuda"][1]
+    return {"ran": [out["cpu"][0], out["cuda"][0]], "status": [int(a.status.sum()), int(b.status.sum())],
+            "P": float(abs(a.P - b.P).max() / abs(a.P).max()), "tau": float(abs(a.tau - b.tau).max() / abs(a.tau).max())}
 
 
 if __name__ == "__main__":

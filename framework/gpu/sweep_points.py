@@ -1,0 +1,54 @@
+"""A sweep's points on the GPU: the points of one scene (the same components and N) run as one
+ensemble (:func:`~rheosim.gpu.ensemble.run_scenes`), each still claimed, heart-beaten and
+committed on its own, atomically, so that a killed sweep resumes as on the CPU."""
+from __future__ import annotations
+
+import time
+from contextlib import ExitStack
+
+from ..simulation import Simulation, SimulationError
+from ..specs import parse_scene
+from ..store import SweepStore
+from ..sweep_runner import commit_done, commit_error, commit_stopped, run_point
+from .ensemble import run_scenes
+
+
+def run_points_on_gpu(store_path: str, points: list, record) -> None:
+    """Run ``points`` (those of a sweep still to do) grouped into ensembles; ``record(result, 0)``
+    gets each point's {key, state, wall_time_s, message} as run_point returns it."""
+    store = SweepStore.open_light(store_path)
+    t0 = time.perf_counter()
+    groups: dict[tuple, list] = {}
+    for point in points:
+        if not store.claim(point.key):
+            record({"key": point.key, "state": "skipped", "wall_time_s": 0.0, "message": "held by another process"}, 0)
+            continue
+        try:
+            sim = Simulation(parse_scene(point.scene))
+        except Exception as err:  # bad parameters: recorded, the others go on
+            record(commit_error(store, point, err, t0), 0)
+            store.release(point.key)
+            continue
+        if sim._gpu is None or sim.spec.precision is not None:  # not an ensemble member: alone
+            store.release(point.key)
+            record(run_point(store_path, point), 0)
+            continue
+        groups.setdefault((sim._gpu.key, sim._gpu.n), []).append((point, sim))
+    for members in groups.values():
+        with ExitStack() as stack:
+            for point, _ in members:
+                stack.enter_context(store.heartbeat(point.key))
+            try:
+                errors = run_scenes([sim for _, sim in members])
+            except Exception as err:  # pragma: no cover - a failure of the ensemble itself
+                errors = [err] * len(members)
+            for (point, sim), err in zip(members, errors):
+                try:
+                    if err is None:
+                        record(commit_done(store, point, sim, t0), 0)
+                    elif isinstance(err, SimulationError):
+                        record(commit_stopped(store, point, err, t0), 0)
+                    else:
+                        record(commit_error(store, point, err, t0), 0)
+                finally:
+                    store.release(point.key)
