@@ -17,6 +17,7 @@ from .rng import seed_key
 from .scene_rules import check_boundary_needs, choose_dt, gap_closure
 from .specs import SpecError, parse_scene, scene_json
 from .spatial_sort import sort_mode
+from .parallel_mode import parallel_mode
 from .start_state import initial_state
 from .state import State
 from .stops import START_OVERLAP, STATUS_MESSAGES, status_details
@@ -96,10 +97,12 @@ class Simulation:
         # ``ids[k]`` the permanent id of the disk stored at k); self.state stays in id order
         n = st.diameters.shape[0]
         self.sort = sort_mode(spec.run, n, self.adaptive) if spec.run.backend == "cpu" else "none"
+        self.parallel, self.threads = parallel_mode(spec, n, self.max_gap_closure is not None)
         t0 = time.perf_counter()
         self.composition: Composition = compose(list(spec.potentials), spec.noise, spec.boundary,
                                                 spec.integrator, list(spec.observers),
-                                                gap_check=self.max_gap_closure is not None, sort=self.sort)
+                                                gap_check=self.max_gap_closure is not None, sort=self.sort,
+                                                parallel=self.parallel)
         self.compose_seconds = time.perf_counter() - t0
         self._gpu = None
         if spec.run.backend == "cuda":  # the same run_chunk contract, generated for the GPU
@@ -247,6 +250,8 @@ class Simulation:
     def _run_chunk(self, nsteps: int, record: bool) -> int:
         chunk = self._chunk_begin(nsteps, record)
         t0 = time.perf_counter()
+        if self.parallel:
+            numba.set_num_threads(self.threads)
         try:
             out = (self._gpu or self.composition).call(chunk["values"])
         except numba.core.errors.NumbaError as err:  # a plugin fragment that does not compile

@@ -125,6 +125,12 @@ class RunSpec(_Frozen):
     equilibration_strain: float = Field(0.0, ge=0, description="strain run and discarded first [-]")
     equilibration_steps: int = Field(0, ge=0, description="steps run and discarded first [-]")
     chunk: int = Field(10_000, ge=1, le=10_000_000, description="steps per compiled call [-]")
+    loop: Literal["serial", "parallel", "auto"] = Field(
+        "serial", description="the CPU loop: 'serial' (one thread), 'parallel' (the per-step passes over "
+        "threads, the same results bit for bit for any run.threads; they differ from the serial loop's by "
+        "rounding), or 'auto' (parallel from PARALLEL_AUTO_MIN_N disks on, when more than one thread is available)")
+    threads: int | None = Field(None, ge=1, le=1024, description="threads of the parallel loop [-] "
+                                "(default: all of Numba's, NUMBA_NUM_THREADS)")
     backend: Literal["cpu", "cuda"] = Field(
         "cpu", description="where the chunk loop runs: 'cpu' (Numba), or 'cuda' (a GPU through numba-cuda, "
         "pip install \"rheosim[cuda]\"; one-stage fixed-step integrators, lees_edwards, stress and contacts "

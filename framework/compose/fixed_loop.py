@@ -173,10 +173,12 @@ if status != 0:
 
 
 def fixed_chunk(*, chunk_args, wall_init, scratch_cols, batch_alloc, keep_init, stage_alloc, step_src,
-                batch_rotate, walls_code, box_code, finish_code, wall_update, gap_end, wall_end) -> str:
-    """run_chunk of the fixed-step integrators."""
+                batch_rotate, walls_code, box_code, finish_code, wall_update, gap_end, wall_end,
+                parallel: bool = False) -> str:
+    """run_chunk of the fixed-step integrators (``parallel``: compiled with Numba's prange)."""
+    flags = "cache=True, parallel=True" if parallel else "cache=True"
     chunk_src = f"""
-@njit(cache=True)
+@njit({flags})
 def run_chunk({chunk_args}):
 {CHUNK_HEAD}{wall_init}
     status = 0

@@ -9,6 +9,7 @@ from .forces import GAP_ARGS_OF, fast_source, forces_source
 from .gap_check import GAP_SCAN_ARGS, gap_history_scan
 from .noise import noise_code
 from .observers import declare_observer_args, observer_code, sampling
+from .parallel import PAIR_TRANSPOSE, check_parallel, parallel_forces_source, parallel_move
 from .plan import Plan, label
 from .sort import check_sort, sort_code
 from .text import fill, indent
@@ -39,7 +40,7 @@ def check_integrator(integrator: Integrator) -> None:
 FAST_ARGS = ["pos", "diam", "owner", "nbr", "npairs", "sel", "scratch", "force", "Lx", "Ly", "off", "reach"]
 
 
-def _force_call(plan, obs, call_forces) -> tuple[str, str, str]:
+def _force_call(plan, obs, call_forces, fast=None) -> tuple[str, str, str]:
     """The first force pass of a step: (force_call, fast_ret, gap_ret). With the gap check it also
     returns m_sel (forward: the number of pairs in range listed in sel, scratch) or qc (history:
     the largest closure of the step that ended here, then tested)."""
@@ -49,6 +50,8 @@ def _force_call(plan, obs, call_forces) -> tuple[str, str, str]:
     fast_name = "forces_fast_gap" if gap_mode == "history" else "forces_fast"
     history = ["r2hist", "keep", "gap_diag"] if gap_mode == "history" else []
     call_fast_first = ", ".join(FAST_ARGS + history + plan.pot_args)
+    if fast is not None:  # the parallel loop's pass
+        fast_name, call_fast_first = fast
     if obs.full_obs:
         no_res = ", ".join(["rmin"] + ["0.0"] * len(obs.all_accs) + ([gap_ret] if gap_ret else []))
         gap_unpack = f"\n    {gap_ret} = res[{1 + len(obs.all_accs)}]" if gap_ret else ""
@@ -83,7 +86,7 @@ if nl[0] != 0:{{prescan}}{{sort}}
         owner = np.empty(cap, dtype=np.int64)
         sel = np.empty(cap, dtype=np.int64)
         scratch = np.empty((cap, {plan.scratch_cols})){{grow2}}
-    pair_owners(start, n, owner)
+    pair_owners(start, n, owner){{transpose}}
     npairs = count{{reset}}
     strain_build = strain
     for i in range(n):
@@ -94,22 +97,29 @@ if nl[0] != 0:{{prescan}}{{sort}}
     history = plan.gap_mode == "history"
     return fill(rebuild, {
         # the forward gap check's second pass keeps its own list of the pairs in range
-        "grow2": "\n        sel2 = np.empty(cap, dtype=np.int64)\n        scratch2 = np.empty((cap, 4))"
-                 if second_list else "",
+        "grow2": ("\n        sel2 = np.empty(cap, dtype=np.int64)\n        scratch2 = np.empty((cap, 4))"
+                  if second_list else "")
+                 + ("\n        tlist = np.empty(cap, dtype=np.int64)\n        pf = np.empty((cap, 3))" if plan.parallel else ""),
         # the history gap check scans the old list before it is renumbered, and clears the history
         "prescan": f"\n    qc = gap_scan({GAP_SCAN_ARGS})\n    if qc > max_closure:\n        status = 6\n        break"
                    if history else "",
         "reset": "\n    for k in range(count):\n        r2hist[k] = 0.0" if history else "",
+        # the parallel loop gathers each disk's forces through the transposed list
+        "transpose": "\n    pair_transpose(start, nbr, n, count, tstart, tlist)" if plan.parallel else "",
         # a sorted loop reorders the disks before the list is built (the old list scanned first)
         "sort": indent(sort_code(plan), 1) and "\n" + indent(sort_code(plan), 1)})
 
 
 def build(potentials: list[Potential], noise: Noise | None, boundary: Boundary, integrator: Integrator,
-          observers: list[Observer], gap_check: bool = False, sort: str = "none") -> tuple[str, Plan]:
+          observers: list[Observer], gap_check: bool = False, sort: str = "none",
+          parallel: bool = False) -> tuple[str, Plan]:
     """(source, plan): the loop module's text and the plan with its declared arguments."""
     check_integrator(integrator)
-    plan = Plan(list(potentials), noise, boundary, integrator, list(observers), gap_check=gap_check, sort=sort)
+    plan = Plan(list(potentials), noise, boundary, integrator, list(observers), gap_check=gap_check, sort=sort,
+                parallel=parallel)
     check_sort(plan)
+    if parallel:
+        check_parallel(plan)
     gap_mode = plan.gap_mode
     if gap_check:
         plan.declare("max_closure", "framework: gap check")
@@ -138,11 +148,23 @@ def build(potentials: list[Potential], noise: Noise | None, boundary: Boundary, 
                          + plan.pot_args + obs.samp_args)
 
     call_forces = forces_call("pos", "force", "off", ["sel", "scratch"])
-    force_call, fast_ret, gap_ret = _force_call(plan, obs, call_forces)
+    par = None
+    if parallel:
+        fast_src += "\n" + parallel_forces_source(plan) + "\n" + PAIR_TRANSPOSE
+        par = ("forces_par", ", ".join(["pos", "diam", "owner", "nbr", "npairs", "start", "tstart", "tlist", "pf",
+                                        "rdisk", "force", "Lx", "Ly", "off"] + plan.pot_args))
+    force_call, fast_ret, gap_ret = _force_call(plan, obs, call_forces, par)
     second_list = gap_mode == "forward"  # the second pass keeps the first pass's list of pairs in range
     rebuild = _rebuild(plan, second_list)
     move_tail, move = move_code(obs.part_obs, plan.wrap)
-    if not plan.two_stage:
+    if parallel:
+        step_src = "\n".join([indent(rebuild, 0), indent(obs.samp_set, 0), indent(force_call, 0),
+                               "if rmin < min_ratio:\n    status = 3\n    break", indent(bnd.off_next, 0),
+                               indent(parallel_move(nz.disp, plan.wrap), 0)])
+        stage_alloc = ("tstart = np.zeros(n + 1, dtype=np.int64)\ntlist = np.empty(cap, dtype=np.int64)\n"
+                       "pf = np.empty((cap, 3))\nrdisk = np.empty(n)\nbad = np.zeros(n_mobile, dtype=np.int8)\nd2a = np.zeros(n_mobile)\n"
+                       "if nl[0] == 0:\n    pair_transpose(start, nbr, n, npairs, tstart, tlist)")
+    elif not plan.two_stage:
         step_src = one_stage_step(rebuild=rebuild, samp_set=obs.samp_set, force_call=force_call,
                                   batch_call=nz.batch_call, off_next=bnd.off_next, disp=nz.disp, move=move)
         stage_alloc = ""
@@ -178,9 +200,10 @@ def build(potentials: list[Potential], noise: Noise | None, boundary: Boundary, 
             chunk_args=chunk_args, wall_init=bnd.wall_init, scratch_cols=plan.scratch_cols,
             batch_alloc=nz.batch_alloc, keep_init=keep_init, stage_alloc=stage_alloc, step_src=step_src,
             batch_rotate=nz.batch_rotate, walls_code=bnd.walls_code, box_code=bnd.box_code,
-            finish_code=obs.finish_code, wall_update=bnd.wall_update, gap_end=gap_end, wall_end=bnd.wall_end)
+            finish_code=obs.finish_code, wall_update=bnd.wall_update, gap_end=gap_end, wall_end=bnd.wall_end,
+            parallel=parallel)
 
-    header = ["import math", "", "import numpy as np", "from numba import njit", "",
+    header = ["import math", "", "import numpy as np", "from numba import njit" + (", prange" if parallel else ""), "",
               "from rheosim.neighbours import build_pairs, pair_owners, sigma_min"]
     if plan.sorted:  # disks stored in the cells' row order: the half-stencil build (the same pairs)
         header[-1] = "from rheosim.neighbours import build_pairs_half, pair_owners, sigma_min"

@@ -39,8 +39,8 @@ def noise_code(plan) -> NoiseCode:
     out = NoiseCode()
     noise_batch = noise.batch_kernel if noise is not None else None
     noise_at = getattr(noise, "batch_kernel_at", None)
-    if plan.sorted and noise_at is None:
-        noise_batch = None  # the per-disk kernel, called with the disk's id
+    if (plan.sorted and noise_at is None) or plan.parallel:
+        noise_batch = None  # the per-disk kernel, called with the disk's id (in the parallel move)
     if plan.adaptive:
         if noise_batch is not None:
             batch = plan.use(noise_batch, "noise_batch_kernel")

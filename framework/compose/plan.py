@@ -53,6 +53,7 @@ class Plan:
     observers: list[Observer]
     gap_check: bool = False
     sort: str = "none"  # run.sort resolved: "none", "cell" or "hilbert" (see sort.py)
+    parallel: bool = False  # run.loop resolved: the multithreaded loop (see parallel.py)
     imports: dict[tuple[str, str], str] = field(default_factory=dict)
     args: list[Arg] = field(default_factory=list)
     # sorted loops: the per-disk arrays the sort permutes, (name, "pairs" for (m, 2) else "rows"),
