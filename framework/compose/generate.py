@@ -152,7 +152,7 @@ def build(potentials: list[Potential], noise: Noise | None, boundary: Boundary, 
     if parallel:
         fast_src += "\n" + parallel_forces_source(plan) + "\n" + PAIR_TRANSPOSE
         par = ("forces_par", ", ".join(["pos", "diam", "owner", "nbr", "npairs", "start", "tstart", "tlist", "pf",
-                                        "rdisk", "force", "Lx", "Ly", "off"] + plan.pot_args))
+                                        "rdisk", "force", "Lx", "Ly", "off", "reach"] + plan.pot_args))
     force_call, fast_ret, gap_ret = _force_call(plan, obs, call_forces, par)
     second_list = gap_mode == "forward"  # the second pass keeps the first pass's list of pairs in range
     rebuild = _rebuild(plan, second_list)

@@ -51,7 +51,7 @@ def check_parallel(plan) -> None:
 def parallel_forces_source(plan) -> str:
     """``forces_par``: the forces of every listed pair, then each disk's sum, over threads."""
     args = ["pos", "diam", "owner", "nbr", "npairs", "start", "tstart", "tlist", "pf", "rdisk", "force", "Lx", "Ly",
-            "off"] + plan.pot_args
+            "off", "reach"] + plan.pot_args
     return f"""
 @njit(cache=True, parallel=True, error_model="numpy")
 def forces_par({", ".join(args)}):
@@ -61,12 +61,19 @@ def forces_par({", ".join(args)}):
         j = nbr[k]
         dx, dy = {plan.mi}(pos[i, 0] - pos[j, 0], pos[i, 1] - pos[j, 1], Lx, Ly, off)
         dij = 0.5 * (diam[i] + diam[j])
-        r = math.sqrt(dx * dx + dy * dy)
-        f = {plan.force_expr}
-        fr = f / r
-        pf[k, 0] = fr * dx
-        pf[k, 1] = fr * dy
-        pf[k, 2] = r / dij
+        rc = dij + reach
+        r2 = dx * dx + dy * dy
+        if r2 < rc * rc * (1.0 + 1e-10):  # in range (beyond it the kernels' force is 0)
+            r = math.sqrt(r2)
+            f = {plan.force_expr}
+            fr = f / r
+            pf[k, 0] = fr * dx
+            pf[k, 1] = fr * dy
+            pf[k, 2] = r / dij
+        else:
+            pf[k, 0] = 0.0
+            pf[k, 1] = 0.0
+            pf[k, 2] = math.inf
     for i in prange(n):
         fx = 0.0
         fy = 0.0
