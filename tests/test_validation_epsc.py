@@ -1,0 +1,79 @@
+"""The analogue's cut-off eps_c against the Brownian system (docs/validation.md, "The analogue's
+cut-off"): a short scan in CI, and the recorded long scan of docs/examples/make_validation_epsc.py
+(slow; rerun with RHEOSIM_FULL=1).
+"""
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+from pathlib import Path
+
+import pytest
+
+FULL = os.environ.get("RHEOSIM_FULL") == "1"
+ROOT = Path(__file__).resolve().parents[1]
+DRIVER = ROOT / "docs" / "examples" / "make_validation_epsc.py"
+RECORD = ROOT / "docs" / "validation_epsc.json"
+
+
+def _driver():
+    spec = importlib.util.spec_from_file_location("make_validation_epsc", DRIVER)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_short_pressure_orders_with_eps_c_at_low_pe():
+    """N = 100, phi = 0.73, Pe = 0.1 (the recipes' quick scene and strains): the analogue's P
+    rises with eps_c and the Brownian P lies between eps_c = 0.055 d and 0.15 d, each gap more than
+    3 paired standard errors. The long scan (N = 400) shows this ordering at phi = 0.73 from
+    Pe = 0.1 down (docs/validation.md); at N = 100 the gaps measured -4.9 and +7.6 sigma (seed 1).
+    A cut-off that did nothing (the analogue's force not cut at eps_c) or a sign slip in the
+    entropic force would break the ordering."""
+    drv = _driver()
+    b = drv.run_point("brownian", None, 0.73, 0.1, n=100)
+    low = drv.run_point("analogue", 0.055, 0.73, 0.1, n=100)
+    mid = drv.run_point("analogue", 0.15, 0.73, 0.1, n=100)
+    below, above = drv.paired(low, b, "P"), drv.paired(mid, b, "P")
+    assert below["paired_sigma"] < -3, (low["P"], b["P"], below)
+    assert above["paired_sigma"] > 3, (mid["P"], b["P"], above)
+    # the scene is the recipes' own: the k_n = 1e4 P rule held at every point
+    for p in (b, low, mid):
+        assert p["kn"] == pytest.approx(1e4 * p["P"], rel=0.3), p
+        assert p["n"] == 100
+
+
+def _check_verdict(an: dict, drv) -> None:
+    """The numbers docs/validation.md quotes from the long scan."""
+    rows = {(r["phi"], r["Pe"]): r for r in an["rows"]}
+    assert set(drv.PHIS) <= {phi for phi, _ in rows}
+    # 1. high Pe (>= 10): every eps_c within 10 % of the Brownian P and eta
+    for (phi, pe), r in rows.items():
+        if pe >= 10:
+            for e, d in r["analogue"].items():
+                assert abs(d["P"]["rel"]) < 0.10 and abs(d["eta"]["rel"]) < 0.10, (phi, pe, e, d)
+    # 2. phi = 0.73, Pe = 0.1: P(0.055) < P_Brownian < P(0.15), each by more than 3 paired sigma
+    r = rows[(0.73, 0.1)]
+    assert r["analogue"]["0.055"]["P"]["paired_sigma"] < -3
+    assert r["analogue"]["0.15"]["P"]["paired_sigma"] > 3
+
+
+@pytest.mark.slow
+def test_long_recorded_scan_verdict():
+    """The recorded scan (docs/validation_epsc.json) carries the verdict of docs/validation.md."""
+    drv = _driver()
+    data = json.loads(RECORD.read_text())
+    assert data["protocol"]["n"] == drv.N
+    _check_verdict(drv.analyse(data), drv)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not FULL, reason="long form: set RHEOSIM_FULL=1")
+def test_long_scan_rerun(tmp_path):
+    """The whole scan rerun (~40 min on one core), then the same verdict."""
+    drv = _driver()
+    out = tmp_path / "validation_epsc.json"
+    drv.run(out)
+    an = drv.report(out, tmp_path / "validation_epsc.png")
+    _check_verdict(an, drv)
