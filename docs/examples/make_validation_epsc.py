@@ -42,7 +42,11 @@ PHIS = (0.73, 0.82)
 # starts at Pe = 0.1: a point costs ~ P/Pe steps, and Pe = 0.03 and 0.01 there would take ~5 and
 # ~15 min each at N = 400 on one core, over the budget (docs/validation.md)
 PES = {0.73: shared.PARAMS[MODE].pe, 0.82: tuple(v for v in shared.PARAMS[MODE].pe if v >= 0.1)}
-FIRST_PASS = (0.01, 0.1, 1.0, 10.0, 100.0)   # run first (one per decade); the half decades after
+# the order run, most telling first (the budget ends the run; docs/validation.md says what it reached):
+# phi = 0.73 over the decades, the low-Pe point of 0.82, then Pe = 0.01 at 0.73 (the recipes' quick
+# mode found the analogue's P 19 % above the Brownian there), then 0.82's decades
+PRIORITY = ((0.73, 100.0), (0.73, 10.0), (0.73, 1.0), (0.73, 0.1), (0.82, 0.1), (0.73, 0.01),
+            (0.82, 1.0), (0.82, 10.0), (0.82, 100.0))
 EQ_STRAIN = shared.PARAMS[MODE].equilibration_strain   # 0.3
 STRAIN = shared.PARAMS[MODE].strain                    # 1.0
 SEED = 1
@@ -105,16 +109,12 @@ def key(system: str, eps_c, phi: float, pe: float) -> str:
 
 
 def jobs(phis=PHIS, pes=None, eps=EPS_C):
-    """(system, eps_c, phi, Pe) in the order run: the decades of FIRST_PASS, then the half decades;
-    within a pass phi = 0.73 and 0.82 at Pe >= 0.1 (cheap to costly), then Pe < 0.1; at each
-    (phi, Pe) the Brownian point and every eps_c together (an interrupted run misses whole Pe)."""
+    """(system, eps_c, phi, Pe) in the order run: the (phi, Pe) of PRIORITY first, then the rest of
+    the grid (phi = 0.73 first, large Pe first); at each (phi, Pe) the Brownian point and every eps_c
+    together (an interrupted run misses whole (phi, Pe), never part of one)."""
     pes = PES if pes is None else pes
-    order = []
-    for first in (True, False):
-        sel = {phi: [v for v in (pes[phi] if isinstance(pes, dict) else pes) if (v in FIRST_PASS) == first]
-               for phi in phis}
-        order += [(phi, v) for phi in phis for v in sorted(sel[phi], reverse=True) if v >= 0.1]
-        order += [(phi, v) for phi in phis for v in sorted(sel[phi], reverse=True) if v < 0.1]
+    grid = [(phi, v) for phi in phis for v in sorted(pes[phi] if isinstance(pes, dict) else pes, reverse=True)]
+    order = [g for g in PRIORITY if g in grid] + [g for g in grid if g not in PRIORITY]
     out = []
     for phi, pe in order:
         out.append(("brownian", None, phi, pe))
@@ -269,7 +269,8 @@ def markdown(an: dict) -> str:
 
 
 def figure(data: dict, png: Path) -> None:
-    """P and eta against Pe, one column per phi, one curve per eps_c and the Brownian one."""
+    """P and eta against Pe, one column per phi, one curve per eps_c and the Brownian one; below
+    them each analogue's P and eta over the Brownian one at the same (phi, Pe)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -277,30 +278,44 @@ def figure(data: dict, png: Path) -> None:
 
     pts = list(data["points"].values())
     phis = sorted({p["phi"] for p in pts})
-    fig, axes = plt.subplots(2, len(phis), figsize=(5.2 * len(phis), 7.6), squeeze=False)
+    fig, axes = plt.subplots(4, len(phis), figsize=(5.2 * len(phis), 13.5), squeeze=False)
     eps = sorted({p["eps_c"] for p in pts if p["system"] == "analogue"})
     cmap = plt.get_cmap("viridis")
     curves = [("brownian", None, "k", "Brownian", "s")] + [
         ("analogue", e, cmap(i / max(1, len(eps) - 1)), f"analogue, ε_c = {e:g} d", "o") for i, e in enumerate(eps)]
+    labels = {"P": "P d²/kT", "eta": "η/η_f (particle-borne)"}
     for j, phi in enumerate(phis):
-        for i, (q, lab) in enumerate((("P", "P d²/kT"), ("eta", "η/η_f (particle-borne)"))):
+        brown = {p["Pe"]: p for p in pts if p["phi"] == phi and p["system"] == "brownian"}
+        for i, (q, ratio) in enumerate((("P", False), ("eta", False), ("P", True), ("eta", True))):
             ax = axes[i, j]
             for k, (system, e, col, label, mk) in enumerate(curves):
-                sel = sorted((p for p in pts if p["phi"] == phi and p["system"] == system and p["eps_c"] == e),
-                             key=lambda p: p["Pe"])
-                if not sel:
+                sel = sorted((p for p in pts if p["phi"] == phi and p["system"] == system and p["eps_c"] == e
+                              and (not ratio or p["Pe"] in brown)), key=lambda p: p["Pe"])
+                if not sel or (ratio and system == "brownian"):
                     continue
                 shift = 10 ** (0.025 * (k - len(curves) / 2))  # spread the markers a little along Pe
                 x = np.array([p["Pe"] for p in sel]) * shift
-                ax.errorbar(x, [p[q] for p in sel], [p[f"{q}_err"] for p in sel], color=col, marker=mk, ms=4,
-                            capsize=2, lw=1.4 if system == "brownian" else 1, label=label)
-            ax.set(xscale="log", yscale="log", xlabel="Pe", ylabel=lab)
+                y = np.array([p[q] for p in sel])
+                err = np.array([p[f"{q}_err"] for p in sel])
+                if ratio:  # the analogue's error bar only (the Brownian one is the grey band)
+                    ref = np.array([brown[p["Pe"]][q] for p in sel])
+                    y, err = y / ref, err / ref
+                ax.errorbar(x, y, err, color=col, marker=mk, ms=4, capsize=2,
+                            lw=1.4 if system == "brownian" else 1, label=label)
+            if ratio:
+                xb = np.array(sorted(brown))
+                rel = np.array([brown[v][f"{q}_err"] / brown[v][q] for v in xb])
+                ax.fill_between(xb, 1 - rel, 1 + rel, color="0.8", label="Brownian ± 1 error")
+                ax.axhline(1.0, color="k", lw=0.8)
+                ax.set(xscale="log", xlabel="Pe", ylabel=f"{q} analogue / {q} Brownian")
+            else:
+                ax.set(xscale="log", yscale="log", xlabel="Pe", ylabel=labels[q])
             ax.set_title(f"φ = {phi:g}, N = {pts[0]['n']}", fontsize=9)
-            if i == 0 and j == 0:
+            if j == 0 and i in (0, 2):
                 ax.legend(fontsize=7)
     fig.tight_layout()
     png.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(png, dpi=110)
+    fig.savefig(png, dpi=100)
 
 
 def report(out: Path, png: Path) -> dict:
