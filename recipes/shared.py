@@ -15,7 +15,11 @@ The cut-off of the analogue. The paper's Figs. 2, 4 and 5 use an analogue whose 
 independent of eps_c provided eps_c > d/10" (its intermediate regime is then not interrupted at
 small Pe, which is why mu_c is fitted on it); only Fig. 6 uses eps_c = 0.055 d, where the
 analogue gains a low-Pe Newtonian plateau. Hence two values: EPS_C_LONG for Figs. 2, 4, 5 and
-EPS_C_FIG6 for Fig. 6.
+EPS_C_FIG6 for Fig. 6. EPS_C_LONG = 0.1 d is chosen by the scan of docs/validation.md ("The
+analogue's cut-off"): above d/10 the low-Pe pressure at phi = 0.73 still rises with eps_c, and
+0.1 d is the value whose P matches the Brownian one there (within 6 % at Pe = 0.01-1 and
+phi = 0.73, 4 % at Pe = 0.1 and 0.82; 0.15 d is 14-15 % high at phi = 0.73), with no low-Pe
+plateau down to Pe = 0.01.
 
 Shared sweeps (a store holds each under its key, so figures run into one store share them):
 
@@ -42,7 +46,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from rheosim.sweep import parse_sweep
 
-EPS_C_LONG = 0.15    # d: the analogue of Figs. 2, 4, 5 (paper: results independent of eps_c > d/10)
+EPS_C_LONG = 0.1     # d: the analogue of Figs. 2, 4, 5 (docs/validation.md, "The analogue's cut-off")
 EPS_C_FIG6 = 0.055   # d: the analogue of Fig. 6 (paper: eps_c = 0.055 d at phi = 0.73)
 
 # The paper's numbers, quoted in the tables (not used by any fit)
