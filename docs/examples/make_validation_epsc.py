@@ -38,10 +38,14 @@ N = 400
 MODE = "quick"                               # the recipes' mode whose parameters are used
 EPS_C = (0.055, 0.1, 0.15, 0.2, 0.3)         # d
 PHIS = (0.73, 0.82)
-# the quick Pe grid, 0.01 ... 100 in half decades (shared.PARAMS["quick"].pe); at phi = 0.82 the scan
-# starts at Pe = 0.1: a point costs ~ P/Pe steps, and Pe = 0.03 and 0.01 there would take ~5 and
-# ~15 min each at N = 400 on one core, over the budget (docs/validation.md)
-PES = {0.73: shared.PARAMS[MODE].pe, 0.82: tuple(v for v in shared.PARAMS[MODE].pe if v >= 0.1)}
+# The grid as recorded in docs/validation_epsc.json (the default of ``run``): the quick Pe grid
+# (0.01 ... 100 in half decades, shared.PARAMS["quick"].pe) cut to its decades at phi = 0.73 and to
+# Pe = 0.1 at 0.82, to fit 55 min of one core. A point costs ~ P/Pe steps: at phi = 0.82 Pe = 0.1
+# takes ~2 min at N = 400, Pe = 0.01 would take ~20. ``run --grid quick`` runs the whole quick grid
+# (Pe >= 0.1 at 0.82), in the order of PRIORITY first; the record also holds two points of an
+# earlier run order beyond the default (phi = 0.82, Pe = 100: Brownian and eps_c = 0.055 d).
+PES = {0.73: (0.01, 0.1, 1.0, 10.0, 100.0), 0.82: (0.1,)}
+PES_QUICK = {0.73: shared.PARAMS[MODE].pe, 0.82: tuple(v for v in shared.PARAMS[MODE].pe if v >= 0.1)}
 # the order run, most telling first (the budget ends the run; docs/validation.md says what it reached):
 # phi = 0.73 over the decades, the low-Pe point of 0.82, then Pe = 0.01 at 0.73 (the recipes' quick
 # mode found the analogue's P 19 % above the Brownian there), then 0.82's decades
@@ -333,9 +337,11 @@ def main() -> None:
     ap.add_argument("what", choices=["run", "report"])
     ap.add_argument("--out", type=Path, default=DEFAULT_OUT)
     ap.add_argument("--png", type=Path, default=PNG)
+    ap.add_argument("--grid", choices=["recorded", "quick"], default="recorded",
+                    help="recorded: the grid of docs/validation_epsc.json (PES); quick: the recipes' whole quick grid")
     args = ap.parse_args()
     if args.what == "run":
-        run(args.out)
+        run(args.out, pes=PES if args.grid == "recorded" else PES_QUICK)
     else:
         report(args.out, args.png)
 
