@@ -5,8 +5,8 @@ Paper (caption of its Fig. 2): Brownian squares (orange phi = 0.73, red 0.82), a
 triangles (turquoise 0.73, yellow 0.82 pointing down); log-log axes. (b): Newtonian at small
 Pe (viscosity eta_B), shear thinning, Newtonian at large Pe (eta_H).
 
-Sweeps (recipes/shared.py): brownian_pair, analogue_pair (eps_c = 0.15 d, > d/10 as the
-paper asks for these figures) and brownian_map (more phi for the regime map).
+Sweeps (recipes/shared.py): brownian_pair, analogue_pair (eps_c = EPS_C_LONG = 0.1 d, chosen from
+the eps_c scan of docs/validation.md) and brownian_map (more phi for the regime map).
 
 Regimes: rheosim.analysis.rheology.classify_regimes along each eta(Pe) curve (flat where
 |d ln eta/d ln Pe| <= max(0.1, 2 sigma)); the boundary between two regimes is drawn at the

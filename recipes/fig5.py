@@ -9,7 +9,7 @@ P is the particle-borne pressure S_yy (contacts, or the entropic forces): the id
 n kT is not in it (for the Brownian system it would add n kT = 4 phi kT/(pi <d^2>) ~ phi kT/d^2).
 
 Sweeps: brownian_pair and analogue_pair (shared with Figs. 2 and 4) and ``zero_shear``:
-unsheared scenes (Pe = 0, ``run.steps``), Brownian and analogue (eps_c = 0.15 d as in the
+unsheared scenes (Pe = 0, ``run.steps``), Brownian and analogue (eps_c = EPS_C_LONG = 0.1 d as in the
 sheared sweeps), at a fixed k_n (the k_n = 1e4 P rule calibrates under shear only), chosen
 >= 1e4 P at every phi of the full scan (quick: 1e5 kT/d^2, 2100 to 9000 P from phi = 0.73 up).
 The steps give about 1 + 2 Brownian times zeta d^2/kT at phi = 0.73 (dt = 0.05 zeta/k_n): the
