@@ -3,14 +3,14 @@ from __future__ import annotations
 
 import numba
 
-from .compose.parallel import PARALLEL_AUTO_MIN_N, parallel_unsupported
+from .compose.parallel import PARALLEL_AUTO_MIN_N, PARALLEL_AUTO_MIN_THREADS, parallel_unsupported
 from .specs import SpecError
 
 
 def parallel_mode(spec, n: int, gap_check: bool) -> tuple[bool, int]:
     """(parallel, threads): whether the loop is the parallel one, and its thread count. 'auto' is
-    parallel from PARALLEL_AUTO_MIN_N disks on when Numba has more than one thread and the scene
-    allows it; an explicit 'parallel' the scene does not allow is refused, naming the component."""
+    parallel from PARALLEL_AUTO_MIN_N disks and PARALLEL_AUTO_MIN_THREADS threads on, when the
+    scene allows it; an explicit 'parallel' the scene does not allow is refused, naming the component."""
     run = spec.run
     available = numba.config.NUMBA_NUM_THREADS
     threads = run.threads or available
@@ -21,7 +21,7 @@ def parallel_mode(spec, n: int, gap_check: bool) -> tuple[bool, int]:
         return False, threads
     why = parallel_unsupported(spec.integrator, spec.boundary, spec.observers, gap_check)
     if run.loop == "auto":
-        return (why is None and n >= PARALLEL_AUTO_MIN_N and threads > 1), threads
+        return (why is None and n >= PARALLEL_AUTO_MIN_N and threads >= PARALLEL_AUTO_MIN_THREADS), threads
     if why:
         raise SpecError(f'run.loop = "parallel": {why}')
     return True, threads

@@ -128,7 +128,8 @@ class RunSpec(_Frozen):
     loop: Literal["serial", "parallel", "auto"] = Field(
         "serial", description="the CPU loop: 'serial' (one thread), 'parallel' (the per-step passes over "
         "threads, the same results bit for bit for any run.threads; they differ from the serial loop's by "
-        "rounding), or 'auto' (parallel from PARALLEL_AUTO_MIN_N disks on, when more than one thread is available)")
+        "rounding; on 2 cores it is 0.8-0.9 times as fast as the serial loop, docs/performance.md), or 'auto' "
+        "(parallel from 4000 disks and 4 threads on)")
     threads: int | None = Field(None, ge=1, le=1024, description="threads of the parallel loop [-] "
                                 "(default: all of Numba's, NUMBA_NUM_THREADS)")
     backend: Literal["cpu", "cuda"] = Field(

@@ -23,7 +23,12 @@ from .text import indent
 
 
 
-PARALLEL_AUTO_MIN_N = 5000  # run.loop = "auto": parallel from this many disks on (docs/performance.md)
+# run.loop = "auto": parallel from this many disks and threads on. Measured on 2 cores
+# (docs/performance.md): the parallel loop scales 1.74-2.05 from 1 to 2 threads but costs 2.0-2.5
+# times the serial loop on one, so 2 threads never beat the serial loop (0.81-0.92); 4 threads
+# would (computed from those two measurements, not measured), from the N where the scaling holds.
+PARALLEL_AUTO_MIN_N = 4000
+PARALLEL_AUTO_MIN_THREADS = 4
 
 
 def parallel_unsupported(integrator, boundary, observers, gap_check: bool) -> str | None:
