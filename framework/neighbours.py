@@ -43,27 +43,17 @@ def _cell_x(x, Lx, ncx):
     return c
 
 
-@njit(cache=True, error_model="numpy")
-def build_pairs(pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr):
-    """Fill the half pair list for r < d_ij + extra; return the number of pairs found.
-
-    If that number exceeds ``nbr.size`` nothing past the end is written and the caller
-    must grow ``nbr`` and build again (the list is then incomplete, never silently used).
-    Entries past ``start[n]`` are unspecified.
-
-    Order: pairs are grouped by i; for each i the candidates come from the 3 x 3 cells around
-    it (rows below to above, cells left to right), in decreasing j within a cell. The
-    disks are counting-sorted by cell (coordinates copied, so a candidate loop reads
-    contiguous memory) and each candidate is tested without a data-dependent branch.
-    """
+@njit(cache=True)
+def _cell_grid(pos, diam, Lx, Ly, periodic_y, extra):
+    """(ncx, ncy, ymin, height) of the list's cells: at least d_max + extra wide, and no more
+    cells than about 2 per disk (dilute cells stay O(N)); across y the whole periodic cell, or
+    the band the disks occupy."""
     n = pos.shape[0]
     dmax = 0.0
     for i in range(n):
         if diam[i] > dmax:
             dmax = diam[i]
     rc = dmax + extra
-    cap = nbr.size
-    # cells at least rc wide, and no more cells than about 2 per disk (dilute cells stay O(N))
     wmin = max(rc, math.sqrt(Lx * Ly / (2.0 * n)))
     ncx = int(Lx // wmin)
     ymin = pos[0, 1]
@@ -77,22 +67,14 @@ def build_pairs(pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr):
     else:
         height = ymax - ymin + 1e-9
     ncy = max(1, int(height // wmin))
-    count = 0
-    if ncx < 3 or (periodic_y and ncy < 3):
-        # small cell: brute force over all pairs
-        for i in range(n):
-            start[i] = min(count, cap)
-            for j in range(i + 1, n):
-                dx, dy = general_minimum_image(pos[i, 0] - pos[j, 0], pos[i, 1] - pos[j, 1],
-                                               Lx, Ly, offset, periodic_y)
-                rcut = 0.5 * (diam[i] + diam[j]) + extra
-                if dx * dx + dy * dy < rcut * rcut:
-                    if count < cap:
-                        nbr[count] = j
-                    count += 1
-        start[n] = min(count, cap)
-        return count
-    # counting sort into cells, decreasing index within a cell
+    return ncx, ncy, ymin, height
+
+
+@njit(cache=True)
+def _bin_cells(pos, diam, Lx, ncx, ncy, ymin, height, descending):
+    """Counting sort of the disks into cells: (cell of each disk, cell offsets, and per slot the
+    disk's index, x, y and diameter), the indices decreasing within a cell if ``descending``."""
+    n = pos.shape[0]
     nc = ncx * ncy
     cstart = np.zeros(nc + 1, dtype=np.int64)
     cell = np.empty(n, dtype=np.int64)
@@ -110,7 +92,8 @@ def build_pairs(pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr):
     sx = np.empty(n)
     sy = np.empty(n)
     sd = np.empty(n)
-    for i in range(n - 1, -1, -1):
+    first, stop, step = (n - 1, -1, -1) if descending else (0, n, 1)
+    for i in range(first, stop, step):
         c = cell[i]
         m = fill[c]
         fill[c] = m + 1
@@ -118,6 +101,42 @@ def build_pairs(pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr):
         sx[m] = pos[i, 0]
         sy[m] = pos[i, 1]
         sd[m] = diam[i]
+    return cell, cstart, sj, sx, sy, sd
+
+
+@njit(cache=True, error_model="numpy")
+def build_pairs(pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr):
+    """Fill the half pair list for r < d_ij + extra; return the number of pairs found.
+
+    If that number exceeds ``nbr.size`` nothing past the end is written and the caller
+    must grow ``nbr`` and build again (the list is then incomplete, never silently used).
+    Entries past ``start[n]`` are unspecified.
+
+    Order: pairs are grouped by i; for each i the candidates come from the 3 x 3 cells around
+    it (rows below to above, cells left to right), in decreasing j within a cell. The
+    disks are counting-sorted by cell (coordinates copied, so a candidate loop reads
+    contiguous memory) and each candidate is tested without a data-dependent branch.
+    """
+    n = pos.shape[0]
+    cap = nbr.size
+    ncx, ncy, ymin, height = _cell_grid(pos, diam, Lx, Ly, periodic_y, extra)
+    count = 0
+    if ncx < 3 or (periodic_y and ncy < 3):
+        # small cell: brute force over all pairs
+        for i in range(n):
+            start[i] = min(count, cap)
+            for j in range(i + 1, n):
+                dx, dy = general_minimum_image(pos[i, 0] - pos[j, 0], pos[i, 1] - pos[j, 1],
+                                               Lx, Ly, offset, periodic_y)
+                rcut = 0.5 * (diam[i] + diam[j]) + extra
+                if dx * dx + dy * dy < rcut * rcut:
+                    if count < cap:
+                        nbr[count] = j
+                    count += 1
+        start[n] = min(count, cap)
+        return count
+    # counting sort into cells, decreasing index within a cell
+    cell, cstart, sj, sx, sy, sd = _bin_cells(pos, diam, Lx, ncx, ncy, ymin, height, True)
     hLx = 0.5 * Lx
     hLy = 0.5 * Ly
     for i in range(n):
@@ -196,6 +215,23 @@ def pair_owners(start, n, owner):
             owner[k] = i
 
 
+@njit(cache=True)
+def pair_transpose(start, nbr, n, npairs, tstart, tlist):
+    """tlist[tstart[j]:tstart[j + 1]]: the listed pairs k whose partner is j, in ascending k
+    (the parallel loop gathers each disk's forces through it)."""
+    for j in range(n + 1):
+        tstart[j] = 0
+    for k in range(npairs):
+        tstart[nbr[k] + 1] += 1
+    for j in range(n):
+        tstart[j + 1] += tstart[j]
+    fill = tstart[:n].copy()
+    for k in range(npairs):
+        j = nbr[k]
+        tlist[fill[j]] = k
+        fill[j] += 1
+
+
 @njit(cache=True, error_model="numpy")
 def build_pairs_half(pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr):
     """The half pair list of :func:`build_pairs` (the same pairs, each once), built from half the
@@ -209,52 +245,11 @@ def build_pairs_half(pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr):
     Returns the number of pairs; past ``nbr.size`` nothing is written (as build_pairs).
     """
     n = pos.shape[0]
-    dmax = 0.0
-    for i in range(n):
-        if diam[i] > dmax:
-            dmax = diam[i]
-    rc = dmax + extra
-    wmin = max(rc, math.sqrt(Lx * Ly / (2.0 * n)))
-    ncx = int(Lx // wmin)
-    ymin = pos[0, 1]
-    ymax = pos[0, 1]
-    for i in range(n):
-        ymin = min(ymin, pos[i, 1])
-        ymax = max(ymax, pos[i, 1])
-    if periodic_y:
-        ymin = -0.5 * Ly
-        height = Ly
-    else:
-        height = ymax - ymin + 1e-9
-    ncy = max(1, int(height // wmin))
+    ncx, ncy, ymin, height = _cell_grid(pos, diam, Lx, Ly, periodic_y, extra)
     if ncx < 3 or (periodic_y and ncy < 3):
         return build_pairs(pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr)
     cap = nbr.size
-    nc = ncx * ncy
-    cstart = np.zeros(nc + 1, dtype=np.int64)
-    cell = np.empty(n, dtype=np.int64)
-    for i in range(n):
-        cx = _cell_x(pos[i, 0], Lx, ncx)
-        cy = int((pos[i, 1] - ymin) / height * ncy)
-        cy = min(max(cy, 0), ncy - 1)
-        c = cy * ncx + cx
-        cell[i] = c
-        cstart[c + 1] += 1
-    for c in range(nc):
-        cstart[c + 1] += cstart[c]
-    fill = cstart[:nc].copy()
-    sj = np.empty(n, dtype=np.int64)
-    sx = np.empty(n)
-    sy = np.empty(n)
-    sd = np.empty(n)
-    for i in range(n):  # increasing index within a cell
-        c = cell[i]
-        m = fill[c]
-        fill[c] = m + 1
-        sj[m] = i
-        sx[m] = pos[i, 0]
-        sy[m] = pos[i, 1]
-        sd[m] = diam[i]
+    cell, cstart, sj, sx, sy, sd = _bin_cells(pos, diam, Lx, ncx, ncy, ymin, height, False)  # increasing index
     hLx = 0.5 * Lx
     hLy = 0.5 * Ly
     count = 0

@@ -9,7 +9,7 @@ from .forces import GAP_ARGS_OF, fast_source, forces_source
 from .gap_check import GAP_SCAN_ARGS, gap_history_scan
 from .noise import noise_code
 from .observers import declare_observer_args, observer_code, sampling
-from .parallel import PAIR_TRANSPOSE, check_parallel, parallel_forces_source, parallel_move
+from .parallel import check_parallel, parallel_forces_source, parallel_move
 from .plan import Plan, label
 from .sort import check_sort, sort_code
 from .text import fill, indent
@@ -150,7 +150,7 @@ def build(potentials: list[Potential], noise: Noise | None, boundary: Boundary, 
     call_forces = forces_call("pos", "force", "off", ["sel", "scratch"])
     par = None
     if parallel:
-        fast_src += "\n" + parallel_forces_source(plan) + "\n" + PAIR_TRANSPOSE
+        fast_src += "\n" + parallel_forces_source(plan)
         par = ("forces_par", ", ".join(["pos", "diam", "owner", "nbr", "npairs", "start", "tstart", "tlist", "pf",
                                         "rdisk", "force", "Lx", "Ly", "off", "reach"] + plan.pot_args))
     force_call, fast_ret, gap_ret = _force_call(plan, obs, call_forces, par)
@@ -207,6 +207,8 @@ def build(potentials: list[Potential], noise: Noise | None, boundary: Boundary, 
               "from rheosim.neighbours import build_pairs, pair_owners, sigma_min"]
     if plan.sorted:  # disks stored in the cells' row order: the half-stencil build (the same pairs)
         header[-1] = "from rheosim.neighbours import build_pairs_half, pair_owners, sigma_min"
+    if parallel:
+        header[-1] += ", pair_transpose"
     if gap_check:
         # gaps below 1e-9 d_ij are rounding (glued wall disks at contact): not checked
         header += ["", f"GAP_FLOOR2 = {(1.0 + 1e-9) ** 2!r}"]

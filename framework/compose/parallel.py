@@ -103,24 +103,6 @@ def forces_par({", ".join(args)}):
 """
 
 
-PAIR_TRANSPOSE = """
-@njit(cache=True)
-def pair_transpose(start, nbr, n, npairs, tstart, tlist):
-    \"\"\"tlist[tstart[j]:tstart[j + 1]]: the listed pairs k whose partner is j, in ascending k.\"\"\"
-    for j in range(n + 1):
-        tstart[j] = 0
-    for k in range(npairs):
-        tstart[nbr[k] + 1] += 1
-    for j in range(n):
-        tstart[j + 1] += tstart[j]
-    fill = tstart[:n].copy()
-    for k in range(npairs):
-        j = nbr[k]
-        tlist[fill[j]] = k
-        fill[j] += 1
-"""
-
-
 def parallel_move(disp: str, wrap: str) -> str:
     """The move of every mobile disk over threads (flags and distances into per-disk arrays)."""
     return f"""

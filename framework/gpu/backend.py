@@ -27,7 +27,6 @@ from .device import device_function
 from .source import kernel_source
 
 _KERNELS: dict[str, object] = {}
-SUPPORTED = "one-stage fixed-step integrators (euler_maruyama, leimkuhler_matthews), lees_edwards, stress and contacts"
 
 
 def simulated() -> bool:
