@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 from .forces import forces_source
+from .near import NEAR_MOVE
 from .text import CHUNK_HEAD, DISK_STATE, indent
 
 
-def move_code(part_obs: str, wrap: str) -> tuple[str, str]:
-    """(move_tail, move): the end of a fixed step for one mobile disk once (ddx, ddy) is set."""
+def move_code(part_obs: str, wrap: str, near: bool = False) -> tuple[str, str]:
+    """(move_tail, move): the end of a fixed step for one mobile disk once (ddx, ddy) is set
+    (``near``: with the near list's displacement record, see near.py)."""
+    near_move = "\n" + NEAR_MOVE.strip("\n") if near else ""
     # the end of a fixed step, for each mobile disk once (ddx, ddy) is set: the blow-up bound, the
     # particle observers, the list's displacement record, and the move (wrapped at t + dt)
     move_tail = f"""
@@ -16,7 +19,7 @@ delta[i, 0] += ddx - gdot * ref_y[i] * dt
 delta[i, 1] += ddy
 d2 = delta[i, 0] * delta[i, 0] + delta[i, 1] * delta[i, 1]
 if d2 > maxd2:
-    maxd2 = d2
+    maxd2 = d2{near_move}
 x, y = {wrap}(x + ddx, y + ddy, Lx, Ly, off_next)
 pos[i, 0] = x
 pos[i, 1] = y
@@ -26,7 +29,7 @@ pos[i, 1] = y
     return move_tail, move
 
 
-def one_stage_step(*, rebuild, samp_set, force_call, batch_call, off_next, disp, move) -> str:
+def one_stage_step(*, rebuild, samp_set, force_call, batch_call, off_next, disp, move, near=False) -> str:
     """One force evaluation per step."""
     # One force evaluation: forces at r_n, then each disk moves by the displacement. The
     # new positions belong to t + dt, so a disk crossing y = +-Ly/2 is wrapped with the
@@ -41,7 +44,7 @@ if rmin < min_ratio:
     break
 {indent(batch_call, 0)}
 {indent(off_next, 0)}
-maxd2 = 0.0
+maxd2 = 0.0{chr(10) + "maxe2 = 0.0" if near else ""}
 for i in range(n_mobile):
 {indent(DISK_STATE, 1)}
 {indent(disp, 1)}
@@ -174,8 +177,9 @@ if status != 0:
 
 def fixed_chunk(*, chunk_args, wall_init, scratch_cols, batch_alloc, keep_init, stage_alloc, step_src,
                 batch_rotate, walls_code, box_code, finish_code, wall_update, gap_end, wall_end,
-                parallel: bool = False) -> str:
-    """run_chunk of the fixed-step integrators (``parallel``: compiled with Numba's prange)."""
+                parallel: bool = False, near_alloc: str = "", near_walls: str = "", near_check: str = "") -> str:
+    """run_chunk of the fixed-step integrators (``parallel``: compiled with Numba's prange; the
+    ``near_*`` pieces: the near list's, see near.py)."""
     flags = "cache=True, parallel=True" if parallel else "cache=True"
     chunk_src = f"""
 @njit({flags})
@@ -192,6 +196,7 @@ def run_chunk({chunk_args}):
     scratch = np.empty((cap, {scratch_cols}))
     if nl[0] == 0:
         pair_owners(start, n, owner)
+{indent(near_alloc, 1)}
 {indent(batch_alloc, 1)}{keep_init}
 {indent(stage_alloc, 1)}
     for s in range(nsteps):
@@ -199,13 +204,14 @@ def run_chunk({chunk_args}):
 {indent(step_src, 2)}
 {indent(batch_rotate, 2)}
 {indent(walls_code, 2)}
+{indent(near_walls, 2)}
         strain += gdot * dt
 {indent(box_code, 2)}
 {indent(finish_code, 2)}
 {indent(wall_update, 2)}
         done += 1
         if 2.0 * math.sqrt(maxd2) + r_list * (1.0 - sigma_min(strain - strain_build)) >= skin:
-            nl[0] = 1{gap_end}
+            nl[0] = 1{indent(near_check, 2) and chr(10) + indent(near_check, 2)}{gap_end}
     box[2] = off
     box[3] = strain
     box[6] = strain_build{wall_end}

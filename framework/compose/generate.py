@@ -7,6 +7,8 @@ from .boundaries import boundary_code
 from .fixed_loop import fixed_chunk, move_code, one_stage_step, two_stage_pieces
 from .forces import GAP_ARGS_OF, fast_source, forces_source
 from .gap_check import GAP_SCAN_ARGS, gap_history_scan
+from .near import (NEAR_ALLOC, NEAR_CHECK, NEAR_FRACTION, NEAR_GROW, NEAR_MIN_LIFE, NEAR_REBUILT, NEAR_REFRESH,
+                   NEAR_SKIP, NEAR_TRIGGER, near_call, near_forces_source, near_refresh_source, near_used, near_walls)
 from .noise import noise_code
 from .observers import declare_observer_args, observer_code, sampling
 from .parallel import check_parallel, parallel_forces_source, parallel_move
@@ -50,8 +52,13 @@ def _force_call(plan, obs, call_forces, fast=None) -> tuple[str, str, str]:
     fast_name = "forces_fast_gap" if gap_mode == "history" else "forces_fast"
     history = ["r2hist", "keep", "gap_diag"] if gap_mode == "history" else []
     call_fast_first = ", ".join(FAST_ARGS + history + plan.pot_args)
-    if fast is not None:  # the parallel loop's pass
+    fast_stmt = f"{fast_ret} = {fast_name}({call_fast_first})"
+    if fast is not None:  # the parallel loop's pass, or the near list's (while it pays, see near.py)
         fast_name, call_fast_first = fast
+        fast_stmt = f"{fast_ret} = {fast_name}({call_fast_first})"
+        if fast_name == "forces_near":
+            fast_stmt = (f"if near_on:\n    {fast_ret} = forces_near({call_fast_first})\n"
+                         f"else:\n    {fast_ret} = forces_fast({', '.join(FAST_ARGS + plan.pot_args)})")
     if obs.full_obs:
         no_res = ", ".join(["rmin"] + ["0.0"] * len(obs.all_accs) + ([gap_ret] if gap_ret else []))
         gap_unpack = f"\n    {gap_ret} = res[{1 + len(obs.all_accs)}]" if gap_ret else ""
@@ -60,17 +67,17 @@ if {" or ".join(f"samp{k}" for k in obs.full_obs)}:
     res = forces({call_forces})
     rmin = res[0]{gap_unpack}
 else:
-    {fast_ret} = {fast_name}({call_fast_first})
+{indent(fast_stmt, 1)}
     res = ({no_res},)
 """
     else:
-        force_call = f"{fast_ret} = {fast_name}({call_fast_first})"
+        force_call = fast_stmt
     if gap_mode == "history":
         force_call += "\nif qc > max_closure:\n    status = 6\n    break"
     return force_call, fast_ret, gap_ret
 
 
-def _rebuild(plan, second_list: bool) -> str:
+def _rebuild(plan, second_list: bool, near: bool = False) -> str:
     """The neighbour-list rebuild at the start of a step (with the gap check's scan before it)."""
     rebuild = f"""
 if nl[0] != 0:{{prescan}}{{sort}}
@@ -99,7 +106,8 @@ if nl[0] != 0:{{prescan}}{{sort}}
         # the forward gap check's second pass keeps its own list of the pairs in range
         "grow2": ("\n        sel2 = np.empty(cap, dtype=np.int64)\n        scratch2 = np.empty((cap, 4))"
                   if second_list else "")
-                 + ("\n        tlist = np.empty(cap, dtype=np.int64)\n        pf = np.empty((cap, 3))" if plan.parallel else ""),
+                 + ("\n        tlist = np.empty(cap, dtype=np.int64)\n        pf = np.empty((cap, 3))" if plan.parallel else "")
+                 + (indent(NEAR_GROW, 2) and "\n" + indent(NEAR_GROW, 2) if near else ""),
         # the history gap check scans the old list before it is renumbered, and clears the history
         "prescan": f"\n    qc = gap_scan({GAP_SCAN_ARGS})\n    if qc > max_closure:\n        status = 6\n        break"
                    if history else "",
@@ -107,7 +115,9 @@ if nl[0] != 0:{{prescan}}{{sort}}
         # the parallel loop gathers each disk's forces through the transposed list
         "transpose": "\n    pair_transpose(start, nbr, n, count, tstart, tlist)" if plan.parallel else "",
         # a sorted loop reorders the disks before the list is built (the old list scanned first)
-        "sort": indent(sort_code(plan), 1) and "\n" + indent(sort_code(plan), 1)})
+        "sort": indent(sort_code(plan), 1) and "\n" + indent(sort_code(plan), 1)}) + (
+        # the near list follows the Verlet list (see near.py)
+        indent(NEAR_REBUILT, 1) + "\n" + indent(NEAR_REFRESH, 0) if near else "")
 
 
 def build(potentials: list[Potential], noise: Noise | None, boundary: Boundary, integrator: Integrator,
@@ -149,14 +159,18 @@ def build(potentials: list[Potential], noise: Noise | None, boundary: Boundary, 
 
     call_forces = forces_call("pos", "force", "off", ["sel", "scratch"])
     par = None
+    near = near_used(plan)  # the non-sampling steps' pass from the near list (see near.py)
+    if near:
+        fast_src += "\n" + near_refresh_source(plan) + "\n" + near_forces_source(plan)
+        par = near_call(plan)
     if parallel:
         fast_src += "\n" + parallel_forces_source(plan)
         par = ("forces_par", ", ".join(["pos", "diam", "owner", "nbr", "npairs", "start", "tstart", "tlist", "pf",
                                         "rdisk", "force", "Lx", "Ly", "off", "reach"] + plan.pot_args))
     force_call, fast_ret, gap_ret = _force_call(plan, obs, call_forces, par)
     second_list = gap_mode == "forward"  # the second pass keeps the first pass's list of pairs in range
-    rebuild = _rebuild(plan, second_list)
-    move_tail, move = move_code(obs.part_obs, plan.wrap)
+    rebuild = _rebuild(plan, second_list, near)
+    move_tail, move = move_code(obs.part_obs, plan.wrap, near)
     if parallel:
         step_src = "\n".join([indent(rebuild, 0), indent(obs.samp_set, 0), indent(force_call, 0),
                                "if rmin < min_ratio:\n    status = 3\n    break", indent(bnd.off_next, 0),
@@ -166,7 +180,8 @@ def build(potentials: list[Potential], noise: Noise | None, boundary: Boundary, 
                        "if nl[0] == 0:\n    pair_transpose(start, nbr, n, npairs, tstart, tlist)")
     elif not plan.two_stage:
         step_src = one_stage_step(rebuild=rebuild, samp_set=obs.samp_set, force_call=force_call,
-                                  batch_call=nz.batch_call, off_next=bnd.off_next, disp=nz.disp, move=move)
+                                  batch_call=nz.batch_call, off_next=bnd.off_next, disp=nz.disp, move=move,
+                                  near=near)
         stage_alloc = ""
     else:
         predictor, corrector, call_fast2, fast2_ret, step_src, stage_alloc, extra = two_stage_pieces(
@@ -201,7 +216,8 @@ def build(potentials: list[Potential], noise: Noise | None, boundary: Boundary, 
             batch_alloc=nz.batch_alloc, keep_init=keep_init, stage_alloc=stage_alloc, step_src=step_src,
             batch_rotate=nz.batch_rotate, walls_code=bnd.walls_code, box_code=bnd.box_code,
             finish_code=obs.finish_code, wall_update=bnd.wall_update, gap_end=gap_end, wall_end=bnd.wall_end,
-            parallel=parallel)
+            parallel=parallel, near_alloc=NEAR_ALLOC if near else "", near_walls=near_walls(plan) if near else "",
+            near_check=NEAR_CHECK if near else "")
 
     header = ["import math", "", "import numpy as np", "from numba import njit" + (", prange" if parallel else ""), "",
               "from rheosim.neighbours import build_pairs, pair_owners, sigma_min"]
@@ -209,6 +225,9 @@ def build(potentials: list[Potential], noise: Noise | None, boundary: Boundary, 
         header[-1] = "from rheosim.neighbours import build_pairs_half, pair_owners, sigma_min"
     if parallel:
         header[-1] += ", pair_transpose"
+    if near:
+        header += ["", f"NEAR_FRACTION = {NEAR_FRACTION!r}", f"NEAR_TRIGGER = {NEAR_TRIGGER!r}",
+                   f"NEAR_MIN_LIFE = {NEAR_MIN_LIFE!r}", f"NEAR_SKIP = {NEAR_SKIP!r}"]
     if gap_check:
         # gaps below 1e-9 d_ij are rounding (glued wall disks at contact): not checked
         header += ["", f"GAP_FLOOR2 = {(1.0 + 1e-9) ** 2!r}"]
