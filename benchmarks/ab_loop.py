@@ -1,17 +1,18 @@
-"""Before/after in one process: the bench_core scene run by this checkout's loop, by another
-checkout's loop, and by the hand-written kernel, interleaved.
+"""The near list on against off, in one process: the bench_core scene run by this checkout's loop
+with run.near_list = "on", with "off", and by the hand-written kernel, interleaved.
 
-    python benchmarks/ab_loop.py --old-python /path/to/old/venv/bin/python [--segments 15] [--steps 3000]
+    python benchmarks/ab_loop.py [--n 1000 10000] [--noise brownian none] [--segments 15] [--steps 3000]
+                                 [--old-python /path/to/other/venv/bin/python]
 
-``--old-python`` is a Python whose ``rheosim`` is the other checkout: it prints the loop module it
-generates for the scene, and this process imports that text as a module and runs it in a
-Simulation of this checkout in place of its own (the same run_chunk arguments by name, so the
-other checkout must have the same loop contract). All three advance the same start state in
-turn, ``--steps`` steps a segment, ``--segments`` rounds; one JSON line per case with, per
-implementation, the median and smallest ns per particle-step and, what a loaded machine leaves
-most reliable, the medians over segments of the time ratios (``new_over_old``: this loop's time
-over the other's, < 1 faster; ``hand_over_new``: bench_core's ratio, >= 1 as fast as
-hand-written), whether the three end bit for bit at the same positions, and the load average.
+All implementations advance the same start state in turn, ``--steps`` steps a segment, ``--segments``
+rounds; one JSON line per case (N x noise) with, per implementation, the median and smallest ns
+per particle-step and, what a loaded machine leaves most reliable, the medians over segments of
+the time ratios (``on_over_off``: < 1, the near list is faster; ``hand_over_on``/``hand_over_off``:
+bench_core's ratio, >= 1 as fast as hand-written), whether all end bit for bit at the same
+positions, and the load average. ``--old-python``: also another checkout's loop, from a Python whose
+``rheosim`` is that checkout (it prints the loop module it generates; this process imports that
+text and runs it in a Simulation of this checkout, so the loop contract must be the same):
+``old`` and ``on_over_old``.
 """
 from __future__ import annotations
 
@@ -59,53 +60,64 @@ def old_module(python: str, spec: dict, name: str, tmp: Path):
     return module
 
 
-def ab_case(n: int, noise: str, python: str, segments: int, steps: int, tmp: Path) -> dict:
+def _with_near(spec: dict, mode: str) -> dict:
+    return {**spec, "run": {**spec["run"], "near_list": mode}}
+
+
+def ab_case(n: int, noise: str, python: str | None, segments: int, steps: int, tmp: Path) -> dict:
     spec = scene(n, noise)
-    sim = Simulation(spec, state=initial_state(parse_scene(spec)))
+    sim = Simulation(_with_near(spec, "off"), state=initial_state(parse_scene(spec)))
     sim.run(steps=500, record=False)
     start = sim.state.copy()
-    new = Simulation(spec, state=start)
-    old = Simulation(spec, state=start)
-    old.composition = dataclasses.replace(old.composition, module=old_module(python, spec, f"old_loop_{noise}", tmp))
-    hand = Hand(new, start)
-    new.run(steps=200)
-    old.run(steps=200)
+    sims = {"on": Simulation(_with_near(spec, "on"), state=start), "off": Simulation(_with_near(spec, "off"), state=start)}
+    assert sims["on"].near_list and not sims["off"].near_list
+    if python:
+        old = Simulation(_with_near(spec, "off"), state=start)
+        old.composition = dataclasses.replace(old.composition, module=old_module(python, spec, f"old_loop_{noise}_{n}", tmp))
+        sims["old"] = old
+    hand = Hand(sims["off"], start)
+    for s in sims.values():
+        s.run(steps=200)
     hand.run(200)
-    times = {"new": [], "old": [], "hand": []}
+    runs = {k: (lambda s=s: s.run(steps=steps)) for k, s in sims.items()}
+    runs["hand"] = lambda: hand.run(steps)
+    times = {k: [] for k in runs}
     load0 = os.getloadavg()
     for _ in range(segments):
-        for key, go in (("new", lambda: new.run(steps=steps)), ("old", lambda: old.run(steps=steps)),
-                        ("hand", lambda: hand.run(steps))):
+        for key, go in runs.items():
             t = time.perf_counter()
             go()
             times[key].append(time.perf_counter() - t)
     ns = {k: np.array(v) / steps / n * 1e9 for k, v in times.items()}
     load1 = os.getloadavg()
+    ratios = {"on_over_off": ("on", "off"), "hand_over_on": ("hand", "on"), "hand_over_off": ("hand", "off")}
+    if python:
+        ratios["on_over_old"] = ("on", "old")
+    same = all(np.array_equal(s.state.positions, hand.pos) for s in sims.values())
     return {"case": f"N{n}-{noise}", "N": n, "noise": noise, "steps_per_segment": steps, "segments": segments,
             **{f"{k}_ns_median": round(float(np.median(v)), 2) for k, v in ns.items()},
             **{f"{k}_ns_min": round(float(np.min(v)), 2) for k, v in ns.items()},
-            "new_over_old": round(float(np.median(ns["new"] / ns["old"])), 3),
-            "hand_over_new": round(float(np.median(ns["hand"] / ns["new"])), 3),
-            "hand_over_old": round(float(np.median(ns["hand"] / ns["old"])), 3),
-            "same_positions": bool(np.array_equal(new.state.positions, old.state.positions)
-                                   and np.array_equal(new.state.positions, hand.pos)),
+            **{name: round(float(np.median(ns[a] / ns[b])), 3) for name, (a, b) in ratios.items()},
+            "same_positions": bool(same),
             "loadavg_1_5_15_start": [round(x, 2) for x in load0], "loadavg_1_5_15_end": [round(x, 2) for x in load1]}
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--old-python", required=True, help="a Python whose rheosim is the other checkout")
-    ap.add_argument("--n", type=int, default=1000)
+    ap.add_argument("--old-python", default=None, help="a Python whose rheosim is another checkout (optional)")
+    ap.add_argument("--n", type=int, nargs="+", default=[1000])
     ap.add_argument("--segments", type=int, default=15)
-    ap.add_argument("--steps", type=int, default=3000, help="steps per segment")
+    ap.add_argument("--steps", type=int, default=3000, help="steps per segment (at N = 1000; scaled by 1000/N)")
     ap.add_argument("--noise", nargs="+", default=["brownian", "none"], choices=["brownian", "none"])
     args = ap.parse_args(argv)
     ok = True
     with tempfile.TemporaryDirectory(prefix="rheosim_ab_") as tmp:
-        for noise in args.noise:
-            res = ab_case(args.n, noise, args.old_python, args.segments, args.steps, Path(tmp))
-            ok &= res["same_positions"]
-            print(json.dumps(res), flush=True)
+        for n in args.n:
+            for noise in args.noise:
+                steps = max(50, args.steps * 1000 // n)
+                res = ab_case(n, noise, args.old_python, args.segments, steps, Path(tmp))
+                ok &= res["same_positions"]
+                print(json.dumps(res), flush=True)
     return 0 if ok else 1
 
 

@@ -1,6 +1,6 @@
 """Where the single-core loop's time goes, at N = 1000 (the bench_core scene).
 
-    python benchmarks/profile_core.py [--n 1000] [--reps 5] [--seconds 1.0]
+    python benchmarks/profile_core.py [--n 1000] [--reps 5] [--seconds 1.0] [--near-list auto|on|off]
 
 For each case (Brownian, athermal), in one process and from one warmed-up state: the framework
 loop (``Simulation.run``, whole chunks, observers recording) and the hand-written kernel
@@ -235,8 +235,9 @@ def _time_py(f, k=1):
     return time.perf_counter() - t
 
 
-def profile_case(n: int, noise: str, state0, seconds: float, reps: int) -> dict:
+def profile_case(n: int, noise: str, state0, seconds: float, reps: int, near_list: str = "auto") -> dict:
     spec = scene(n, noise)
+    spec["run"] = {**spec["run"], "near_list": near_list}
     sim = Simulation(spec, state=state0)
     sim.run(steps=500, record=False)
     state = sim.state.copy()
@@ -268,7 +269,7 @@ def profile_case(n: int, noise: str, state0, seconds: float, reps: int) -> dict:
         states.append(sim.state.positions.copy())
     p = parts(sim, np.array(states))
     ns = 1e9 / n
-    res = {"case": f"N{n}-{noise}", "N": n, "framework_ns": round(fw * ns, 2), "hand_ns": round(hd * ns, 2),
+    res = {"case": f"N{n}-{noise}", "N": n, "near_list": bool(sim.near_list), "framework_ns": round(fw * ns, 2), "hand_ns": round(hd * ns, 2),
            "ratio_hand_over_framework": round(hd / fw, 3),
            "framework_ns_min": round(min(t_fw) / steps * ns, 2), "hand_ns_min": round(min(t_hand) / steps * ns, 2),
            "steps_per_segment": steps, "segments": reps, "builds_per_1000_steps": round(1000 * builds_per_step, 2)}
@@ -291,10 +292,11 @@ def main(argv=None) -> int:
     ap.add_argument("--reps", type=int, default=5)
     ap.add_argument("--seconds", type=float, default=1.0, help="per segment and implementation")
     ap.add_argument("--noise", nargs="+", default=["brownian", "none"], choices=["brownian", "none"])
+    ap.add_argument("--near-list", default="auto", choices=["auto", "on", "off"], help="run.near_list of the scene")
     args = ap.parse_args(argv)
     state0 = initial_state(parse_scene(scene(args.n, "none")))
     for noise in args.noise:
-        print(json.dumps(profile_case(args.n, noise, state0, args.seconds, args.reps)), flush=True)
+        print(json.dumps(profile_case(args.n, noise, state0, args.seconds, args.reps, args.near_list)), flush=True)
     print(json.dumps({"floor": floor_numbers(), "loadavg_1min": round(os.getloadavg()[0], 2)}), flush=True)
     return 0
 

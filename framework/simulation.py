@@ -11,6 +11,7 @@ import numpy as np
 from .components import Context
 from .compose import CompileError, Composition, compose
 from .compose.errors import describe_compile_error
+from .compose.near import near_mode
 from .progress import Progress
 from .registry import STRESS_OBSERVER, components
 from .rng import seed_key
@@ -98,11 +99,13 @@ class Simulation:
         n = st.diameters.shape[0]
         self.sort = sort_mode(spec.run, n, self.adaptive) if spec.run.backend == "cpu" else "none"
         self.parallel, self.threads = parallel_mode(spec, n, self.max_gap_closure is not None)
+        # run.near_list: the near list compiled into the loop, where it pays (see compose/near.py)
+        self.near_list = near_mode(spec, n, self.max_gap_closure is not None, self.parallel)
         t0 = time.perf_counter()
         self.composition: Composition = compose(list(spec.potentials), spec.noise, spec.boundary,
                                                 spec.integrator, list(spec.observers),
                                                 gap_check=self.max_gap_closure is not None, sort=self.sort,
-                                                parallel=self.parallel)
+                                                parallel=self.parallel, near=self.near_list)
         self.compose_seconds = time.perf_counter() - t0
         self._gpu = None
         if spec.run.backend == "cuda":  # the same run_chunk contract, generated for the GPU

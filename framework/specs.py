@@ -162,6 +162,14 @@ class RunSpec(_Frozen):
         "docs/performance.md), 'none' below and with an adaptive integrator")
     sort_every: int = Field(1, ge=1, le=1_000_000, description="sort at every sort_every-th neighbour-list "
                             "rebuild (the first one included) [-]")
+    near_list: Literal["auto", "on", "off"] = Field(
+        "auto",
+        description="the near list (the same results bit for bit): the fixed one-stage CPU loops' steps where "
+        "no pair observer samples read, instead of the whole Verlet list, the listed pairs within d_ij + reach "
+        "+ skin/3, refreshed by a displacement bound of its own. 'on': compiled in (refused for two-stage or "
+        "adaptive integrators, walls that move in y, the gap check, the parallel loop and run.backend = "
+        "'cuda'); 'off': never; 'auto': on without noise from NEAR_AUTO_MIN_N = 1000 disks on, where it was "
+        "measured to pay for the seconds it adds to a cold compile (docs/performance.md), off otherwise")
     max_gap_closure: Annotated[float, Field(gt=0, le=1.0)] | Literal["auto", "off"] | None = Field(
         "auto",
         description="stop when a step closes the gap of a pair in range by more than this fraction of it, or "

@@ -107,13 +107,13 @@ def _dependency_text(source: str) -> str:
 
 
 def compose(potentials, noise, boundary, integrator, observers, gap_check: bool = False,
-            sort: str = "none", parallel: bool = False) -> Composition:
+            sort: str = "none", parallel: bool = False, near: bool = False) -> Composition:
     """Generate (or find in the cache) and import the loop module for these components.
 
     ``gap_check``: compile the gap-closure check in; ``sort``: the spatial sort; ``parallel``: the
-    multithreaded loop (see :func:`generate_source`)."""
+    multithreaded loop; ``near``: the near list (see :func:`generate_source`)."""
     source, plan = build(potentials, noise, boundary, integrator, observers, gap_check=gap_check, sort=sort,
-                         parallel=parallel)
+                         parallel=parallel, near=near)
     digest = hashlib.sha256()
     digest.update(source.encode())
     digest.update(_dependency_text(source).encode())

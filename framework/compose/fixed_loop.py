@@ -175,6 +175,11 @@ if status != 0:
     return predictor, corrector, call_fast2, fast2_ret, step_src, stage_alloc, extra_src
 
 
+def _after(code: str, level: int) -> str:
+    """``code`` on the lines after, indented (nothing when it is empty)."""
+    return code and "\n" + indent(code, level)
+
+
 def fixed_chunk(*, chunk_args, wall_init, scratch_cols, batch_alloc, keep_init, stage_alloc, step_src,
                 batch_rotate, walls_code, box_code, finish_code, wall_update, gap_end, wall_end,
                 parallel: bool = False, near_alloc: str = "", near_walls: str = "", near_check: str = "") -> str:
@@ -195,23 +200,21 @@ def run_chunk({chunk_args}):
     sel = np.empty(cap, dtype=np.int64)
     scratch = np.empty((cap, {scratch_cols}))
     if nl[0] == 0:
-        pair_owners(start, n, owner)
-{indent(near_alloc, 1)}
+        pair_owners(start, n, owner){_after(near_alloc, 1)}
 {indent(batch_alloc, 1)}{keep_init}
 {indent(stage_alloc, 1)}
     for s in range(nsteps):
         step = step0 + s
 {indent(step_src, 2)}
 {indent(batch_rotate, 2)}
-{indent(walls_code, 2)}
-{indent(near_walls, 2)}
+{indent(walls_code, 2)}{_after(near_walls, 2)}
         strain += gdot * dt
 {indent(box_code, 2)}
 {indent(finish_code, 2)}
 {indent(wall_update, 2)}
         done += 1
         if 2.0 * math.sqrt(maxd2) + r_list * (1.0 - sigma_min(strain - strain_build)) >= skin:
-            nl[0] = 1{indent(near_check, 2) and chr(10) + indent(near_check, 2)}{gap_end}
+            nl[0] = 1{_after(near_check, 2)}{gap_end}
     box[2] = off
     box[3] = strain
     box[6] = strain_build{wall_end}

@@ -7,8 +7,8 @@ from .boundaries import boundary_code
 from .fixed_loop import fixed_chunk, move_code, one_stage_step, two_stage_pieces
 from .forces import GAP_ARGS_OF, fast_source, forces_source
 from .gap_check import GAP_SCAN_ARGS, gap_history_scan
-from .near import (NEAR_ALLOC, NEAR_CHECK, NEAR_FRACTION, NEAR_GROW, NEAR_MIN_LIFE, NEAR_REBUILT, NEAR_REFRESH,
-                   NEAR_SKIP, NEAR_TRIGGER, near_call, near_forces_source, near_refresh_source, near_used, near_walls)
+from .near import (NEAR_ALLOC, NEAR_CHECK, NEAR_GROW, NEAR_REBUILT, NEAR_REFRESH, check_near, near_forces_source,
+                   near_header, near_pass, near_refresh_source, near_walls)
 from .noise import noise_code
 from .observers import declare_observer_args, observer_code, sampling
 from .parallel import check_parallel, parallel_forces_source, parallel_move
@@ -52,13 +52,11 @@ def _force_call(plan, obs, call_forces, fast=None) -> tuple[str, str, str]:
     fast_name = "forces_fast_gap" if gap_mode == "history" else "forces_fast"
     history = ["r2hist", "keep", "gap_diag"] if gap_mode == "history" else []
     call_fast_first = ", ".join(FAST_ARGS + history + plan.pot_args)
-    fast_stmt = f"{fast_ret} = {fast_name}({call_fast_first})"
-    if fast is not None:  # the parallel loop's pass, or the near list's (while it pays, see near.py)
+    if fast is not None:  # the parallel loop's pass
         fast_name, call_fast_first = fast
-        fast_stmt = f"{fast_ret} = {fast_name}({call_fast_first})"
-        if fast_name == "forces_near":
-            fast_stmt = (f"if near_on:\n    {fast_ret} = forces_near({call_fast_first})\n"
-                         f"else:\n    {fast_ret} = forces_fast({', '.join(FAST_ARGS + plan.pot_args)})")
+    # the near list's pass while it pays, else the Verlet list's (see near.py)
+    fast_stmt = (near_pass(plan, fast_ret, call_fast_first) if plan.near
+                 else f"{fast_ret} = {fast_name}({call_fast_first})")
     if obs.full_obs:
         no_res = ", ".join(["rmin"] + ["0.0"] * len(obs.all_accs) + ([gap_ret] if gap_ret else []))
         gap_unpack = f"\n    {gap_ret} = res[{1 + len(obs.all_accs)}]" if gap_ret else ""
@@ -77,7 +75,7 @@ else:
     return force_call, fast_ret, gap_ret
 
 
-def _rebuild(plan, second_list: bool, near: bool = False) -> str:
+def _rebuild(plan, second_list: bool) -> str:
     """The neighbour-list rebuild at the start of a step (with the gap check's scan before it)."""
     rebuild = f"""
 if nl[0] != 0:{{prescan}}{{sort}}
@@ -92,7 +90,7 @@ if nl[0] != 0:{{prescan}}{{sort}}
         cap = count + count // 4 + 64
         owner = np.empty(cap, dtype=np.int64)
         sel = np.empty(cap, dtype=np.int64)
-        scratch = np.empty((cap, {plan.scratch_cols})){{grow2}}
+        scratch = np.empty((cap, {plan.scratch_cols})){{grow2}}{{near_grow}}
     pair_owners(start, n, owner){{transpose}}
     npairs = count{{reset}}
     strain_build = strain
@@ -106,8 +104,7 @@ if nl[0] != 0:{{prescan}}{{sort}}
         # the forward gap check's second pass keeps its own list of the pairs in range
         "grow2": ("\n        sel2 = np.empty(cap, dtype=np.int64)\n        scratch2 = np.empty((cap, 4))"
                   if second_list else "")
-                 + ("\n        tlist = np.empty(cap, dtype=np.int64)\n        pf = np.empty((cap, 3))" if plan.parallel else "")
-                 + (indent(NEAR_GROW, 2) and "\n" + indent(NEAR_GROW, 2) if near else ""),
+                 + ("\n        tlist = np.empty(cap, dtype=np.int64)\n        pf = np.empty((cap, 3))" if plan.parallel else ""),
         # the history gap check scans the old list before it is renumbered, and clears the history
         "prescan": f"\n    qc = gap_scan({GAP_SCAN_ARGS})\n    if qc > max_closure:\n        status = 6\n        break"
                    if history else "",
@@ -115,15 +112,18 @@ if nl[0] != 0:{{prescan}}{{sort}}
         # the parallel loop gathers each disk's forces through the transposed list
         "transpose": "\n    pair_transpose(start, nbr, n, count, tstart, tlist)" if plan.parallel else "",
         # a sorted loop reorders the disks before the list is built (the old list scanned first)
-        "sort": indent(sort_code(plan), 1) and "\n" + indent(sort_code(plan), 1)}) + (
+        "sort": indent(sort_code(plan), 1) and "\n" + indent(sort_code(plan), 1),
+        # the near list's arrays grow with owner (see near.py)
+        "near_grow": "\n" + indent(NEAR_GROW, 2) if plan.near else ""}) + (
         # the near list follows the Verlet list (see near.py)
-        indent(NEAR_REBUILT, 1) + "\n" + indent(NEAR_REFRESH, 0) if near else "")
+        indent(NEAR_REBUILT, 1) + "\n" + indent(NEAR_REFRESH, 0) if plan.near else "")
 
 
 def build(potentials: list[Potential], noise: Noise | None, boundary: Boundary, integrator: Integrator,
           observers: list[Observer], gap_check: bool = False, sort: str = "none",
-          parallel: bool = False) -> tuple[str, Plan]:
-    """(source, plan): the loop module's text and the plan with its declared arguments."""
+          parallel: bool = False, near: bool = False) -> tuple[str, Plan]:
+    """(source, plan): the loop module's text and the plan with its declared arguments (``near``:
+    with the near list, see near.py)."""
     check_integrator(integrator)
     plan = Plan(list(potentials), noise, boundary, integrator, list(observers), gap_check=gap_check, sort=sort,
                 parallel=parallel)
@@ -149,6 +149,10 @@ def build(potentials: list[Potential], noise: Noise | None, boundary: Boundary, 
     if gap_mode == "history":
         # the first pass of each step checks the closures; a second (Heun's) pass stays plain
         fast_src += "\n" + fast_source(plan, "forces_fast_gap", True) + "\n" + gap_history_scan(plan.mi)
+    if near:  # the non-sampling steps' pass from the near list, and its refresh (see near.py)
+        plan.near = True
+        check_near(plan)
+        fast_src += "\n" + near_refresh_source(plan) + "\n" + near_forces_source(plan)
     nz = noise_code(plan)
     sampling(plan, obs)
     bnd = boundary_code(plan)
@@ -159,17 +163,13 @@ def build(potentials: list[Potential], noise: Noise | None, boundary: Boundary, 
 
     call_forces = forces_call("pos", "force", "off", ["sel", "scratch"])
     par = None
-    near = near_used(plan)  # the non-sampling steps' pass from the near list (see near.py)
-    if near:
-        fast_src += "\n" + near_refresh_source(plan) + "\n" + near_forces_source(plan)
-        par = near_call(plan)
     if parallel:
         fast_src += "\n" + parallel_forces_source(plan)
         par = ("forces_par", ", ".join(["pos", "diam", "owner", "nbr", "npairs", "start", "tstart", "tlist", "pf",
                                         "rdisk", "force", "Lx", "Ly", "off", "reach"] + plan.pot_args))
     force_call, fast_ret, gap_ret = _force_call(plan, obs, call_forces, par)
     second_list = gap_mode == "forward"  # the second pass keeps the first pass's list of pairs in range
-    rebuild = _rebuild(plan, second_list, near)
+    rebuild = _rebuild(plan, second_list)
     move_tail, move = move_code(obs.part_obs, plan.wrap, near)
     if parallel:
         step_src = "\n".join([indent(rebuild, 0), indent(obs.samp_set, 0), indent(force_call, 0),
@@ -225,24 +225,24 @@ def build(potentials: list[Potential], noise: Noise | None, boundary: Boundary, 
         header[-1] = "from rheosim.neighbours import build_pairs_half, pair_owners, sigma_min"
     if parallel:
         header[-1] += ", pair_transpose"
-    if near:
-        header += ["", f"NEAR_FRACTION = {NEAR_FRACTION!r}", f"NEAR_TRIGGER = {NEAR_TRIGGER!r}",
-                   f"NEAR_MIN_LIFE = {NEAR_MIN_LIFE!r}", f"NEAR_SKIP = {NEAR_SKIP!r}"]
     if gap_check:
         # gaps below 1e-9 d_ij are rounding (glued wall disks at contact): not checked
         header += ["", f"GAP_FLOOR2 = {(1.0 + 1e-9) ** 2!r}"]
+    if near:
+        header += near_header()
     for (module, name), alias in sorted(plan.imports.items(), key=lambda kv: kv[1]):
         header.append(f"from {module} import {name} as {alias}")
     return "\n".join(header) + "\n\n" + forces_src + "\n" + fast_src + "\n" + chunk_src, plan
 
 
 def generate_source(potentials, noise, boundary, integrator, observers, gap_check: bool = False,
-                    sort: str = "none") -> str:
+                    sort: str = "none", near: bool = False) -> str:
     """The text of the loop module for this combination of components.
 
     ``gap_check``: emit the gap-closure check (``run.max_gap_closure``, status 6): each step's
     displacements are compared, pair by pair, with the gaps of the pairs in range at the start
     of the step; with it off (the default) the loop has none of its code. ``sort``: ``"cell"`` or
     ``"hilbert"`` for a spatially sorted loop (``run.sort``, see sort.py); ``"none"`` emits none of it.
+    ``near``: the near list (``run.near_list``, see near.py); off, the loop has none of its code.
     """
-    return build(potentials, noise, boundary, integrator, observers, gap_check, sort)[0]
+    return build(potentials, noise, boundary, integrator, observers, gap_check, sort, near=near)[0]

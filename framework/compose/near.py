@@ -27,6 +27,11 @@ refreshes change which pairs are read, never a result. A near list that lasts fe
 NEAR_MIN_LIFE steps (Brownian scenes, where the noise wears it out in a few dozen) costs more in
 refreshes than it saves: the loop then takes the Verlet list's pass for the next NEAR_SKIP rebuilds
 of the Verlet list, then tries a near list again.
+
+Compiled in only where ``run.near_list`` resolves on (:func:`near_mode`; ``build(near=True)``):
+its two kernels add seconds to every cold compile, so 'auto' takes it only where it was measured
+to pay (no noise, from NEAR_AUTO_MIN_N disks on). Without it the loop's text is exactly the one
+the composer writes with no near list, so cached loops and the golden records are untouched.
 """
 from __future__ import annotations
 
@@ -36,6 +41,10 @@ NEAR_FRACTION = 1.0 / 3.0  # s2 / skin
 NEAR_TRIGGER = 0.98  # refresh once the bound reaches this fraction of s2
 NEAR_MIN_LIFE = 40  # steps: a near list that lasts less is dropped ...
 NEAR_SKIP = 8  # ... for this many rebuilds of the Verlet list (then tried again)
+# run.near_list = "auto" compiles the near list in from this many disks on, in scenes without
+# noise (measured, docs/performance.md: below, and with Brownian noise, it does not pay for the
+# seconds its two kernels add to a cold compile)
+NEAR_AUTO_MIN_N = 1000
 
 # the near list's arrays, allocated in run_chunk beside owner/sel/scratch (capacity cap)
 NEAR_ALLOC = """
@@ -228,10 +237,50 @@ def forces_near({args}):
 """
 
 
-def near_used(plan) -> bool:
-    """Whether the loop of this plan takes its non-sampling steps from the near list: the fixed
-    one-stage loops without the gap check, serial, with walls that do not move in y."""
-    return not (plan.two_stage or plan.adaptive or plan.parallel or plan.gap_mode or plan.moves_walls_y)
+def near_unsupported(integrator, boundary, gap_check: bool, parallel: bool) -> str | None:
+    """Why a loop of these components cannot take its steps from the near list (None: it can).
+    The near list serves the fixed one-stage loops, serial, without the gap check, with walls that
+    do not move in y (its displacement bound covers those and no others)."""
+    name = f"integrator {getattr(integrator, 'kind', type(integrator).__name__)!r}"
+    if integrator.adaptive:
+        return f"{name} is adaptive (its own loop retries steps; the near list serves fixed-step loops)"
+    if integrator.force_evaluations == 2:
+        return (f"{name} takes two force passes a step (the second at the predicted positions, which the "
+                "near list's displacement bound does not cover)")
+    if boundary.moves_walls_y:
+        return (f"boundary {getattr(boundary, 'kind', type(boundary).__name__)!r} moves its walls in y (the "
+                "near list's displacement bound does not cover a changing gap)")
+    if gap_check:
+        return "the gap check (run.max_gap_closure) is on: its pass reads every listed pair at each step"
+    if parallel:
+        return "the parallel loop (run.loop) has a pass of its own"
+    return None
+
+
+def check_near(plan) -> None:
+    """Refuse a near list for a plan it cannot serve, naming why (the composer's own guard;
+    run.near_list is checked before, by :func:`near_mode`)."""
+    why = near_unsupported(plan.integrator, plan.boundary, plan.gap_check, plan.parallel)
+    if why:
+        raise ValueError(f"the near list cannot be compiled into this loop: {why}")
+
+
+def near_mode(spec, n: int, gap_check: bool, parallel: bool) -> bool:
+    """run.near_list resolved for a scene of ``n`` disks: whether the loop gets the near list.
+    'auto': on for a CPU loop the near list serves, without noise, from NEAR_AUTO_MIN_N disks on
+    (where it was measured to pay, docs/performance.md); 'on' where it cannot serve is refused."""
+    mode = spec.run.near_list
+    if mode == "off":
+        return False
+    why = ("run.backend = 'cuda' (the near list is the CPU loop's)" if spec.run.backend != "cpu" else
+           near_unsupported(spec.integrator, spec.boundary, gap_check, parallel))
+    if mode == "auto":
+        return why is None and spec.noise is None and n >= NEAR_AUTO_MIN_N
+    if why:
+        from ..specs import SpecError
+
+        raise SpecError(f'run.near_list = "on": {why}; use "auto" or "off"')
+    return True
 
 
 def near_call(plan) -> tuple[str, str]:
@@ -239,5 +288,18 @@ def near_call(plan) -> tuple[str, str]:
     return "forces_near", ", ".join(NEAR_ARGS + plan.pot_args)
 
 
+def near_pass(plan, fast_ret: str, call_fast: str) -> str:
+    """The first pass of a non-sampling step: the near list's while it is in use, else the
+    Verlet list's (``call_fast``: forces_fast's arguments)."""
+    return (f"if near_on:\n    {fast_ret} = forces_near({near_call(plan)[1]})\n"
+            f"else:\n    {fast_ret} = forces_fast({call_fast})")
+
+
 def near_walls(plan) -> str:
     return indent(NEAR_WALLS, 0) if plan.boundary.walls() else ""
+
+
+def near_header() -> list[str]:
+    """The near list's constants, at the head of the loop module."""
+    return ["", f"NEAR_FRACTION = {NEAR_FRACTION!r}", f"NEAR_TRIGGER = {NEAR_TRIGGER!r}",
+            f"NEAR_MIN_LIFE = {NEAR_MIN_LIFE!r}", f"NEAR_SKIP = {NEAR_SKIP!r}"]

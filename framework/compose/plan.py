@@ -54,6 +54,7 @@ class Plan:
     gap_check: bool = False
     sort: str = "none"  # run.sort resolved: "none", "cell" or "hilbert" (see sort.py)
     parallel: bool = False  # run.loop resolved: the multithreaded loop (see parallel.py)
+    near: bool = False  # run.near_list resolved: the near list compiled in (set by build, see near.py)
     imports: dict[tuple[str, str], str] = field(default_factory=dict)
     args: list[Arg] = field(default_factory=list)
     # sorted loops: the per-disk arrays the sort permutes, (name, "pairs" for (m, 2) else "rows"),
