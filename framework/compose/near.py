@@ -2,19 +2,20 @@
 loops on the steps where no pair observer samples.
 
 The Verlet list (skin ``run.skin``) holds every pair that may come within range before its next
-rebuild; most of its pairs are well out of range. At a *refresh* the near list keeps, in the
-Verlet list's order, the pairs within d_ij + reach + s2 (s2 = NEAR_FRACTION * skin), with each
-pair's owner i, partner j, d_ij, its in-range threshold (d_ij + reach)^2 (1 + 1e-10) and a factor
-that is 0 at the end of its owner's row, else 1. The pass of a step (``forces_near``) then reads
-only those pairs, without a data-dependent branch (with branch-free kernels, such as the
-harmonic one), in three loops: the separations (gathered), r and f / r (vectorized by the
-compiler: the square roots and divisions of every near pair cost less than a branch per pair),
-and the sums in list order. An out-of-range pair gets the force 0 and no say in rmin, and each
-row's running sum is stored at every pair (the last store is the row's sum) and multiplied by
-that factor. So the force on every disk is the sum of the same terms in the same order as in
-``forces_fast`` (the pairs in range of the Verlet list, in list order), bit for bit: the extra
-terms are zeros, and a sum that starts at +0.0 (or a restart at -0.0) changes by adding a zero
-at most in the sign of a zero, which the force it is added to never is.
+rebuild; most of its pairs are well out of range. At a *refresh* the near list keeps, in the Verlet
+list's order, the pairs within d_ij + reach + s2 (s2 = NEAR_FRACTION * skin), with each pair's
+owner i, partner j, d_ij, its in-range threshold (d_ij + reach)^2 (1 + 1e-10) and a factor that is
+0 at the end of its owner's row, else 1. The pass of a step (``forces_near``) then reads only those
+pairs, without a data-dependent branch of its own (the harmonic kernel, with its overlap test,
+measured as fast there as the branch-free k_n max(d_ij - r, 0)), in three loops: the separations
+(gathered), r and f / r (vectorized by the compiler: the square roots and divisions of every near
+pair cost less than a branch per pair), and the sums in list order. An out-of-range pair gets the
+force 0 and no say in rmin, and each row's running sum is stored at every pair (the last store is
+the row's sum) and multiplied by that factor. So the force on every disk is the sum of the same
+terms in the same order as in ``forces_fast`` (the pairs in range of the Verlet list, in list
+order), bit for bit: the extra terms are zeros, and a sum that starts at +0.0 (or a restart at
+-0.0) changes by adding a zero at most in the sign of a zero, which the force it is added to never
+is.
 
 Validity, as the Verlet list's own criterion: with e_i the displacement of disk i (relative to
 the affine motion, the list's delta) since the refresh, h the strain since then and delta^1 the

@@ -12,11 +12,11 @@ from rheosim.registry import register
 
 @njit
 def harmonic_force(r, dij, p):
-    """Repulsive magnitude k_n (d_ij - r) when overlapping, else 0. p = (k_n,).
-
-    Written without a branch (the same values: k_n (d_ij - r) for an overlap, +0.0 otherwise), so
-    that a pass over pairs mostly out of contact has no branch to mispredict."""
-    return p[0] * max(dij - r, 0.0)
+    """Repulsive magnitude k_n (d_ij - r) when overlapping, else 0. p = (k_n,)."""
+    overlap = dij - r
+    if overlap > 0.0:
+        return p[0] * overlap
+    return 0.0
 
 
 @register
