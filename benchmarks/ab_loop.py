@@ -12,7 +12,9 @@ bench_core's ratio, >= 1 as fast as hand-written), whether all end bit for bit a
 positions, and the load average. ``--old-python``: also another checkout's loop, from a Python whose
 ``rheosim`` is that checkout (it prints the loop module it generates; this process imports that
 text and runs it in a Simulation of this checkout, so the loop contract must be the same):
-``old`` and ``on_over_old``.
+``old`` and ``on_over_old``. ``--cold R``: instead, R rounds of cold starts of the athermal scene
+(a new process with empty kernel caches builds the Simulation from a given state and runs one
+step), near list on and off alternately: ``cold_start_s``.
 """
 from __future__ import annotations
 
@@ -102,6 +104,38 @@ def ab_case(n: int, noise: str, python: str | None, segments: int, steps: int, t
             "loadavg_1_5_15_start": [round(x, 2) for x in load0], "loadavg_1_5_15_end": [round(x, 2) for x in load1]}
 
 
+_COLD = r"""
+import json, os, sys, time
+sys.path.insert(0, sys.argv[4])
+from bench_core import scene
+from rheosim.simulation import Simulation, initial_state
+from rheosim.specs import parse_scene
+n, noise, mode = int(sys.argv[1]), sys.argv[2], sys.argv[3]
+spec = scene(n, noise)
+spec["run"] = {**spec["run"], "near_list": mode}
+state = initial_state(parse_scene(spec))
+t = time.perf_counter()
+sim = Simulation(spec, state=state)
+sim.run(steps=1)
+print(json.dumps({"N": n, "noise": noise, "near_list": mode, "near": bool(sim.near_list),
+                  "cold_start_s": round(time.perf_counter() - t, 2), "load1": round(os.getloadavg()[0], 2)}))
+"""
+
+
+def cold_starts(n: int, rounds: int) -> bool:
+    """Cold starts of the athermal scene, near list on and off alternately (one JSON line each)."""
+    ok = True
+    for _ in range(rounds):
+        for mode in ("on", "off"):
+            with tempfile.TemporaryDirectory() as a, tempfile.TemporaryDirectory() as b:
+                env = {**os.environ, "RHEOSIM_CACHE_DIR": a, "NUMBA_CACHE_DIR": b, "NUMBA_NUM_THREADS": "1"}
+                proc = subprocess.run([sys.executable, "-c", _COLD, str(n), "none", mode, str(Path(__file__).parent)],
+                                      env=env, capture_output=True, text=True)
+            ok &= proc.returncode == 0
+            print(proc.stdout.strip() or proc.stderr[-2000:], flush=True)
+    return ok
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--old-python", default=None, help="a Python whose rheosim is another checkout (optional)")
@@ -109,7 +143,10 @@ def main(argv=None) -> int:
     ap.add_argument("--segments", type=int, default=15)
     ap.add_argument("--steps", type=int, default=3000, help="steps per segment (at N = 1000; scaled by 1000/N)")
     ap.add_argument("--noise", nargs="+", default=["brownian", "none"], choices=["brownian", "none"])
+    ap.add_argument("--cold", type=int, default=0, help="rounds of cold starts (on, off) instead of the A/B")
     args = ap.parse_args(argv)
+    if args.cold:
+        return 0 if all(cold_starts(n, args.cold) for n in args.n) else 1
     ok = True
     with tempfile.TemporaryDirectory(prefix="rheosim_ab_") as tmp:
         for n in args.n:
