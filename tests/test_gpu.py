@@ -25,7 +25,7 @@ FULL = os.environ.get("RHEOSIM_FULL") == "1"
 @pytest.fixture(scope="module")
 def measured():
     env = {**os.environ, "NUMBA_ENABLE_CUDASIM": "1"}
-    steps = "1000" if FULL else "200"  # Euler-Maruyama steps (the simulator runs ~25 steps/s)
+    steps = "1000" if FULL else "100"  # Euler-Maruyama steps (the simulator runs ~25 steps/s); CI: all cases shorter
     proc = subprocess.run([sys.executable, str(CHECKS), steps], capture_output=True, text=True, env=env,
                           timeout=900)
     assert proc.returncode == 0, proc.stderr[-3000:]
@@ -47,7 +47,7 @@ def test_the_kernel_does_not_depend_on_its_block_size(measured):
 
 def test_an_ensemble_in_one_launch_is_each_system_run_alone(measured):
     e = measured["ensemble"]
-    assert all(e["errors"]) and all(e["equal"]) and e["steps"] == [120, 120, 70], e
+    assert all(e["errors"]) and all(e["equal"]) and e["steps"] == e["counts"] and len(set(e["counts"])) == 2, e
 
 
 def test_a_sweep_on_the_gpu_runs_its_points_as_an_ensemble_and_stores_what_the_cpu_does(measured):

@@ -13,7 +13,7 @@ TWO = numba.config.NUMBA_NUM_THREADS >= 2
 
 
 def scene(loop, threads=None, *, boundary="lees_edwards", integrator="euler_maruyama", sort="none", **run):
-    return {"system": {"n": 300, "phi": 0.8, "kT": 1.0, "Pe": 1.0, "seed": 3},
+    return {"system": {"n": 2200, "phi": 0.8, "kT": 1.0, "Pe": 1.0, "seed": 3},  # 3 move blocks
             "potentials": [{"kind": "harmonic", "kn": 1e4}], "noise": {"kind": "brownian"},
             "boundary": {"kind": boundary}, "integrator": {"kind": integrator},
             "observers": [{"kind": "stress", "every": 40}, {"kind": "contacts", "every": 30}],
@@ -66,6 +66,63 @@ def test_particle_observers_and_too_many_threads_are_refused():
 def test_auto_is_serial_below_its_threshold_and_for_scenes_it_cannot_run():
     from rheosim.compose.parallel import PARALLEL_AUTO_MIN_N
 
-    assert 300 < PARALLEL_AUTO_MIN_N
-    assert not rheosim.Simulation(scene("auto")).parallel
+    spec = scene("auto")
+    assert spec["system"]["n"] < PARALLEL_AUTO_MIN_N
+    assert not rheosim.Simulation(spec).parallel
     assert not rheosim.Simulation(scene("serial")).parallel
+
+
+def _listed_state(n=400, offset=3.7, periodic=True):
+    """A packing at phi = 0.8 and its half pair list (list radius r_list) at a Lees-Edwards offset."""
+    from rheosim.neighbours import build_pairs
+
+    spec = scene("serial")
+    spec["system"]["n"] = n
+    st = rheosim.Simulation(spec).state
+    pos, diam = st.positions.copy(), st.diameters.copy()
+    if not periodic:  # a band 0.8 of the cell high, as between walls
+        pos = pos[np.abs(pos[:, 1]) < 0.4 * st.Ly]
+        diam = diam[: pos.shape[0]]
+    start = np.zeros(pos.shape[0] + 1, dtype=np.int64)
+    nbr = np.zeros(40 * pos.shape[0], dtype=np.int64)
+    extra = 0.3
+    count = build_pairs(pos, diam, st.Lx, st.Ly, offset, periodic, extra, start, nbr)
+    return pos, diam, st.Ly, start, nbr[:count], float(diam.max()) + extra
+
+
+@pytest.mark.parametrize("periodic", [True, False])
+def test_strips_of_one_colour_share_no_disk(periodic):
+    """The race-freedom of the parallel force pass: the disks of a listed pair lie in one strip or
+    adjacent ones (across y = +-Ly/2 when periodic), so strips s and s + 3 touch disjoint disks."""
+    from rheosim.strips import build_strips
+
+    pos, diam, Ly, start, nbr, r_list = _listed_state(periodic=periodic)
+    n = pos.shape[0]
+    ns, sbase, spair, _ = build_strips(pos[:, 1].copy(), start, nbr, Ly, periodic, r_list)
+    assert ns >= 6 and (ns % 3 == 0 or not periodic)
+    # every listed pair once, each strip's pairs in list order
+    assert np.array_equal(np.sort(spair), np.arange(start[n]))
+    owner = np.repeat(np.arange(n), np.diff(start))
+    touched = [set() for _ in range(ns)]
+    for s in range(ns):
+        ks = spair[sbase[s]:sbase[s + 1]]
+        assert np.all(np.diff(ks) > 0)
+        touched[s] = set(owner[ks]) | set(nbr[ks])
+    for s in range(ns):
+        for t in range(s + 1, ns):
+            if s % 3 == t % 3:
+                assert not touched[s] & touched[t], (s, t)
+    # a list radius below the true one would break that: the pass then runs as one strip
+    ns1, sbase1, spair1, _ = build_strips(pos[:, 1].copy(), start, nbr, Ly, periodic, 0.2 * r_list)
+    assert ns1 == 1 and np.array_equal(spair1, np.arange(start[n]))
+
+
+def test_the_parallel_loop_is_independent_of_the_chunking():
+    if not TWO:
+        pytest.skip("Numba has one thread here")
+    a = rheosim.Simulation(scene("parallel", 2)).run(steps=300)
+    spec = scene("parallel", 2)
+    spec["run"]["chunk"] = 37
+    b = rheosim.Simulation(spec).run(steps=300)
+    assert np.array_equal(a.state.positions, b.state.positions)
+    assert np.array_equal(a.samples["stress"].values, b.samples["stress"].values)

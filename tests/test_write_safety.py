@@ -112,7 +112,8 @@ def test_cli_run_saves_elsewhere_and_says_so(tmp_path, monkeypatch):
     assert res.exit_code == outputs.EXIT_SAVED_ELSEWHERE == 4, res.output
     saved = [p for p in tmp_path.iterdir() if p.name.startswith("rheosim_unsaved_")]
     assert len(saved) == 1 and not (tmp_path / "out" / "run.zarr").exists()
-    assert "could not write out/run.zarr (No space left on device)" in res.output and str(saved[0]) in res.output
+    flat = "".join(res.output.split())  # the console may wrap a long path (pytest-xdist's are longer)
+    assert "".join("could not write out/run.zarr (No space left on device)".split()) in flat and str(saved[0]) in flat
     ds = open_results(saved[0])
     assert ds.attrs["steps"] == 200 and np.isfinite(ds.tau.item())
 

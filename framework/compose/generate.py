@@ -9,7 +9,7 @@ from .forces import GAP_ARGS_OF, fast_source, forces_source
 from .gap_check import GAP_SCAN_ARGS, gap_history_scan
 from .noise import noise_code
 from .observers import declare_observer_args, observer_code, sampling
-from .parallel import check_parallel, parallel_forces_source, parallel_move
+from .parallel import MOVE_ALLOC, check_parallel, parallel_forces_source, parallel_move
 from .plan import Plan, label
 from .sort import check_sort, sort_code
 from .text import fill, indent
@@ -35,6 +35,9 @@ def check_integrator(integrator: Integrator) -> None:
         if missing:
             raise ValueError(f"{name}: an adaptive integrator needs {', '.join(missing)}")
 
+
+# the strips of the parallel loop's force pass, from the list and the heights at its build
+STRIPS_CALL = "nstrip, sbase, spair, rstrip = build_strips(ref_y, start, nbr, Ly, {periodic_y}, r_list)"
 
 # the arguments of forces_fast() at the start of a step (then the gap history, then the potentials')
 FAST_ARGS = ["pos", "diam", "owner", "nbr", "npairs", "sel", "scratch", "force", "Lx", "Ly", "off", "reach"]
@@ -86,26 +89,26 @@ if nl[0] != 0:{{prescan}}{{sort}}
         owner = np.empty(cap, dtype=np.int64)
         sel = np.empty(cap, dtype=np.int64)
         scratch = np.empty((cap, {plan.scratch_cols})){{grow2}}
-    pair_owners(start, n, owner){{transpose}}
+    pair_owners(start, n, owner)
     npairs = count{{reset}}
     strain_build = strain
     for i in range(n):
         delta[i, 0] = 0.0
         delta[i, 1] = 0.0
-        ref_y[i] = pos[i, 1]
+        ref_y[i] = pos[i, 1]{{strips}}
 """
     history = plan.gap_mode == "history"
     return fill(rebuild, {
         # the forward gap check's second pass keeps its own list of the pairs in range
         "grow2": ("\n        sel2 = np.empty(cap, dtype=np.int64)\n        scratch2 = np.empty((cap, 4))"
                   if second_list else "")
-                 + ("\n        tlist = np.empty(cap, dtype=np.int64)\n        pf = np.empty((cap, 3))" if plan.parallel else ""),
+,
         # the history gap check scans the old list before it is renumbered, and clears the history
         "prescan": f"\n    qc = gap_scan({GAP_SCAN_ARGS})\n    if qc > max_closure:\n        status = 6\n        break"
                    if history else "",
         "reset": "\n    for k in range(count):\n        r2hist[k] = 0.0" if history else "",
-        # the parallel loop gathers each disk's forces through the transposed list
-        "transpose": "\n    pair_transpose(start, nbr, n, count, tstart, tlist)" if plan.parallel else "",
+        # the parallel loop's force pass runs by strips of the list's heights (see rheosim.strips)
+        "strips": "\n    " + STRIPS_CALL.replace("{periodic_y}", str(plan.boundary.periodic_y)) if plan.parallel else "",
         # a sorted loop reorders the disks before the list is built (the old list scanned first)
         "sort": indent(sort_code(plan), 1) and "\n" + indent(sort_code(plan), 1)})
 
@@ -151,19 +154,21 @@ def build(potentials: list[Potential], noise: Noise | None, boundary: Boundary, 
     par = None
     if parallel:
         fast_src += "\n" + parallel_forces_source(plan)
-        par = ("forces_par", ", ".join(["pos", "diam", "owner", "nbr", "npairs", "start", "tstart", "tlist", "pf",
-                                        "rdisk", "force", "Lx", "Ly", "off", "reach"] + plan.pot_args))
+        par = ("forces_par", ", ".join(["pos", "diam", "owner", "nbr", "nstrip", "sbase", "spair", "sel", "scratch",
+                                        "rstrip", "force", "Lx", "Ly", "off", "reach"] + plan.pot_args))
     force_call, fast_ret, gap_ret = _force_call(plan, obs, call_forces, par)
     second_list = gap_mode == "forward"  # the second pass keeps the first pass's list of pairs in range
     rebuild = _rebuild(plan, second_list)
     move_tail, move = move_code(obs.part_obs, plan.wrap)
     if parallel:
+        kicks = [f"kicks{k}" for k in range(integrator.noise_steps)] if nz.batch_block else []
+        move_src, move_step = parallel_move(plan, nz.disp, plan.wrap, nz.batch_block, kicks)
+        fast_src += "\n" + move_src
         step_src = "\n".join([indent(rebuild, 0), indent(obs.samp_set, 0), indent(force_call, 0),
                                "if rmin < min_ratio:\n    status = 3\n    break", indent(bnd.off_next, 0),
-                               indent(parallel_move(nz.disp, plan.wrap), 0)])
-        stage_alloc = ("tstart = np.zeros(n + 1, dtype=np.int64)\ntlist = np.empty(cap, dtype=np.int64)\n"
-                       "pf = np.empty((cap, 3))\nrdisk = np.empty(n)\nbad = np.zeros(n_mobile, dtype=np.int8)\nd2a = np.zeros(n_mobile)\n"
-                       "if nl[0] == 0:\n    pair_transpose(start, nbr, n, npairs, tstart, tlist)")
+                               indent(move_step, 0)])
+        stage_alloc = (MOVE_ALLOC + "\n"
+                       + STRIPS_CALL.replace("{periodic_y}", str(plan.boundary.periodic_y)))
     elif not plan.two_stage:
         step_src = one_stage_step(rebuild=rebuild, samp_set=obs.samp_set, force_call=force_call,
                                   batch_call=nz.batch_call, off_next=bnd.off_next, disp=nz.disp, move=move)
@@ -208,7 +213,7 @@ def build(potentials: list[Potential], noise: Noise | None, boundary: Boundary, 
     if plan.sorted:  # disks stored in the cells' row order: the half-stencil build (the same pairs)
         header[-1] = "from rheosim.neighbours import build_pairs_half, pair_owners, sigma_min"
     if parallel:
-        header[-1] += ", pair_transpose"
+        header.append("from rheosim.strips import build_strips")
     if gap_check:
         # gaps below 1e-9 d_ij are rounding (glued wall disks at contact): not checked
         header += ["", f"GAP_FLOOR2 = {(1.0 + 1e-9) ** 2!r}"]

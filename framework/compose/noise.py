@@ -27,6 +27,7 @@ class NoiseCode:
     batch_alloc: str = ""
     batch_call: str = ""
     batch_rotate: str = ""
+    batch_block: str = ""  # parallel loop: the batch of disks lo:hi, drawn in the move's blocks
     draw_into: object = None  # adaptive: draw_into(amp, out) -> code filling out with a fresh draw
     disp: str = ""  # the integrator's displacement, noise filled in
     corr: str = ""  # its corrector (two-stage)
@@ -39,8 +40,11 @@ def noise_code(plan) -> NoiseCode:
     out = NoiseCode()
     noise_batch = noise.batch_kernel if noise is not None else None
     noise_at = getattr(noise, "batch_kernel_at", None)
-    if (plan.sorted and noise_at is None) or plan.parallel:
-        noise_batch = None  # the per-disk kernel, called with the disk's id (in the parallel move)
+    if plan.sorted and noise_at is None:
+        noise_batch = None  # the per-disk kernel, called with the disk's id
+    if plan.parallel:
+        # the move's blocks draw their disks' batch keyed by id (batch_kernel_at), else per disk
+        noise_batch = noise_at
     if plan.adaptive:
         if noise_batch is not None:
             batch = plan.use(noise_batch, "noise_batch_kernel")
@@ -53,8 +57,8 @@ def noise_code(plan) -> NoiseCode:
     elif noise_batch is not None:
         # a sorted loop keys each row by the disk's permanent id (batch_kernel_at), drawn before
         # a rebuild's sort and permuted by it
-        batch = plan.use(noise_at if plan.sorted else noise_batch, "noise_batch_kernel")
-        ids = "ids, " if plan.sorted else ""
+        batch = plan.use(noise_at if plan.sorted or plan.parallel else noise_batch, "noise_batch_kernel")
+        ids = "ids, " if plan.sorted or plan.parallel else ""
         kicks = [f"kicks{k}" for k in range(m_noise)]
         plan.disk_arrays += [(a, "pairs") for a in kicks] if plan.sorted else []
         out.batch_alloc = "\n".join(f"{a} = np.empty((n_mobile, 2))" for a in kicks)
@@ -62,6 +66,9 @@ def noise_code(plan) -> NoiseCode:
                                    for k in range(m_noise - 1))
         last = m_noise - 1
         out.batch_call = f"{batch}(noise_key, {step_plus(last)}, noise_amp, sz, {ids}kicks{last})"
+        if plan.parallel:
+            out.batch_block = (f"{batch}(noise_key, {step_plus(last)}, noise_amp, sz[lo:hi], ids[lo:hi], "
+                               f"kicks{last}[lo:hi])")
         if m_noise > 1:
             out.batch_rotate = f"{', '.join(kicks)} = {', '.join(kicks[1:] + kicks[:1])}"
         out.draws = "\n".join(f"nx{k} = kicks{k}[i, 0]\nny{k} = kicks{k}[i, 1]" for k in range(m_noise))

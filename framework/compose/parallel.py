@@ -1,23 +1,27 @@
 """The multithreaded CPU loop (``run.loop = "parallel"``): the same step as the serial loop, with
-its two per-step passes over the disks spread over threads (Numba ``prange``), race-free and
-without reductions whose order could vary, so that the results are the same bit for bit for any
-number of threads.
+its per-step passes over the disks spread over threads (Numba ``prange``), race-free and without
+reductions whose order could vary, so that the results are the same bit for bit for any number of
+threads and any chunking.
 
-* Forces: each listed pair's force is computed once into ``pf`` (parallel over pairs), then each
-  disk gathers its own, in a fixed order: the pairs it owns (its list row), then those in which it
-  is the partner (``tstart, tlist``: the list transposed at each rebuild), with the sign of
-  Newton's third law; the smallest r/d_ij of each disk's own pairs, then over the disks.
+* Forces: the serial loop's fused pass (each listed pair in range once, its force added to the
+  owner's row sum and subtracted from the partner: Newton's third law), run strip by strip
+  (``rheosim.strips``): horizontal strips of the list's heights, at least a list radius high, so
+  that strips s and s + 3 touch disjoint disks; the strips of one colour (s mod 3) run on the
+  threads at once, the three colours one after the other. The smallest r/d_ij per strip, then over
+  the strips (a minimum: exact in any order).
 * The move: the integrator's displacement per disk (parallel over disks, the noise drawn per disk
   from its counter), its blow-up flag and distance from the list's reference into per-disk
   arrays, then the maximum over them.
 
 Sampling steps use the serial ``forces`` pass with the observers' pair code (it samples; the
 choice depends only on the step, so it is the same for every thread count). The parallel loop
-differs from the serial one (a half list summed pair by pair) by rounding only. It runs one-stage
-fixed-step integrators, boundaries whose walls do not move in y, and observers without particle
-fragments, without the gap check.
+differs from the serial one by rounding only (its sums over the disks' pairs run strip by strip).
+It runs one-stage fixed-step integrators, boundaries whose walls do not move in y, and observers
+without particle fragments, without the gap check.
 """
 from __future__ import annotations
+
+import re
 
 from .text import indent
 
@@ -54,78 +58,155 @@ def check_parallel(plan) -> None:
 
 
 def parallel_forces_source(plan) -> str:
-    """``forces_par``: the forces of every listed pair, then each disk's sum, over threads."""
-    args = ["pos", "diam", "owner", "nbr", "npairs", "start", "tstart", "tlist", "pf", "rdisk", "force", "Lx", "Ly",
-            "off", "reach"] + plan.pot_args
+    """``forces_par``: the forces of the listed pairs in range, strip by strip over threads, each
+    strip's pass a plain compiled function (``strip_forces``: a prange body compiles to slower
+    code than a function it calls)."""
+    pargs = ["pos", "diam", "owner", "nbr", "sbase", "spair", "sel", "scratch", "force", "Lx", "Ly", "off",
+             "reach"] + plan.pot_args
+    args = ["pos", "diam", "owner", "nbr", "nstrip", "sbase", "spair", "sel", "scratch", "rstrip", "force", "Lx",
+            "Ly", "off", "reach"] + plan.pot_args
     return f"""
+@njit(cache=True, error_model="numpy")
+def strip_forces(s, {", ".join(pargs)}):
+    base = sbase[s]
+    # pass 1: the strip's pairs in range, in list order (branch-free compaction)
+    m = 0
+    for a in range(base, sbase[s + 1]):
+        k = spair[np.uint64(a)]  # unsigned indices: no negative-index wraparound code
+        iu = np.uint64(owner[k])
+        ju = np.uint64(nbr[k])
+        dx, dy = {plan.mi}(pos[iu, 0] - pos[ju, 0], pos[iu, 1] - pos[ju, 1], Lx, Ly, off)
+        dij = 0.5 * (diam[iu] + diam[ju])
+        rc = dij + reach
+        r2 = dx * dx + dy * dy
+        t = np.uint64(base + m)
+        sel[t] = k
+        scratch[t, 0] = dx
+        scratch[t, 1] = dy
+        scratch[t, 2] = dij
+        scratch[t, 3] = r2
+        m += np.int64(r2 < rc * rc * (1.0 + 1e-10))
+    # pass 2: their forces, summed as the serial loop does (row sums, Newton's third law)
+    rmin = math.inf
+    if m == 0:
+        return rmin
+    cur = owner[sel[base]]  # the strip's first owner: no write outside the strip's disks
+    cu = np.uint64(cur)
+    fxi = 0.0
+    fyi = 0.0
+    for t0 in range(base, base + m):
+        t = np.uint64(t0)
+        k = sel[t]
+        i = owner[k]
+        ju = np.uint64(nbr[k])
+        if i != cur:
+            force[cu, 0] += fxi
+            force[cu, 1] += fyi
+            fxi = 0.0
+            fyi = 0.0
+            cur = i
+            cu = np.uint64(i)
+        dx = scratch[t, 0]
+        dy = scratch[t, 1]
+        dij = scratch[t, 2]
+        r = math.sqrt(scratch[t, 3])
+        if r < rmin * dij:
+            rmin = r / dij
+        f = {plan.force_expr}
+        fr = f / r
+        fx = fr * dx
+        fy = fr * dy
+        fxi += fx
+        fyi += fy
+        force[ju, 0] -= fx
+        force[ju, 1] -= fy
+    force[cu, 0] += fxi
+    force[cu, 1] += fyi
+    return rmin
+
+
 @njit(cache=True, parallel=True, error_model="numpy")
 def forces_par({", ".join(args)}):
     n = pos.shape[0]
-    for k in prange(npairs):
-        i = owner[k]
-        j = nbr[k]
-        dx, dy = {plan.mi}(pos[i, 0] - pos[j, 0], pos[i, 1] - pos[j, 1], Lx, Ly, off)
-        dij = 0.5 * (diam[i] + diam[j])
-        rc = dij + reach
-        r2 = dx * dx + dy * dy
-        if r2 < rc * rc * (1.0 + 1e-10):  # in range (beyond it the kernels' force is 0)
-            r = math.sqrt(r2)
-            f = {plan.force_expr}
-            fr = f / r
-            pf[k, 0] = fr * dx
-            pf[k, 1] = fr * dy
-            pf[k, 2] = r / dij
-        else:
-            pf[k, 0] = 0.0
-            pf[k, 1] = 0.0
-            pf[k, 2] = math.inf
     for i in prange(n):
-        fx = 0.0
-        fy = 0.0
-        m = math.inf
-        for k in range(start[i], start[i + 1]):
-            fx += pf[k, 0]
-            fy += pf[k, 1]
-            if pf[k, 2] < m:
-                m = pf[k, 2]
-        for q in range(tstart[i], tstart[i + 1]):
-            k = tlist[q]
-            fx -= pf[k, 0]
-            fy -= pf[k, 1]
-        force[i, 0] = fx
-        force[i, 1] = fy
-        rdisk[i] = m
+        force[i, 0] = 0.0
+        force[i, 1] = 0.0
+    # the strips of one colour (s mod 3) touch disjoint disks: one thread each, colour after colour
+    for c in range(3):
+        for q in prange((nstrip - c + 2) // 3):
+            s = c + 3 * q
+            rstrip[s] = strip_forces(s, {", ".join(pargs)})
     rmin = math.inf
-    for i in range(n):
-        if rdisk[i] < rmin:
-            rmin = rdisk[i]
+    for s in range(nstrip):
+        if rstrip[s] < rmin:
+            rmin = rstrip[s]
     return rmin
 """
 
 
-def parallel_move(disp: str, wrap: str) -> str:
-    """The move of every mobile disk over threads (flags and distances into per-disk arrays)."""
-    return f"""
-for i in prange(n_mobile):
+# the parallel move's blocks: at most MOVE_BLOCKS of at least MOVE_BLOCK_MIN disks (each draws its
+# noise batch: fewer, larger batches cost less). The results do not depend on the blocks: the noise
+# is keyed by disk, and the flags and distances are reduced by maxima.
+MOVE_BLOCK_MIN = 1024
+MOVE_BLOCKS = 64
+MOVE_ALLOC = (f"nblock = max(1, min({MOVE_BLOCKS}, (n_mobile + {MOVE_BLOCK_MIN - 1}) // {MOVE_BLOCK_MIN}))\n"
+              "bsize = (n_mobile + nblock - 1) // nblock\n"
+              "bad = np.zeros(nblock, dtype=np.int64)\nbmax = np.zeros(nblock)")
+
+
+# the loop's locals a move fragment may read besides run_chunk's arguments
+MOVE_LOCALS = ["n", "Lx", "Ly", "off", "off_next", "strain", "V", "band_half", "strain_build", "step"]
+
+
+def parallel_move(plan, disp: str, wrap: str, batch_block: str, kicks: list[str]) -> tuple[str, str]:
+    """(move_block source, the move in the step): every mobile disk moved, by blocks over threads;
+    each block (``move_block``, a plain compiled function: a prange body compiles to slower code)
+    draws its noise batch and returns its blow-up flag and largest squared distance from the
+    list's reference, then the step takes those of all blocks."""
+    body = f"""
+{batch_block}
+bb = 0
+mb = 0.0
+for i in range(lo, hi):
     x = pos[i, 0]
     y = pos[i, 1]
     fx = force[i, 0]
     fy = force[i, 1]
     iz = iz_all[i]
 {indent(disp, 1)}
-    bad[i] = 0 if (abs(ddx - gdot * y * dt) < max_step and abs(ddy) < max_step) else 1
+    bb |= 0 if (abs(ddx - gdot * y * dt) < max_step and abs(ddy) < max_step) else 1
     delta[i, 0] += ddx - gdot * ref_y[i] * dt
     delta[i, 1] += ddy
-    d2a[i] = delta[i, 0] * delta[i, 0] + delta[i, 1] * delta[i, 1]
+    d2 = delta[i, 0] * delta[i, 0] + delta[i, 1] * delta[i, 1]
+    if d2 > mb or d2 != d2:
+        mb = d2
     x, y = {wrap}(x + ddx, y + ddy, Lx, Ly, off_next)
     pos[i, 0] = x
     pos[i, 1] = y
+return bb, mb
+"""
+    # the block's arguments: the loop's names its fragments read
+    available = [a.name for a in plan.args] + MOVE_LOCALS + kicks
+    used = set(re.findall(r"[A-Za-z_][A-Za-z_0-9]*", body))
+    names = [a for a in dict.fromkeys(available) if a in used]
+    args = ", ".join(["lo", "hi"] + names)
+    call = ", ".join(["lo", "min(lo + bsize, n_mobile)"] + names)
+    func = f"""
+@njit(cache=True, error_model="numpy")
+def move_block({args}):
+{indent(body.strip(chr(10)), 1)}
+"""
+    step = f"""
+for b in prange(nblock):
+    lo = b * bsize
+    bad[b], bmax[b] = move_block({call})
 maxd2 = 0.0
-for i in range(n_mobile):
-    if bad[i] != 0:
+for b in range(nblock):
+    if bad[b] != 0:
         status = 2
-    if d2a[i] > maxd2 or d2a[i] != d2a[i]:
-        maxd2 = d2a[i]
+    if bmax[b] > maxd2 or bmax[b] != bmax[b]:
+        maxd2 = bmax[b]
 if status != 0:
     break
 """
+    return func, step

@@ -77,6 +77,8 @@ class Plan:
         for name in CORE_ARGS:
             self.declare(name, "framework")
         self.sorted = self.sort != "none"
+        if self.parallel and not self.sorted:  # the parallel move draws the noise by disk id
+            self.declare("ids", "framework: parallel loop")
         if self.sorted:
             self.declare("ids", "framework: spatial sort")
             self.declare("sort_every", "framework: spatial sort")

@@ -77,51 +77,62 @@ def compare(steps, threads=None, **kw):
 
 
 def main():
-    res = {}
-    import time
-    t0 = time.perf_counter()
-    em_steps = int(sys.argv[1]) if len(sys.argv) > 1 else 1000
-    res["em"], em = compare(em_steps, chunk=em_steps // 3 + 1)
-    res["em_seconds"] = time.perf_counter() - t0
-    res["lm"], _ = compare(150, integ="leimkuhler_matthews")
-    res["entropic"], _ = compare(150, pots=[{"kind": "generalized_entropic", "kn": 1e3, "eps_c": 0.1}], noise=False)
-    res["plugin"], _ = compare(150, pots=[{"kind": "gpu_hertz", "kn": 1e3}, {"kind": "harmonic", "kn": 1e2}])
-    runs = []
-    for threads in (3, 8):
-        sim = rheosim.Simulation(scene("cuda", steps=100))
-        sim._gpu.threads = threads
-        runs.append(sim.run(steps=100))
-    res["threads_equal"] = bool(np.array_equal(runs[0].state.positions, runs[1].state.positions)
-                                and np.array_equal(runs[0].samples["stress"].values, runs[1].samples["stress"].values))
-    stops = []
-    for backend in ("cpu", "cuda"):
-        sim = rheosim.Simulation(scene(backend, steps=50, dt=0.01, noise=False, pots=[{"kind": "harmonic", "kn": 6e3}]))
-        try:
-            sim.run(steps=50)
-            stops.append(None)
-        except SimulationError as err:
-            stops.append([err.step, str(err).split(":")[1].strip()[:40]])
-    res["blowup"] = stops
-    res["ensemble"] = ensemble()
     import tempfile
+    import time
 
-    with tempfile.TemporaryDirectory() as tmp:
-        res["sweep"] = sweep(tmp)
+    em_steps = int(sys.argv[1]) if len(sys.argv) > 1 else 1000
+    short = em_steps < 1000  # the CI form: the other cases shorter too
+    k = 60 if short else 150  # steps of the other agreement cases
+
+    def threads_equal():
+        runs = []
+        for threads in (3, 8):
+            sim = rheosim.Simulation(scene("cuda", steps=k))
+            sim._gpu.threads = threads
+            runs.append(sim.run(steps=k))
+        return bool(np.array_equal(runs[0].state.positions, runs[1].state.positions)
+                    and np.array_equal(runs[0].samples["stress"].values, runs[1].samples["stress"].values))
+
+    def blowup():
+        stops = []
+        for backend in ("cpu", "cuda"):
+            sim = rheosim.Simulation(scene(backend, steps=50, dt=0.01, noise=False, pots=[{"kind": "harmonic", "kn": 6e3}]))
+            try:
+                sim.run(steps=50)
+                stops.append(None)
+            except SimulationError as err:
+                stops.append([err.step, str(err).split(":")[1].strip()[:40]])
+        return stops
+
+    def sweep_case():
+        with tempfile.TemporaryDirectory() as tmp:
+            return sweep(tmp, 30 if short else 60)
+
+    cases = {"em": lambda: compare(em_steps, chunk=em_steps // 3 + 1)[0],
+             "lm": lambda: compare(k, integ="leimkuhler_matthews")[0],
+             "entropic": lambda: compare(k, pots=[{"kind": "generalized_entropic", "kn": 1e3, "eps_c": 0.1}], noise=False)[0],
+             "plugin": lambda: compare(k, pots=[{"kind": "gpu_hertz", "kn": 1e3}, {"kind": "harmonic", "kn": 1e2}])[0],
+             "threads_equal": threads_equal, "blowup": blowup,
+             "ensemble": lambda: ensemble((50, 50, 30) if short else (120, 120, 70)), "sweep": sweep_case}
+    res, seconds = {}, {}
+    for name, case in cases.items():
+        t0 = time.perf_counter()
+        res[name] = case()
+        seconds[name] = round(time.perf_counter() - t0, 2)
+    res["seconds"] = seconds
     print(json.dumps(res))
 
 
-
-
-def ensemble():
-    """Three systems (other seeds and shear rates) in one launch against each run alone."""
+def ensemble(counts):
+    """Three systems (other seeds and shear rates) in one launch, ``counts`` steps each, against
+    each run alone."""
     from rheosim.gpu.ensemble import run_ensemble
 
     def spec(seed, pe):
-        d = scene("cuda", steps=120, chunk=50)
+        d = scene("cuda", steps=max(counts), chunk=max(counts) // 2 - 10)
         d["system"] = {**d["system"], "seed": seed, "Pe": pe}
         return d
 
-    counts = (120, 120, 70)
     together = [rheosim.Simulation(spec(seed, pe)) for seed, pe in ((1, 1.0), (2, 1.0), (3, 2.0))]
     errors = run_ensemble(together, steps=list(counts))
     alone = [rheosim.Simulation(spec(seed, pe)).run(steps=c) for (seed, pe), c in zip(((1, 1.0), (2, 1.0), (3, 2.0)), counts)]
@@ -129,11 +140,12 @@ def ensemble():
             "equal": [bool(np.array_equal(a.state.positions, b.state.positions)
                            and np.array_equal(a.samples["stress"].values, b.samples["stress"].values))
                       for a, b in zip(together, alone)],
-            "steps": [s.state.step for s in together]}
+            "steps": [s.state.step for s in together], "counts": list(counts)}
 
 
-def sweep(tmp):
-    """A 4-point sweep (two Pe, two seeds) with run.backend = "cuda" against the same on the CPU."""
+def sweep(tmp, steps):
+    """A 4-point sweep (two Pe, two seeds) of ``steps`` steps with run.backend = "cuda" against the
+    same on the CPU."""
     import xarray as xr
 
     from rheosim.sweep import parse_sweep
@@ -141,7 +153,7 @@ def sweep(tmp):
 
     out = {}
     for backend in ("cpu", "cuda"):
-        base = scene(backend, steps=60, chunk=25)
+        base = scene(backend, steps=steps, chunk=25)
         sw = parse_sweep({"name": f"gpu_{backend}", "base": base,
                           "grid": {"system.Pe": [1.0, 2.0], "system.seed": [1, 2]}})
         report = run_sweep(sw, f"{tmp}/{backend}.zarr", workers=1)
