@@ -96,8 +96,8 @@ class Simulation:
         # run.sort: the loop reorders the disks in space at list rebuilds (its own working arrays,
         # ``ids[k]`` the permanent id of the disk stored at k); self.state stays in id order
         n = st.diameters.shape[0]
-        self.sort = sort_mode(spec.run, n, self.adaptive) if spec.run.backend == "cpu" else "none"
         self.parallel, self.threads = parallel_mode(spec, n, self.max_gap_closure is not None)
+        self.sort = sort_mode(spec.run, n, self.adaptive, self.parallel) if spec.run.backend == "cpu" else "none"
         t0 = time.perf_counter()
         self.composition: Composition = compose(list(spec.potentials), spec.noise, spec.boundary,
                                                 spec.integrator, list(spec.observers),

@@ -26,10 +26,12 @@ MODES = ("cell", "hilbert")
 SORT_AUTO_MIN_N = 20_000
 
 
-def sort_mode(run, n: int, adaptive: bool) -> str:
-    """run.sort resolved for a scene of ``n`` disks: "none", "cell" or "hilbert"."""
+def sort_mode(run, n: int, adaptive: bool, parallel: bool = False) -> str:
+    """run.sort resolved for a scene of ``n`` disks: "none", "cell" or "hilbert" ("auto": "cell"
+    from SORT_AUTO_MIN_N disks on, and always in the parallel loop, whose force strips are then
+    runs of consecutive disks, see rheosim.strips)."""
     if run.sort == "auto":
-        return "cell" if n >= SORT_AUTO_MIN_N and not adaptive else "none"
+        return "cell" if (n >= SORT_AUTO_MIN_N or parallel) and not adaptive else "none"
     if run.sort != "none" and adaptive:
         from .specs import SpecError
 

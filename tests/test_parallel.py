@@ -72,22 +72,28 @@ def test_auto_is_serial_below_its_threshold_and_for_scenes_it_cannot_run():
     assert not rheosim.Simulation(scene("serial")).parallel
 
 
-def _listed_state(n=400, offset=3.7, periodic=True):
-    """A packing at phi = 0.8 and its half pair list (list radius r_list) at a Lees-Edwards offset."""
+def _listed_state(n=400, offset=3.7, periodic=True, sort=False):
+    """A packing at phi = 0.8 (sorted as the loop sorts it, if ``sort``) and its half pair list
+    (list radius r_list) at a Lees-Edwards offset."""
     from rheosim.neighbours import build_pairs
+    from rheosim.spatial_sort import spatial_order
 
     spec = scene("serial")
     spec["system"]["n"] = n
     st = rheosim.Simulation(spec).state
     pos, diam = st.positions.copy(), st.diameters.copy()
     if not periodic:  # a band 0.8 of the cell high, as between walls
-        pos = pos[np.abs(pos[:, 1]) < 0.4 * st.Ly]
-        diam = diam[: pos.shape[0]]
+        keep = np.abs(pos[:, 1]) < 0.4 * st.Ly
+        pos, diam = pos[keep], diam[keep]
+    extra = 0.3
+    r_list = float(diam.max()) + extra
+    if sort:
+        perm = spatial_order(pos, pos.shape[0], st.Lx, st.Ly, periodic, r_list, False)
+        pos, diam = pos[perm], diam[perm]
     start = np.zeros(pos.shape[0] + 1, dtype=np.int64)
     nbr = np.zeros(40 * pos.shape[0], dtype=np.int64)
-    extra = 0.3
     count = build_pairs(pos, diam, st.Lx, st.Ly, offset, periodic, extra, start, nbr)
-    return pos, diam, st.Ly, start, nbr[:count], float(diam.max()) + extra
+    return pos, st.Ly, start, nbr[:count], r_list
 
 
 @pytest.mark.parametrize("periodic", [True, False])
@@ -96,9 +102,9 @@ def test_strips_of_one_colour_share_no_disk(periodic):
     adjacent ones (across y = +-Ly/2 when periodic), so strips s and s + 3 touch disjoint disks."""
     from rheosim.strips import build_strips
 
-    pos, diam, Ly, start, nbr, r_list = _listed_state(periodic=periodic)
+    pos, Ly, start, nbr, r_list = _listed_state(periodic=periodic)
     n = pos.shape[0]
-    ns, sbase, spair, _ = build_strips(pos[:, 1].copy(), start, nbr, Ly, periodic, r_list)
+    ns, sbase, spair, kfirst, _ = build_strips(pos[:, 1].copy(), n, start, nbr, Ly, periodic, r_list)
     assert ns >= 6 and (ns % 3 == 0 or not periodic)
     # every listed pair once, each strip's pairs in list order
     assert np.array_equal(np.sort(spair), np.arange(start[n]))
@@ -112,9 +118,25 @@ def test_strips_of_one_colour_share_no_disk(periodic):
         for t in range(s + 1, ns):
             if s % 3 == t % 3:
                 assert not touched[s] & touched[t], (s, t)
-    # a list radius below the true one would break that: the pass then runs as one strip
-    ns1, sbase1, spair1, _ = build_strips(pos[:, 1].copy(), start, nbr, Ly, periodic, 0.2 * r_list)
-    assert ns1 == 1 and np.array_equal(spair1, np.arange(start[n]))
+    # unsorted disks: each strip's pairs are scattered over the list
+    assert np.all(kfirst == -1)
+    # a list radius below the true one would break the disjointness: the pass then runs as one strip
+    ns1, sbase1, spair1, kfirst1, _ = build_strips(pos[:, 1].copy(), n, start, nbr, Ly, periodic, 0.2 * r_list)
+    assert ns1 == 1 and np.array_equal(spair1, np.arange(start[n])) and kfirst1[0] == 0
+
+
+@pytest.mark.parametrize("periodic", [True, False])
+def test_sorted_disks_make_strips_of_consecutive_disks(periodic):
+    """Sorted as the loop's spatial sort sorts them (the same rows of cells), each strip's disks
+    are consecutive and its pairs one range of the list, read without the indirection."""
+    from rheosim.strips import build_strips
+
+    pos, Ly, start, nbr, r_list = _listed_state(periodic=periodic, sort=True)
+    n = pos.shape[0]
+    ns, sbase, spair, kfirst, _ = build_strips(pos[:, 1].copy(), n, start, nbr, Ly, periodic, r_list)
+    assert ns >= 6 and np.all(kfirst >= 0)
+    assert np.array_equal(spair, np.arange(start[n]))
+    assert np.array_equal(kfirst, spair[sbase[:-1]])
 
 
 def test_the_parallel_loop_is_independent_of_the_chunking():

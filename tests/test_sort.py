@@ -154,6 +154,7 @@ def test_sort_mode_and_refusals():
     assert sort_mode(run, SORT_AUTO_MIN_N - 1, False) == "none"
     assert sort_mode(run, SORT_AUTO_MIN_N, False) == "cell"
     assert sort_mode(run, 10 ** 6, True) == "none"  # auto leaves an adaptive scene unsorted
+    assert sort_mode(run, 100, False, parallel=True) == "cell"  # the parallel loop sorts (its strips)
     with pytest.raises(SpecError, match=r"run.sort = 'cell' needs a fixed-step integrator"):
         rheosim.Simulation(_scene("cell", n=20, phi=0.5, integrator="adaptive_heun"))
     with pytest.raises(SpecError, match="sort"):

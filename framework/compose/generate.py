@@ -37,7 +37,7 @@ def check_integrator(integrator: Integrator) -> None:
 
 
 # the strips of the parallel loop's force pass, from the list and the heights at its build
-STRIPS_CALL = "nstrip, sbase, spair, rstrip = build_strips(ref_y, start, nbr, Ly, {periodic_y}, r_list)"
+STRIPS_CALL = "nstrip, sbase, spair, kfirst, rstrip = build_strips(ref_y, n_mobile, start, nbr, Ly, {periodic_y}, r_list)"
 
 # the arguments of forces_fast() at the start of a step (then the gap history, then the potentials')
 FAST_ARGS = ["pos", "diam", "owner", "nbr", "npairs", "sel", "scratch", "force", "Lx", "Ly", "off", "reach"]
@@ -154,8 +154,8 @@ def build(potentials: list[Potential], noise: Noise | None, boundary: Boundary, 
     par = None
     if parallel:
         fast_src += "\n" + parallel_forces_source(plan)
-        par = ("forces_par", ", ".join(["pos", "diam", "owner", "nbr", "nstrip", "sbase", "spair", "sel", "scratch",
-                                        "rstrip", "force", "Lx", "Ly", "off", "reach"] + plan.pot_args))
+        par = ("forces_par", ", ".join(["pos", "diam", "owner", "nbr", "nstrip", "sbase", "spair", "kfirst", "sel",
+                                        "scratch", "rstrip", "force", "Lx", "Ly", "off", "reach"] + plan.pot_args))
     force_call, fast_ret, gap_ret = _force_call(plan, obs, call_forces, par)
     second_list = gap_mode == "forward"  # the second pass keeps the first pass's list of pairs in range
     rebuild = _rebuild(plan, second_list)

@@ -61,31 +61,42 @@ def parallel_forces_source(plan) -> str:
     """``forces_par``: the forces of the listed pairs in range, strip by strip over threads, each
     strip's pass a plain compiled function (``strip_forces``: a prange body compiles to slower
     code than a function it calls)."""
-    pargs = ["pos", "diam", "owner", "nbr", "sbase", "spair", "sel", "scratch", "force", "Lx", "Ly", "off",
-             "reach"] + plan.pot_args
-    args = ["pos", "diam", "owner", "nbr", "nstrip", "sbase", "spair", "sel", "scratch", "rstrip", "force", "Lx",
-            "Ly", "off", "reach"] + plan.pot_args
+    pargs = ["pos", "diam", "owner", "nbr", "sbase", "spair", "kfirst", "sel", "scratch", "force", "Lx", "Ly",
+             "off", "reach"] + plan.pot_args
+    args = ["pos", "diam", "owner", "nbr", "nstrip", "sbase", "spair", "kfirst", "sel", "scratch", "rstrip", "force",
+            "Lx", "Ly", "off", "reach"] + plan.pot_args
+
+    body = f"""
+ku = np.uint64(k)
+iu = np.uint64(owner[ku])
+ju = np.uint64(nbr[ku])
+dx, dy = {plan.mi}(pos[iu, 0] - pos[ju, 0], pos[iu, 1] - pos[ju, 1], Lx, Ly, off)
+dij = 0.5 * (diam[iu] + diam[ju])
+rc = dij + reach
+r2 = dx * dx + dy * dy
+t = np.uint64(base + m)
+sel[t] = k
+scratch[t, 0] = dx
+scratch[t, 1] = dy
+scratch[t, 2] = dij
+scratch[t, 3] = r2
+m += np.int64(r2 < rc * rc * (1.0 + 1e-10))""".strip(chr(10))
     return f"""
 @njit(cache=True, error_model="numpy")
 def strip_forces(s, {", ".join(pargs)}):
     base = sbase[s]
-    # pass 1: the strip's pairs in range, in list order (branch-free compaction)
     m = 0
-    for a in range(base, sbase[s + 1]):
-        k = spair[np.uint64(a)]  # unsigned indices: no negative-index wraparound code
-        iu = np.uint64(owner[k])
-        ju = np.uint64(nbr[k])
-        dx, dy = {plan.mi}(pos[iu, 0] - pos[ju, 0], pos[iu, 1] - pos[ju, 1], Lx, Ly, off)
-        dij = 0.5 * (diam[iu] + diam[ju])
-        rc = dij + reach
-        r2 = dx * dx + dy * dy
-        t = np.uint64(base + m)
-        sel[t] = k
-        scratch[t, 0] = dx
-        scratch[t, 1] = dy
-        scratch[t, 2] = dij
-        scratch[t, 3] = r2
-        m += np.int64(r2 < rc * rc * (1.0 + 1e-10))
+    k0 = kfirst[s]
+    # pass 1, the strip's pairs in range in list order (branch-free compaction; unsigned indices: no
+    # negative-index wraparound code): a strip of consecutive disks (a sorted loop) reads its pairs
+    # as one range of the list, any other through spair
+    if k0 >= 0:
+        for k in range(k0, k0 + sbase[s + 1] - base):
+{indent(body, 3)}
+    else:
+        for a in range(base, sbase[s + 1]):
+            k = spair[np.uint64(a)]
+{indent(body, 3)}
     # pass 2: their forces, summed as the serial loop does (row sums, Newton's third law)
     rmin = math.inf
     if m == 0:
