@@ -127,9 +127,9 @@ class RunSpec(_Frozen):
     chunk: int = Field(10_000, ge=1, le=10_000_000, description="steps per compiled call [-]")
     loop: Literal["serial", "parallel", "auto"] = Field(
         "serial", description="the CPU loop: 'serial' (one thread), 'parallel' (the per-step passes over "
-        "threads, the same results bit for bit for any run.threads; they differ from the serial loop's by "
-        "rounding; on 2 cores it is 0.8-0.9 times as fast as the serial loop, docs/performance.md), or 'auto' "
-        "(parallel from 4000 disks and 4 threads on)")
+        "threads, the same results bit for bit for any run.threads and run.chunk; they differ from the serial "
+        "loop's by rounding; on 2 cores 1.2-1.5 times as fast as the serial loop from 10^4 disks on, "
+        "docs/performance.md), or 'auto' (parallel from 4000 disks and 2 threads on)")
     threads: int | None = Field(None, ge=1, le=1024, description="threads of the parallel loop [-] "
                                 "(default: all of Numba's, NUMBA_NUM_THREADS)")
     backend: Literal["cpu", "cuda"] = Field(

@@ -28,11 +28,11 @@ from .text import indent
 
 
 # run.loop = "auto": parallel from this many disks and threads on. Measured on 2 cores
-# (docs/performance.md): the parallel loop scales 1.74-2.05 from 1 to 2 threads but costs 2.0-2.5
-# times the serial loop on one, so 2 threads never beat the serial loop (0.81-0.92); 4 threads
-# would (computed from those two measurements, not measured), from the N where the scaling holds.
+# (docs/performance.md, benchmarks/bench_threads.py): 2 threads run 1.15-1.25 times as fast as the
+# serial loop at 4000 disks, 1.3-1.5 from 10^4 on, and 0.8 times at 1000 (the per-step thread
+# start-ups are then a large part of a step).
 PARALLEL_AUTO_MIN_N = 4000
-PARALLEL_AUTO_MIN_THREADS = 4
+PARALLEL_AUTO_MIN_THREADS = 2
 
 
 def parallel_unsupported(integrator, boundary, observers, gap_check: bool) -> str | None:
