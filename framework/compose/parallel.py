@@ -9,9 +9,10 @@ threads and any chunking.
   that strips s and s + 3 touch disjoint disks; the strips of one colour (s mod 3) run on the
   threads at once, the three colours one after the other. The smallest r/d_ij per strip, then over
   the strips (a minimum: exact in any order).
-* The move: the integrator's displacement per disk (parallel over disks, the noise drawn per disk
-  from its counter), its blow-up flag and distance from the list's reference into per-disk
-  arrays, then the maximum over them.
+* The move: the integrator's displacement by blocks of disks over threads, each block drawing its
+  noise batch keyed by disk id (``batch_kernel_at``; a noise without one draws per disk) and
+  returning its blow-up flag and largest distance from the list's reference, then the maximum
+  over the blocks (the blocks do not change any result).
 
 Sampling steps use the serial ``forces`` pass with the observers' pair code (it samples; the
 choice depends only on the step, so it is the same for every thread count). The parallel loop
@@ -24,8 +25,6 @@ from __future__ import annotations
 import re
 
 from .text import indent
-
-
 
 # run.loop = "auto": parallel from this many disks and threads on. Measured on 2 cores
 # (docs/performance.md, benchmarks/bench_threads.py): 2 threads run 1.15-1.25 times as fast as the
@@ -203,7 +202,7 @@ return bb, mb
     args = ", ".join(["lo", "hi"] + names)
     call = ", ".join(["lo", "min(lo + bsize, n_mobile)"] + names)
     func = f"""
-@njit(cache=True, error_model="numpy")
+@njit(cache=True)
 def move_block({args}):
 {indent(body.strip(chr(10)), 1)}
 """
