@@ -2,6 +2,8 @@
 the gap check, its bookkeeping) and ``forces_fast`` (the pairs in range only, no observers)."""
 from __future__ import annotations
 
+import textwrap
+
 from .gap_check import GAP_HISTORY_DETAIL, GAP_HISTORY_FAST, GAP_HISTORY_PAIR
 from .text import indent
 
@@ -77,6 +79,39 @@ def {name}({forces_args}):
 """
 
 
+def pair_sum(force_expr: str, after_rmin: str = "") -> str:
+    """Pass 2 of the fast force passes, for the selected pair ``t`` (its k in ``sel``, its dx, dy,
+    d_ij, r^2 in ``scratch``): the smallest r/d_ij, the force, the owner's row sum (added to the
+    owner's total when the owner changes, at ``cur``/``cu``) and the partner's share (Newton's
+    third law); ``after_rmin``: code run after the r/d_ij update (the gap history's)."""
+    extra = "\n" + textwrap.dedent(after_rmin).strip("\n") if after_rmin.strip() else ""
+    return f"""
+k = sel[t]
+i = owner[k]
+ju = np.uint64(nbr[k])
+if i != cur:
+    force[cu, 0] += fxi
+    force[cu, 1] += fyi
+    fxi = 0.0
+    fyi = 0.0
+    cur = i
+    cu = np.uint64(i)
+dx = scratch[t, 0]
+dy = scratch[t, 1]
+dij = scratch[t, 2]
+r = math.sqrt(scratch[t, 3])
+if r < rmin * dij:
+    rmin = r / dij{indent(extra, 1) and chr(10) + indent(extra, 1)}
+f = {force_expr}
+fr = f / r
+fx = fr * dx
+fy = fr * dy
+fxi += fx
+fyi += fy
+force[ju, 0] -= fx
+force[ju, 1] -= fy"""
+
+
 # Steps on which no pair observer samples use this path: no observer code, and the pairs
 # beyond d_ij + reach (the kernels' contract: force 0 there; most of the skin's pairs) are
 # dropped by a branch-free first pass, so the sqrt, the division and the kernels run only
@@ -129,30 +164,7 @@ def {name}({", ".join(args)}):
     fxi = 0.0
     fyi = 0.0
     for t in range(m):
-        k = sel[t]
-        i = owner[k]
-        ju = np.uint64(nbr[k])
-        if i != cur:
-            force[cu, 0] += fxi
-            force[cu, 1] += fyi
-            fxi = 0.0
-            fyi = 0.0
-            cur = i
-            cu = np.uint64(i)
-        dx = scratch[t, 0]
-        dy = scratch[t, 1]
-        dij = scratch[t, 2]
-        r = math.sqrt(scratch[t, 3])
-        if r < rmin * dij:
-            rmin = r / dij{indent(h2, 2) and chr(10) + indent(h2, 2)}
-        f = {plan.force_expr}
-        fr = f / r
-        fx = fr * dx
-        fy = fr * dy
-        fxi += fx
-        fyi += fy
-        force[ju, 0] -= fx
-        force[ju, 1] -= fy
+{indent(pair_sum(plan.force_expr, h2), 2)}
     force[cu, 0] += fxi
     force[cu, 1] += fyi{end}
     return {ret}

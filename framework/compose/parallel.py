@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import re
 
+from .forces import pair_sum
 from .text import indent
 
 # run.loop = "auto": parallel from this many disks and threads on. Measured on 2 cores
@@ -106,30 +107,7 @@ def strip_forces(s, {", ".join(pargs)}):
     fyi = 0.0
     for t0 in range(base, base + m):
         t = np.uint64(t0)
-        k = sel[t]
-        i = owner[k]
-        ju = np.uint64(nbr[k])
-        if i != cur:
-            force[cu, 0] += fxi
-            force[cu, 1] += fyi
-            fxi = 0.0
-            fyi = 0.0
-            cur = i
-            cu = np.uint64(i)
-        dx = scratch[t, 0]
-        dy = scratch[t, 1]
-        dij = scratch[t, 2]
-        r = math.sqrt(scratch[t, 3])
-        if r < rmin * dij:
-            rmin = r / dij
-        f = {plan.force_expr}
-        fr = f / r
-        fx = fr * dx
-        fy = fr * dy
-        fxi += fx
-        fyi += fy
-        force[ju, 0] -= fx
-        force[ju, 1] -= fy
+{indent(pair_sum(plan.force_expr), 2)}
     force[cu, 0] += fxi
     force[cu, 1] += fyi
     return rmin
