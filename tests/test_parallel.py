@@ -21,7 +21,10 @@ def scene(loop, threads=None, *, boundary="lees_edwards", integrator="euler_maru
 
 
 CASES = {"le_em": {}, "walls_lm": {"boundary": "walls", "integrator": "leimkuhler_matthews"},
-         "le_em_sorted": {"sort": "cell"}}
+         "le_em_sorted": {"sort": "cell"},
+         # sorted by 'auto' (the parallel loop's default), walls: strips of consecutive disks but the
+         # two with the wall disks (stored after the mobile ones)
+         "walls_em_auto": {"boundary": "walls", "sort": "auto"}}
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
