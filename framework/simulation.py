@@ -97,8 +97,8 @@ class Simulation:
         # run.sort: the loop reorders the disks in space at list rebuilds (its own working arrays,
         # ``ids[k]`` the permanent id of the disk stored at k); self.state stays in id order
         n = st.diameters.shape[0]
-        self.sort = sort_mode(spec.run, n, self.adaptive) if spec.run.backend == "cpu" else "none"
         self.parallel, self.threads = parallel_mode(spec, n, self.max_gap_closure is not None)
+        self.sort = sort_mode(spec.run, n, self.adaptive, self.parallel) if spec.run.backend == "cpu" else "none"
         # run.near_list: the near list compiled into the loop, where it pays (see compose/near.py)
         self.near_list = near_mode(spec, n, self.max_gap_closure is not None, self.parallel)
         t0 = time.perf_counter()
