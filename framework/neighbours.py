@@ -7,13 +7,15 @@ with delta_i the displacement of disk i relative to the affine motion of its pos
 build time and g the shear strain since build, any pair separation is F(g) R + delta_i - delta_j,
 so the list is rebuilt once 2 max|delta| + r_list (1 - sigma_min(g)) reaches the skin
 (sigma_min: smallest singular value of the shear deformation F(g)). Cost is linear in N.
+:func:`build_pairs_half_par` and :func:`build_pairs_par` are the same builds on Numba's threads,
+with the same output bit for bit. Measured costs: docs/performance.md ("The list build").
 """
 from __future__ import annotations
 
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 
 @njit(cache=True)
@@ -41,6 +43,16 @@ def general_minimum_image(dx, dy, Lx, Ly, offset, periodic_y):
 def _cell_x(x, Lx, ncx):
     c = int(math.floor((x / Lx + 0.5) * ncx)) % ncx
     return c
+
+
+@njit(cache=True, inline="always")
+def _cell_x_fast(x, Lx, ncx):
+    """_cell_x without its floor and integer modulo where the disk lies in the cell (v in [0, ncx))."""
+    v = (x / Lx + 0.5) * ncx
+    k = int(v)
+    if v >= 0.0 and k < ncx:
+        return k
+    return int(math.floor(v)) % ncx
 
 
 @njit(cache=True)
@@ -71,37 +83,207 @@ def _cell_grid(pos, diam, Lx, Ly, periodic_y, extra):
 
 
 @njit(cache=True)
-def _bin_cells(pos, diam, Lx, ncx, ncy, ymin, height, descending):
-    """Counting sort of the disks into cells: (cell of each disk, cell offsets, and per slot the
-    disk's index, x, y and diameter), the indices decreasing within a cell if ``descending``."""
+def _bin_cells(pos, diam, Lx, ncx, ncy, ymin, height, descending, copy):
+    """Counting sort of the disks into cells, the indices decreasing within a cell if ``descending``:
+    (cell of each disk and its column, cell offsets, per slot the disk's index, and if ``copy`` its
+    x, y and diameter (else empty), per disk its slot). Index arrays are int32: each array of a
+    build is fresh memory, whose first touch (page faults) costs as much as the list itself."""
     n = pos.shape[0]
     nc = ncx * ncy
     cstart = np.zeros(nc + 1, dtype=np.int64)
-    cell = np.empty(n, dtype=np.int64)
+    cell = np.empty(n, dtype=np.int32)
+    cellx = np.empty(n, dtype=np.int32)
     for i in range(n):
-        cx = _cell_x(pos[i, 0], Lx, ncx)
+        cx = _cell_x_fast(pos[i, 0], Lx, ncx)
         cy = int((pos[i, 1] - ymin) / height * ncy)
         cy = min(max(cy, 0), ncy - 1)
         c = cy * ncx + cx
         cell[i] = c
+        cellx[i] = cx
         cstart[c + 1] += 1
     for c in range(nc):
         cstart[c + 1] += cstart[c]
     fill = cstart[:nc].copy()
-    sj = np.empty(n, dtype=np.int64)
-    sx = np.empty(n)
-    sy = np.empty(n)
-    sd = np.empty(n)
+    sj = np.empty(n, dtype=np.int32)
+    slot = np.empty(n, dtype=np.int32)
+    nx = n if copy else 0
+    sx = np.empty(nx)
+    sy = np.empty(nx)
+    sd = np.empty(nx)
     first, stop, step = (n - 1, -1, -1) if descending else (0, n, 1)
     for i in range(first, stop, step):
         c = cell[i]
         m = fill[c]
         fill[c] = m + 1
         sj[m] = i
-        sx[m] = pos[i, 0]
-        sy[m] = pos[i, 1]
-        sd[m] = diam[i]
-    return cell, cstart, sj, sx, sy, sd
+        slot[i] = m
+        if copy:
+            sx[m] = pos[i, 0]
+            sy[m] = pos[i, 1]
+            sd[m] = diam[i]
+    return cell, cellx, cstart, sj, sx, sy, sd, slot
+
+
+@njit(cache=True, inline="always")
+def _row_ranges(cstart, row, cxs, ncx):
+    """Slot ranges [a0, b0), [a1, b1) of the cells cxs - 1, cxs, cxs + 1 (mod ncx) of a row of cells
+    starting at cell ``row``, in that order ([a1, b1) empty unless the three wrap around in x)."""
+    if cxs == 0:
+        return cstart[row + ncx - 1], cstart[row + ncx], cstart[row], cstart[row + 2]
+    if cxs == ncx - 1:
+        return cstart[row + ncx - 2], cstart[row + ncx], cstart[row], cstart[row + 1]
+    return cstart[row + cxs - 1], cstart[row + cxs + 2], 0, 0
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _scan(a, b, i_min, xi, yi, di, sj, sx, sy, sd, Lx, Ly, offset, periodic_y, extra, out, cap, count):
+    """Append to ``out`` (from ``count``, never at or past ``cap``) the disks j > i_min of slots
+    [a, b) with r_ij < d_ij + extra; return the new count. The arithmetic is that of
+    :func:`general_minimum_image`, but for the x shift, skipped when |dx| <= Lx/2 (where it could
+    only move a pair that is > 1.5 rc apart). Each candidate is stored unconditionally and the
+    count advanced only on a hit (no data-dependent branch)."""
+    hLx = 0.5 * Lx
+    hLy = 0.5 * Ly
+    for m in range(a, b):
+        mu = np.uint64(m)  # unsigned index: no negative-index wraparound code
+        j = sj[mu]
+        dx = xi - sx[mu]
+        dy = yi - sy[mu]
+        if periodic_y:
+            if dy > hLy:
+                dy -= Ly
+                dx -= offset
+            elif dy < -hLy:
+                dy += Ly
+                dx += offset
+        if dx > hLx or dx < -hLx:
+            dx -= Lx * math.floor(dx / Lx + 0.5)
+        rcut = 0.5 * (di + sd[mu]) + extra
+        ok = (j > i_min) & (dx * dx + dy * dy < rcut * rcut)
+        if count < cap:
+            out[np.uint64(count)] = j
+        count += np.int64(ok)
+    return count
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _scan_gather(a, b, xi, yi, di, sj, pos, diam, Lx, Ly, offset, periodic_y, extra, out, cap, count):
+    """:func:`_scan` (all j) reading the candidates' coordinates from ``pos`` and ``diam`` through
+    ``sj``: on spatially sorted disks these reads are near-sequential, and no copies are made."""
+    hLx = 0.5 * Lx
+    hLy = 0.5 * Ly
+    for m in range(a, b):
+        j = sj[np.uint64(m)]
+        ju = np.uint64(j)
+        dx = xi - pos[ju, 0]
+        dy = yi - pos[ju, 1]
+        if periodic_y:
+            if dy > hLy:
+                dy -= Ly
+                dx -= offset
+            elif dy < -hLy:
+                dy += Ly
+                dx += offset
+        if dx > hLx or dx < -hLx:
+            dx -= Lx * math.floor(dx / Lx + 0.5)
+        rcut = 0.5 * (di + diam[ju]) + extra
+        ok = dx * dx + dy * dy < rcut * rcut
+        if count < cap:
+            out[np.uint64(count)] = j
+        count += np.int64(ok)
+    return count
+
+
+@njit(cache=True, error_model="numpy")
+def _brute_pairs(pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr):
+    """The half list by testing all pairs (cells too small for a 3 x 3 stencil); j ascending."""
+    n = pos.shape[0]
+    cap = nbr.size
+    count = 0
+    for i in range(n):
+        start[i] = min(count, cap)
+        for j in range(i + 1, n):
+            dx, dy = general_minimum_image(pos[i, 0] - pos[j, 0], pos[i, 1] - pos[j, 1],
+                                           Lx, Ly, offset, periodic_y)
+            rcut = 0.5 * (diam[i] + diam[j]) + extra
+            if dx * dx + dy * dy < rcut * rcut:
+                if count < cap:
+                    nbr[count] = j
+                count += 1
+    start[n] = min(count, cap)
+    return count
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _full_row(i, pos, diam, Lx, Ly, offset, periodic_y, extra, ncx, ncy, cell, cellx, cstart, sj, sx, sy, sd,
+              out, cap, count):
+    """Disk i's row of :func:`build_pairs` appended to ``out`` from ``count``; the new count."""
+    xi = pos[i, 0]
+    yi = pos[i, 1]
+    di = diam[i]
+    cx = cellx[i]
+    row0 = cell[i] - cx
+    nc = ncx * ncy
+    for dcy in range(-1, 2):
+        row = row0 + dcy * ncx
+        cxs = cx
+        if row < 0:
+            if not periodic_y:
+                continue
+            row += nc
+            cxs = _cell_x_fast(xi + offset, Lx, ncx)
+        elif row >= nc:
+            if not periodic_y:
+                continue
+            row -= nc
+            cxs = _cell_x_fast(xi - offset, Lx, ncx)
+        a0, b0, a1, b1 = _row_ranges(cstart, row, cxs, ncx)
+        count = _scan(a0, b0, i, xi, yi, di, sj, sx, sy, sd, Lx, Ly, offset, periodic_y, extra, out, cap, count)
+        count = _scan(a1, b1, i, xi, yi, di, sj, sx, sy, sd, Lx, Ly, offset, periodic_y, extra, out, cap, count)
+    return count
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _half_ranges(i, xi, Lx, offset, periodic_y, ncx, ncy, cell, cellx, cstart, slot):
+    """Slot ranges of disk i's half stencil, in the list's order: its own cell past i and the cell to
+    its right ([a0, b0), [a1, b1)), then the cells cxs - 1, cxs, cxs + 1 of the row above
+    ([a2, b2), [a3, b3)); empty ranges where cells wrap in x or there is no row above."""
+    c = cell[i]
+    cx = cellx[i]
+    row = c - cx
+    a0 = slot[i] + 1
+    if cx < ncx - 1:
+        b0 = cstart[c + 2]
+        a1 = 0
+        b1 = 0
+    else:
+        b0 = cstart[c + 1]
+        a1 = cstart[row]
+        b1 = cstart[row + 1]
+    row += ncx
+    cxs = cx
+    if row >= ncx * ncy:
+        if not periodic_y:
+            return a0, b0, a1, b1, 0, 0, 0, 0
+        row -= ncx * ncy
+        cxs = _cell_x_fast(xi - offset, Lx, ncx)
+    a2, b2, a3, b3 = _row_ranges(cstart, row, cxs, ncx)
+    return a0, b0, a1, b1, a2, b2, a3, b3
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _half_row(i, pos, diam, Lx, Ly, offset, periodic_y, extra, ncx, ncy, cell, cellx, cstart, sj, sx, sy, sd, slot,
+              out, cap, count):
+    """Disk i's row of :func:`build_pairs_half` appended to ``out`` from ``count``; the new count."""
+    xi = pos[i, 0]
+    yi = pos[i, 1]
+    di = diam[i]
+    a0, b0, a1, b1, a2, b2, a3, b3 = _half_ranges(i, xi, Lx, offset, periodic_y, ncx, ncy, cell, cellx, cstart, slot)
+    count = _scan_gather(a0, b0, xi, yi, di, sj, pos, diam, Lx, Ly, offset, periodic_y, extra, out, cap, count)
+    count = _scan_gather(a1, b1, xi, yi, di, sj, pos, diam, Lx, Ly, offset, periodic_y, extra, out, cap, count)
+    count = _scan_gather(a2, b2, xi, yi, di, sj, pos, diam, Lx, Ly, offset, periodic_y, extra, out, cap, count)
+    count = _scan_gather(a3, b3, xi, yi, di, sj, pos, diam, Lx, Ly, offset, periodic_y, extra, out, cap, count)
+    return count
 
 
 @njit(cache=True, error_model="numpy")
@@ -118,91 +300,16 @@ def build_pairs(pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr):
     contiguous memory) and each candidate is tested without a data-dependent branch.
     """
     n = pos.shape[0]
-    cap = nbr.size
     ncx, ncy, ymin, height = _cell_grid(pos, diam, Lx, Ly, periodic_y, extra)
-    count = 0
     if ncx < 3 or (periodic_y and ncy < 3):
-        # small cell: brute force over all pairs
-        for i in range(n):
-            start[i] = min(count, cap)
-            for j in range(i + 1, n):
-                dx, dy = general_minimum_image(pos[i, 0] - pos[j, 0], pos[i, 1] - pos[j, 1],
-                                               Lx, Ly, offset, periodic_y)
-                rcut = 0.5 * (diam[i] + diam[j]) + extra
-                if dx * dx + dy * dy < rcut * rcut:
-                    if count < cap:
-                        nbr[count] = j
-                    count += 1
-        start[n] = min(count, cap)
-        return count
-    # counting sort into cells, decreasing index within a cell
-    cell, cstart, sj, sx, sy, sd = _bin_cells(pos, diam, Lx, ncx, ncy, ymin, height, True)
-    hLx = 0.5 * Lx
-    hLy = 0.5 * Ly
+        return _brute_pairs(pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr)
+    cap = nbr.size
+    cell, cellx, cstart, sj, sx, sy, sd, slot = _bin_cells(pos, diam, Lx, ncx, ncy, ymin, height, True, True)
+    count = 0
     for i in range(n):
         start[i] = min(count, cap)
-        xi = pos[i, 0]
-        yi = pos[i, 1]
-        di = diam[i]
-        cy = cell[i] // ncx
-        for dcy in range(-1, 2):
-            cy2 = cy + dcy
-            xs = xi
-            if cy2 < 0:
-                if not periodic_y:
-                    continue
-                cy2 += ncy
-                xs = xi + offset
-            elif cy2 >= ncy:
-                if not periodic_y:
-                    continue
-                cy2 -= ncy
-                xs = xi - offset
-            cxs = _cell_x(xs, Lx, ncx)
-            row = cy2 * ncx
-            # cells cxs - 1, cxs, cxs + 1 (mod ncx), in that order: one or two contiguous ranges
-            for part in range(2):
-                if cxs == 0:
-                    if part == 0:
-                        a = cstart[row + ncx - 1]
-                        b = cstart[row + ncx]
-                    else:
-                        a = cstart[row]
-                        b = cstart[row + 2]
-                elif cxs == ncx - 1:
-                    if part == 0:
-                        a = cstart[row + ncx - 2]
-                        b = cstart[row + ncx]
-                    else:
-                        a = cstart[row]
-                        b = cstart[row + 1]
-                else:
-                    if part == 1:
-                        break
-                    a = cstart[row + cxs - 1]
-                    b = cstart[row + cxs + 2]
-                for m in range(a, b):
-                    mu = np.uint64(m)  # unsigned index: no negative-index wraparound code
-                    j = sj[mu]
-                    # general_minimum_image, same arithmetic; the x shift is skipped when
-                    # |dx| <= Lx/2, where it could only move a pair that is > 1.5 rc apart
-                    dx = xi - sx[mu]
-                    dy = yi - sy[mu]
-                    if periodic_y:
-                        if dy > hLy:
-                            dy -= Ly
-                            dx -= offset
-                        elif dy < -hLy:
-                            dy += Ly
-                            dx += offset
-                    if dx > hLx or dx < -hLx:
-                        dx -= Lx * math.floor(dx / Lx + 0.5)
-                    rcut = 0.5 * (di + sd[mu]) + extra
-                    ok = (j > i) & (dx * dx + dy * dy < rcut * rcut)
-                    # store unconditionally, advance only on a hit (branch-free compaction)
-                    if count < cap:
-                        nbr[np.uint64(count)] = j
-                    count += np.int64(ok)
+        count = _full_row(i, pos, diam, Lx, Ly, offset, periodic_y, extra, ncx, ncy, cell, cellx, cstart, sj, sx, sy, sd,
+                          nbr, cap, count)
     start[n] = min(count, cap)
     return count
 
@@ -242,63 +349,129 @@ def build_pairs_half(pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr):
     Used by the spatially sorted loops (run.sort), whose disks are stored in the row order of the
     same cells: the listed j then need not exceed i, and the order of the pairs (hence the rounding
     of the force sums) differs from build_pairs', which the unsorted loops keep bit for bit.
-    Returns the number of pairs; past ``nbr.size`` nothing is written (as build_pairs).
+    Order within a row: own cell (j increasing), right cell, row above left to right, j increasing
+    within a cell. Returns the number of pairs; past ``nbr.size`` nothing is written (as build_pairs).
+    The candidates' coordinates are read from ``pos`` through the cell order (near-sequential on
+    sorted disks), not copied.
     """
     n = pos.shape[0]
     ncx, ncy, ymin, height = _cell_grid(pos, diam, Lx, Ly, periodic_y, extra)
     if ncx < 3 or (periodic_y and ncy < 3):
-        return build_pairs(pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr)
+        return _brute_pairs(pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr)
     cap = nbr.size
-    cell, cstart, sj, sx, sy, sd = _bin_cells(pos, diam, Lx, ncx, ncy, ymin, height, False)  # increasing index
-    hLx = 0.5 * Lx
-    hLy = 0.5 * Ly
+    cell, cellx, cstart, sj, sx, sy, sd, slot = _bin_cells(pos, diam, Lx, ncx, ncy, ymin, height, False, False)
     count = 0
     for i in range(n):
         start[i] = min(count, cap)
-        xi = pos[i, 0]
-        yi = pos[i, 1]
-        di = diam[i]
-        c = cell[i]
-        cy = c // ncx
-        cx = c - cy * ncx
-        # ranges of the stencil's cells: own cell past i, the right-hand cell, the row above (3 cells)
-        for part in range(5):
-            if part == 0:
-                a = cstart[c]
-                b = cstart[c + 1]
-            elif part == 1:
-                c2 = cy * ncx + (cx + 1) % ncx
-                a = cstart[c2]
-                b = cstart[c2 + 1]
-            else:
-                cy2 = cy + 1
-                xs = xi
-                if cy2 >= ncy:
-                    if not periodic_y:
-                        break
-                    cy2 -= ncy
-                    xs = xi - offset
-                c2 = cy2 * ncx + (_cell_x(xs, Lx, ncx) + part - 3) % ncx
-                a = cstart[c2]
-                b = cstart[c2 + 1]
-            for m in range(a, b):
-                mu = np.uint64(m)
-                j = sj[mu]
-                dx = xi - sx[mu]
-                dy = yi - sy[mu]
-                if periodic_y:
-                    if dy > hLy:
-                        dy -= Ly
-                        dx -= offset
-                    elif dy < -hLy:
-                        dy += Ly
-                        dx += offset
-                if dx > hLx or dx < -hLx:
-                    dx -= Lx * math.floor(dx / Lx + 0.5)
-                rcut = 0.5 * (di + sd[mu]) + extra
-                ok = ((part != 0) | (j > i)) & (dx * dx + dy * dy < rcut * rcut)
-                if count < cap:
-                    nbr[np.uint64(count)] = j
-                count += np.int64(ok)
+        count = _half_row(i, pos, diam, Lx, Ly, offset, periodic_y, extra, ncx, ncy, cell, cellx, cstart, sj, sx, sy, sd,
+                          slot, nbr, cap, count)
     start[n] = min(count, cap)
     return count
+
+
+# Threaded builders: the disks in blocks of _BLOCK (a fixed size, so that the output never depends
+# on the number of threads): (1) each block's bound on its candidates, (2) each block's rows into its
+# own range of a scratch array (prange over blocks), (3) a serial prefix sum over the rows, (4) each
+# block's pairs copied to their place in ``nbr`` (prange). No atomics; the result is the serial
+# builder's bit for bit.
+_BLOCK = 2048
+
+
+@njit(cache=True, parallel=True)
+def _place_blocks(n, nb, bound, rowc, tmp, start, nbr):
+    """Steps (3) and (4): ``start`` from the row lengths ``rowc``, the block rows of ``tmp``
+    (block b's from ``bound[b]``) copied to ``nbr`` up to its size; the number of pairs."""
+    cap = nbr.size
+    first = np.empty(nb + 1, dtype=np.int64)
+    count = 0
+    for b in range(nb):
+        first[b] = count
+        for i in range(b * _BLOCK, min(n, (b + 1) * _BLOCK)):
+            start[i] = min(count, cap)
+            count += rowc[i]
+    first[nb] = count
+    start[n] = min(count, cap)
+    for b in prange(nb):
+        k0 = first[b]
+        src = bound[b]
+        for t in range(min(first[b + 1], cap) - k0):
+            nbr[k0 + t] = tmp[src + t]
+    return count
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def build_pairs_half_par(pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr):
+    """:func:`build_pairs_half` on Numba's threads (prange over fixed blocks of disks): the same
+    ``start``, ``nbr[:start[n]]`` and return value bit for bit, for any number of threads."""
+    n = pos.shape[0]
+    ncx, ncy, ymin, height = _cell_grid(pos, diam, Lx, Ly, periodic_y, extra)
+    if ncx < 3 or (periodic_y and ncy < 3):
+        return _brute_pairs(pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr)
+    cell, cellx, cstart, sj, sx, sy, sd, slot = _bin_cells(pos, diam, Lx, ncx, ncy, ymin, height, False, False)
+    nb = (n + _BLOCK - 1) // _BLOCK
+    bound = np.zeros(nb + 1, dtype=np.int64)
+    for b in prange(nb):
+        tot = 0
+        for i in range(b * _BLOCK, min(n, (b + 1) * _BLOCK)):
+            a0, b0, a1, b1, a2, b2, a3, b3 = _half_ranges(i, pos[i, 0], Lx, offset, periodic_y, ncx, ncy, cell, cellx,
+                                                          cstart, slot)
+            tot += (b0 - a0) + (b1 - a1) + (b2 - a2) + (b3 - a3)
+        bound[b + 1] = tot
+    for b in range(nb):
+        bound[b + 1] += bound[b]
+    tmp = np.empty(bound[nb], dtype=np.int64)
+    rowc = np.empty(n, dtype=np.int32)
+    for b in prange(nb):
+        cnt = bound[b]
+        for i in range(b * _BLOCK, min(n, (b + 1) * _BLOCK)):
+            c0 = cnt
+            cnt = _half_row(i, pos, diam, Lx, Ly, offset, periodic_y, extra, ncx, ncy, cell, cellx, cstart, sj, sx, sy,
+                            sd, slot, tmp, bound[b + 1], cnt)
+            rowc[i] = cnt - c0
+    return _place_blocks(n, nb, bound, rowc, tmp, start, nbr)
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def build_pairs_par(pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr):
+    """:func:`build_pairs` on Numba's threads, as :func:`build_pairs_half_par`: the same output bit
+    for bit, for any number of threads."""
+    n = pos.shape[0]
+    ncx, ncy, ymin, height = _cell_grid(pos, diam, Lx, Ly, periodic_y, extra)
+    if ncx < 3 or (periodic_y and ncy < 3):
+        return _brute_pairs(pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr)
+    cell, cellx, cstart, sj, sx, sy, sd, slot = _bin_cells(pos, diam, Lx, ncx, ncy, ymin, height, True, True)
+    nb = (n + _BLOCK - 1) // _BLOCK
+    bound = np.zeros(nb + 1, dtype=np.int64)
+    nc = ncx * ncy
+    for b in prange(nb):
+        tot = 0
+        for i in range(b * _BLOCK, min(n, (b + 1) * _BLOCK)):
+            cx = cellx[i]
+            for dcy in range(-1, 2):
+                row = cell[i] - cx + dcy * ncx
+                cxs = cx
+                if row < 0:
+                    if not periodic_y:
+                        continue
+                    row += nc
+                    cxs = _cell_x_fast(pos[i, 0] + offset, Lx, ncx)
+                elif row >= nc:
+                    if not periodic_y:
+                        continue
+                    row -= nc
+                    cxs = _cell_x_fast(pos[i, 0] - offset, Lx, ncx)
+                a0, b0, a1, b1 = _row_ranges(cstart, row, cxs, ncx)
+                tot += (b0 - a0) + (b1 - a1)
+        bound[b + 1] = tot
+    for b in range(nb):
+        bound[b + 1] += bound[b]
+    tmp = np.empty(bound[nb], dtype=np.int64)
+    rowc = np.empty(n, dtype=np.int32)
+    for b in prange(nb):
+        cnt = bound[b]
+        for i in range(b * _BLOCK, min(n, (b + 1) * _BLOCK)):
+            c0 = cnt
+            cnt = _full_row(i, pos, diam, Lx, Ly, offset, periodic_y, extra, ncx, ncy, cell, cellx, cstart, sj, sx, sy,
+                            sd, tmp, bound[b + 1], cnt)
+            rowc[i] = cnt - c0
+    return _place_blocks(n, nb, bound, rowc, tmp, start, nbr)
