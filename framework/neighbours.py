@@ -286,6 +286,37 @@ def _half_row(i, pos, diam, Lx, Ly, offset, periodic_y, extra, ncx, ncy, cell, c
     return count
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _full_rows(lo, hi, pos, diam, Lx, Ly, offset, periodic_y, extra, ncx, ncy, cell, cellx, cstart, sj, sx, sy, sd,
+               out, cap, count, rows, as_start):
+    """Rows of disks lo..hi-1 of :func:`build_pairs` appended to ``out`` from ``count``; per disk
+    ``rows[i]`` = where its row starts (clamped to ``cap``) if ``as_start``, else its length."""
+    for i in range(lo, hi):
+        c0 = count
+        if as_start:
+            rows[i] = min(count, cap)
+        count = _full_row(i, pos, diam, Lx, Ly, offset, periodic_y, extra, ncx, ncy, cell, cellx, cstart, sj, sx, sy, sd,
+                          out, cap, count)
+        if not as_start:
+            rows[i] = count - c0
+    return count
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _half_rows(lo, hi, pos, diam, Lx, Ly, offset, periodic_y, extra, ncx, ncy, cell, cellx, cstart, sj, sx, sy, sd,
+               slot, out, cap, count, rows, as_start):
+    """Rows of disks lo..hi-1 of :func:`build_pairs_half`, as :func:`_full_rows`."""
+    for i in range(lo, hi):
+        c0 = count
+        if as_start:
+            rows[i] = min(count, cap)
+        count = _half_row(i, pos, diam, Lx, Ly, offset, periodic_y, extra, ncx, ncy, cell, cellx, cstart, sj, sx, sy, sd,
+                          slot, out, cap, count)
+        if not as_start:
+            rows[i] = count - c0
+    return count
+
+
 @njit(cache=True, error_model="numpy")
 def build_pairs(pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr):
     """Fill the half pair list for r < d_ij + extra; return the number of pairs found.
@@ -304,12 +335,9 @@ def build_pairs(pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr):
     if ncx < 3 or (periodic_y and ncy < 3):
         return _brute_pairs(pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr)
     cap = nbr.size
-    cell, cellx, cstart, sj, sx, sy, sd, slot = _bin_cells(pos, diam, Lx, ncx, ncy, ymin, height, True, True)
-    count = 0
-    for i in range(n):
-        start[i] = min(count, cap)
-        count = _full_row(i, pos, diam, Lx, Ly, offset, periodic_y, extra, ncx, ncy, cell, cellx, cstart, sj, sx, sy, sd,
-                          nbr, cap, count)
+    cell, cellx, cstart, sj, sx, sy, sd, slot = _bin_cells(pos, diam, Lx, ncx, ncy, ymin, height, np.bool_(True), np.bool_(True))
+    count = _full_rows(np.int64(0), n, pos, diam, Lx, Ly, offset, periodic_y, extra, ncx, ncy, cell, cellx, cstart, sj, sx, sy,
+                       sd, nbr, cap, np.int64(0), start, np.bool_(True))
     start[n] = min(count, cap)
     return count
 
@@ -359,93 +387,34 @@ def build_pairs_half(pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr):
     if ncx < 3 or (periodic_y and ncy < 3):
         return _brute_pairs(pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr)
     cap = nbr.size
-    cell, cellx, cstart, sj, sx, sy, sd, slot = _bin_cells(pos, diam, Lx, ncx, ncy, ymin, height, False, False)
-    count = 0
-    for i in range(n):
-        start[i] = min(count, cap)
-        count = _half_row(i, pos, diam, Lx, Ly, offset, periodic_y, extra, ncx, ncy, cell, cellx, cstart, sj, sx, sy, sd,
-                          slot, nbr, cap, count)
+    cell, cellx, cstart, sj, sx, sy, sd, slot = _bin_cells(pos, diam, Lx, ncx, ncy, ymin, height, np.bool_(False), np.bool_(False))
+    count = _half_rows(np.int64(0), n, pos, diam, Lx, Ly, offset, periodic_y, extra, ncx, ncy, cell, cellx, cstart, sj, sx, sy,
+                       sd, slot, nbr, cap, np.int64(0), start, np.bool_(True))
     start[n] = min(count, cap)
     return count
 
 
 # Threaded builders: the disks in blocks of _BLOCK (a fixed size, so that the output never depends
 # on the number of threads): (1) each block's bound on its candidates, (2) each block's rows into its
-# own range of a scratch array (prange over blocks), (3) a serial prefix sum over the rows, (4) each
-# block's pairs copied to their place in ``nbr`` (prange). No atomics; the result is the serial
-# builder's bit for bit.
+# own range of a scratch array (prange over blocks), (3) a prefix sum over the rows, (4) each block's
+# pairs copied to their place in ``nbr``; (1), (3) and (4) serial. No atomics; the result is the serial
+# builder's bit for bit. The per-block work is in the serial builders' own (compiled once) functions.
 _BLOCK = 2048
 
 
-@njit(cache=True, parallel=True)
-def _place_blocks(n, nb, bound, rowc, tmp, start, nbr):
-    """Steps (3) and (4): ``start`` from the row lengths ``rowc``, the block rows of ``tmp``
-    (block b's from ``bound[b]``) copied to ``nbr`` up to its size; the number of pairs."""
-    cap = nbr.size
-    first = np.empty(nb + 1, dtype=np.int64)
-    count = 0
-    for b in range(nb):
-        first[b] = count
-        for i in range(b * _BLOCK, min(n, (b + 1) * _BLOCK)):
-            start[i] = min(count, cap)
-            count += rowc[i]
-    first[nb] = count
-    start[n] = min(count, cap)
-    for b in prange(nb):
-        k0 = first[b]
-        src = bound[b]
-        for t in range(min(first[b + 1], cap) - k0):
-            nbr[k0 + t] = tmp[src + t]
-    return count
-
-
-@njit(cache=True, parallel=True, error_model="numpy")
-def build_pairs_half_par(pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr):
-    """:func:`build_pairs_half` on Numba's threads (prange over fixed blocks of disks): the same
-    ``start``, ``nbr[:start[n]]`` and return value bit for bit, for any number of threads."""
-    n = pos.shape[0]
-    ncx, ncy, ymin, height = _cell_grid(pos, diam, Lx, Ly, periodic_y, extra)
-    if ncx < 3 or (periodic_y and ncy < 3):
-        return _brute_pairs(pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr)
-    cell, cellx, cstart, sj, sx, sy, sd, slot = _bin_cells(pos, diam, Lx, ncx, ncy, ymin, height, False, False)
-    nb = (n + _BLOCK - 1) // _BLOCK
-    bound = np.zeros(nb + 1, dtype=np.int64)
-    for b in prange(nb):
-        tot = 0
-        for i in range(b * _BLOCK, min(n, (b + 1) * _BLOCK)):
-            a0, b0, a1, b1, a2, b2, a3, b3 = _half_ranges(i, pos[i, 0], Lx, offset, periodic_y, ncx, ncy, cell, cellx,
-                                                          cstart, slot)
-            tot += (b0 - a0) + (b1 - a1) + (b2 - a2) + (b3 - a3)
-        bound[b + 1] = tot
-    for b in range(nb):
-        bound[b + 1] += bound[b]
-    tmp = np.empty(bound[nb], dtype=np.int64)
-    rowc = np.empty(n, dtype=np.int32)
-    for b in prange(nb):
-        cnt = bound[b]
-        for i in range(b * _BLOCK, min(n, (b + 1) * _BLOCK)):
-            c0 = cnt
-            cnt = _half_row(i, pos, diam, Lx, Ly, offset, periodic_y, extra, ncx, ncy, cell, cellx, cstart, sj, sx, sy,
-                            sd, slot, tmp, bound[b + 1], cnt)
-            rowc[i] = cnt - c0
-    return _place_blocks(n, nb, bound, rowc, tmp, start, nbr)
-
-
-@njit(cache=True, parallel=True, error_model="numpy")
-def build_pairs_par(pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr):
-    """:func:`build_pairs` on Numba's threads, as :func:`build_pairs_half_par`: the same output bit
-    for bit, for any number of threads."""
-    n = pos.shape[0]
-    ncx, ncy, ymin, height = _cell_grid(pos, diam, Lx, Ly, periodic_y, extra)
-    if ncx < 3 or (periodic_y and ncy < 3):
-        return _brute_pairs(pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr)
-    cell, cellx, cstart, sj, sx, sy, sd, slot = _bin_cells(pos, diam, Lx, ncx, ncy, ymin, height, True, True)
+@njit(cache=True, error_model="numpy")
+def _bounds(half, n, pos, Lx, offset, periodic_y, ncx, ncy, cell, cellx, cstart, slot):
+    """bound[b + 1] - bound[b]: the candidates of block b (the slots its disks' stencils cover)."""
     nb = (n + _BLOCK - 1) // _BLOCK
     bound = np.zeros(nb + 1, dtype=np.int64)
     nc = ncx * ncy
-    for b in prange(nb):
-        tot = 0
-        for i in range(b * _BLOCK, min(n, (b + 1) * _BLOCK)):
+    for i in range(n):
+        if half:
+            a0, b0, a1, b1, a2, b2, a3, b3 = _half_ranges(i, pos[i, 0], Lx, offset, periodic_y, ncx, ncy, cell, cellx,
+                                                          cstart, slot)
+            tot = (b0 - a0) + (b1 - a1) + (b2 - a2) + (b3 - a3)
+        else:
+            tot = 0
             cx = cellx[i]
             for dcy in range(-1, 2):
                 row = cell[i] - cx + dcy * ncx
@@ -462,16 +431,80 @@ def build_pairs_par(pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr):
                     cxs = _cell_x_fast(pos[i, 0] - offset, Lx, ncx)
                 a0, b0, a1, b1 = _row_ranges(cstart, row, cxs, ncx)
                 tot += (b0 - a0) + (b1 - a1)
-        bound[b + 1] = tot
+        bound[i // _BLOCK + 1] += tot
     for b in range(nb):
         bound[b + 1] += bound[b]
-    tmp = np.empty(bound[nb], dtype=np.int64)
-    rowc = np.empty(n, dtype=np.int32)
-    for b in prange(nb):
-        cnt = bound[b]
+    return bound
+
+
+@njit(cache=True)
+def _place_blocks(n, bound, rowc, tmp, start, nbr):
+    """Steps (3) and (4): ``start`` from the row lengths ``rowc``, the block rows of ``tmp``
+    (block b's from ``bound[b]``) copied to ``nbr`` up to its size; the number of pairs."""
+    cap = nbr.size
+    nb = bound.size - 1
+    first = np.empty(nb + 1, dtype=np.int64)
+    count = 0
+    for b in range(nb):
+        first[b] = count
         for i in range(b * _BLOCK, min(n, (b + 1) * _BLOCK)):
-            c0 = cnt
-            cnt = _full_row(i, pos, diam, Lx, Ly, offset, periodic_y, extra, ncx, ncy, cell, cellx, cstart, sj, sx, sy,
-                            sd, tmp, bound[b + 1], cnt)
-            rowc[i] = cnt - c0
-    return _place_blocks(n, nb, bound, rowc, tmp, start, nbr)
+            start[i] = min(count, cap)
+            count += rowc[i]
+    first[nb] = count
+    start[n] = min(count, cap)
+    for b in range(nb):  # serial: a copy of ~3 words a disk, and one parallel region less to compile
+        k0 = first[b]
+        src = bound[b]
+        for t in range(min(first[b + 1], cap) - k0):
+            nbr[k0 + t] = tmp[src + t]
+    return count
+
+
+@njit(cache=True, error_model="numpy")
+def _block_rows(half, lo, hi, pos, diam, Lx, Ly, offset, periodic_y, extra, ncx, ncy, cell, cellx, cstart, sj, sx, sy,
+                sd, slot, tmp, cap, count, rowc):
+    """One block of step (2) (a function of its own: the parallel region stays small to compile)."""
+    if half:
+        return _half_rows(lo, hi, pos, diam, Lx, Ly, offset, periodic_y, extra, ncx, ncy, cell, cellx, cstart, sj, sx,
+                          sy, sd, slot, tmp, cap, count, rowc, np.bool_(False))
+    return _full_rows(lo, hi, pos, diam, Lx, Ly, offset, periodic_y, extra, ncx, ncy, cell, cellx, cstart, sj, sx, sy,
+                      sd, tmp, cap, count, rowc, np.bool_(False))
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def _rows_par(half, n, bound, pos, diam, Lx, Ly, offset, periodic_y, extra, ncx, ncy, cell, cellx, cstart, sj, sx, sy,
+              sd, slot, tmp, rowc):
+    """Step (2) for either stencil (one parallel region to compile for both builders)."""
+    for b in prange(bound.size - 1):
+        lo = b * _BLOCK
+        _block_rows(half, lo, min(n, lo + _BLOCK), pos, diam, Lx, Ly, offset, periodic_y, extra, ncx, ncy, cell, cellx,
+                    cstart, sj, sx, sy, sd, slot, tmp, bound[b + 1], bound[b], rowc)
+
+
+@njit(cache=True, error_model="numpy")
+def _build_par(half, pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr):
+    n = pos.shape[0]
+    ncx, ncy, ymin, height = _cell_grid(pos, diam, Lx, Ly, periodic_y, extra)
+    if ncx < 3 or (periodic_y and ncy < 3):
+        return _brute_pairs(pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr)
+    cell, cellx, cstart, sj, sx, sy, sd, slot = _bin_cells(pos, diam, Lx, ncx, ncy, ymin, height, not half, not half)
+    bound = _bounds(half, n, pos, Lx, offset, periodic_y, ncx, ncy, cell, cellx, cstart, slot)
+    tmp = np.empty(bound[-1], dtype=np.int64)
+    rowc = np.empty(n, dtype=np.int64)
+    _rows_par(half, n, bound, pos, diam, Lx, Ly, offset, periodic_y, extra, ncx, ncy, cell, cellx, cstart, sj, sx, sy,
+              sd, slot, tmp, rowc)
+    return _place_blocks(n, bound, rowc, tmp, start, nbr)
+
+
+@njit(cache=True, error_model="numpy")
+def build_pairs_half_par(pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr):
+    """:func:`build_pairs_half` on Numba's threads (prange over fixed blocks of disks): the same
+    ``start``, ``nbr[:start[n]]`` and return value bit for bit, for any number of threads."""
+    return _build_par(np.bool_(True), pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr)
+
+
+@njit(cache=True, error_model="numpy")
+def build_pairs_par(pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr):
+    """:func:`build_pairs` on Numba's threads, as :func:`build_pairs_half_par`: the same output bit
+    for bit, for any number of threads."""
+    return _build_par(np.bool_(False), pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr)

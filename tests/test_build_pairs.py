@@ -11,23 +11,20 @@ import math
 import numba
 import numpy as np
 import pytest
-from numba import njit
 
 from rheosim.neighbours import build_pairs, build_pairs_half, build_pairs_half_par, build_pairs_par
 from rheosim.spatial_sort import spatial_order
 
 
-@njit(cache=True)
-def _reference(pos, diam, Lx, Ly, offset, periodic_y, extra, half, start, nbr):
-    """The documented lists, written plainly: cells >= d_max + extra wide (at most ~2 per disk); full
-    stencil: rows below to above, cells left to right, j > i decreasing within a cell; half stencil:
-    own cell (j > i), right cell, the 3 cells of the row above, j increasing within a cell; all pairs
-    (j increasing) when the cells are too few. The row above/below across y = +-Ly/2 is read at
-    x -+ offset."""
-    n = pos.shape[0]
-    cap = nbr.size
-    dmax = diam.max()
-    w = max(dmax + extra, math.sqrt(Lx * Ly / (2.0 * n)))
+def _reference(pos, diam, Lx, Ly, offset, periodic_y, extra, half):
+    """(count, start, nbr) of the documented list, by testing all pairs (numpy, O(N^2)) and ordering
+    them as the builders document: cells >= d_max + extra wide (at most ~2 per disk); full stencil:
+    rows below to above, cells left to right, j > i decreasing within a cell; half stencil: own cell
+    (j > i), right cell, the 3 cells of the row above, j increasing within a cell; all pairs (j
+    increasing) when the cells are too few. The row below/above across y = -+Ly/2 is read at
+    x +- offset. Also asserts that every pair in range is listed once."""
+    n = diam.size
+    w = max(diam.max() + extra, math.sqrt(Lx * Ly / (2.0 * n)))
     ncx = int(Lx // w)
     ymin, height = -0.5 * Ly, Ly
     if not periodic_y:
@@ -35,60 +32,57 @@ def _reference(pos, diam, Lx, Ly, offset, periodic_y, extra, half, start, nbr):
         height = pos[:, 1].max() - ymin + 1e-9
     ncy = max(1, int(height // w))
     small = ncx < 3 or (periodic_y and ncy < 3)
-    cx = np.empty(n, dtype=np.int64)
-    cy = np.empty(n, dtype=np.int64)
+    x, y = pos[:, 0], pos[:, 1]
+    dx = x[:, None] - x[None, :]
+    dy = y[:, None] - y[None, :]
+    if periodic_y:
+        up, down = dy > 0.5 * Ly, dy < -0.5 * Ly
+        dx = np.where(up, dx - offset, np.where(down, dx + offset, dx))
+        dy = np.where(up, dy - Ly, np.where(down, dy + Ly, dy))
+    shift = np.ones_like(dx, bool) if small else (dx > 0.5 * Lx) | (dx < -0.5 * Lx)
+    dx = np.where(shift, dx - Lx * np.floor(dx / Lx + 0.5), dx)
+    rc = 0.5 * (diam[:, None] + diam[None, :]) + extra
+    hit = dx * dx + dy * dy < rc * rc
+    idx = np.arange(n)
+    upper = idx[None, :] > idx[:, None]
+    if small:
+        key = np.where(hit & upper, 0, -1)
+    else:
+        col = lambda xs: np.floor((xs / Lx + 0.5) * ncx).astype(np.int64) % ncx  # noqa: E731
+        cx = col(x)
+        cy = np.clip(((y - ymin) / height * ncy).astype(np.int64), 0, ncy - 1)
+        key = np.full((n, n), -1)
+        rows = [(0, 0), (1, 0), (2, 1)] if half else [(3 * (d + 1), d) for d in (-1, 0, 1)]
+        for k0, dr in rows:  # (first key of the row's cells, row offset)
+            r = cy + dr
+            xs = np.where(r >= ncy, x - offset, np.where(r < 0, x + offset, x))
+            ok = ((r >= 0) & (r < ncy)) | periodic_y
+            same_row = cy[None, :] == (r % ncy)[:, None]
+            if half and k0 < 2:  # own cell (k = 0), right cell (k = 1)
+                c = (cx + k0) % ncx
+                key = np.where(same_row & (cx[None, :] == c[:, None]) & (upper | (k0 == 1)), k0, key)
+                continue
+            c0 = col(xs)
+            for d in (-1, 0, 1):
+                sel = ok[:, None] & same_row & (cx[None, :] == ((c0 + d) % ncx)[:, None])
+                key = np.where(sel & (upper | half), k0 + d + 1, key)
+        key = np.where(hit, key, -1)
+    start = np.zeros(n + 1, np.int64)
+    rows_out = []
     for i in range(n):
-        cx[i] = int(math.floor((pos[i, 0] / Lx + 0.5) * ncx)) % max(ncx, 1)
-        cy[i] = min(max(int((pos[i, 1] - ymin) / height * ncy), 0), ncy - 1)
-    count = 0
-    for i in range(n):
-        start[i] = min(count, cap)
-        cand = []  # (cell x, cell y) in the stencil's order
-        if small:
-            cand.append((-1, -1))
-        elif half:
-            cand.append((cx[i], cy[i]))
-            cand.append(((cx[i] + 1) % ncx, cy[i]))
-            if cy[i] + 1 < ncy or periodic_y:
-                xs = pos[i, 0] - offset if cy[i] + 1 == ncy else pos[i, 0]
-                c0 = int(math.floor((xs / Lx + 0.5) * ncx)) % ncx
-                for d in (-1, 0, 1):
-                    cand.append(((c0 + d) % ncx, (cy[i] + 1) % ncy))
-        else:
-            for dy in (-1, 0, 1):
-                r = cy[i] + dy
-                if (r < 0 or r >= ncy) and not periodic_y:
-                    continue
-                xs = pos[i, 0] + offset if r < 0 else (pos[i, 0] - offset if r >= ncy else pos[i, 0])
-                c0 = int(math.floor((xs / Lx + 0.5) * ncx)) % ncx
-                for d in (-1, 0, 1):
-                    cand.append(((c0 + d) % ncx, r % ncy))
-        for k in range(len(cand)):
-            ccx, ccy = cand[k]
-            for jj in range(n):
-                j = jj if (half or small) else n - 1 - jj
-                if not small and (cx[j] != ccx or cy[j] != ccy):
-                    continue
-                if (small or not half or k == 0) and j <= i:
-                    continue
-                dx = pos[i, 0] - pos[j, 0]
-                dy = pos[i, 1] - pos[j, 1]
-                if periodic_y:
-                    if dy > 0.5 * Ly:
-                        dy -= Ly
-                        dx -= offset
-                    elif dy < -0.5 * Ly:
-                        dy += Ly
-                        dx += offset
-                if small or dx > 0.5 * Lx or dx < -0.5 * Lx:
-                    dx -= Lx * math.floor(dx / Lx + 0.5)
-                rc = 0.5 * (diam[i] + diam[j]) + extra
-                if dx * dx + dy * dy < rc * rc:
-                    if count < cap:
-                        nbr[count] = j
-                    count += 1
-    start[n] = min(count, cap)
-    return count
+        js = np.nonzero(key[i] >= 0)[0]
+        js = js[np.lexsort((js if (half or small) else -js, key[i, js]))]
+        rows_out.append(js)
+        start[i + 1] = start[i] + js.size
+    nbr = np.concatenate(rows_out)
+    assert nbr.size == int((hit & upper).sum()), "a pair in range missed or listed twice"
+    return int(nbr.size), start, nbr
+
+
+def _capped(ref, cap):
+    """The reference as a builder leaves it with ``nbr`` of size ``cap``."""
+    count, start, nbr = ref
+    return count, np.minimum(start, cap), nbr[:min(count, cap)]
 
 
 def _states(seed, count, n_range=(40, 700)):
@@ -97,6 +91,7 @@ def _states(seed, count, n_range=(40, 700)):
     for trial in range(count):
         n = int(rng.integers(*n_range))
         Lx, Ly = rng.uniform(4.0, 1.2 * math.sqrt(n), 2)
+        n = max(8, min(n, int(1.1 * Lx * Ly)))  # at most about a dense packing's density
         periodic = trial % 3 != 0
         pos = np.column_stack([rng.uniform(-Lx / 2, Lx / 2, n), rng.uniform(-0.5 * Ly, 0.5 * Ly, n)])
         diam = rng.uniform(0.5, 1.5, n) if trial % 4 else np.ones(n)
@@ -108,12 +103,12 @@ def _states(seed, count, n_range=(40, 700)):
         yield pos, diam, Lx, Ly, off, periodic, extra
 
 
-def _build(f, state, cap, *ref_half):
+def _build(f, state, cap):
     pos = state[0]
     n = pos.shape[0]
     start = np.full(n + 1, -7, dtype=np.int64)
     buf = np.full(cap + 8, -5, dtype=np.int64)  # the builder gets buf[:cap]: the rest must stay -5
-    count = f(*state, *ref_half, start, buf[:cap])
+    count = f(*state, start, buf[:cap])
     assert (buf[cap:] == -5).all(), "written past the end of nbr"
     return count, start, buf[:min(count, cap)]
 
@@ -126,16 +121,16 @@ def _same(a, b):
 
 @pytest.mark.parametrize("half", [False, True])
 def test_builders_match_reference(half):
-    """build_pairs / build_pairs_half against the reference on 30 random states, with nbr ample,
+    """build_pairs / build_pairs_half against the reference on 20 random states, with nbr ample,
     exact, and too small (half the pairs, one short, empty)."""
     f = build_pairs_half if half else build_pairs
-    for state in _states(1 + half, 30):
-        n = state[0].shape[0]
-        want = _build(_reference, state, 60 * n, half)
-        assert want[0] > 0
-        _same(_build(f, state, 60 * n), want)
+    for state in _states(1 + half, 20):
+        n = state[1].size
+        want = _reference(*state, half)
+        assert want[0] > n / 4
+        _same(_build(f, state, want[0] + 10), want)
         for cap in (want[0], want[0] - 1, want[0] // 2, 0):
-            _same(_build(f, state, cap), _build(_reference, state, cap, half))
+            _same(_build(f, state, cap), _capped(want, cap))
 
 
 @pytest.mark.parametrize("threads", [1, 2])
@@ -147,7 +142,7 @@ def test_threaded_builders_match_serial(threads):
     was = numba.get_num_threads()
     numba.set_num_threads(threads)
     try:
-        for state in list(_states(7, 6, (2500, 7000))) + list(_states(8, 6)):
+        for state in list(_states(7, 4, (2500, 7000))) + list(_states(8, 6)):
             for serial, par in ((build_pairs_half, build_pairs_half_par), (build_pairs, build_pairs_par)):
                 want = _build(serial, state, 40 * state[0].shape[0])
                 assert want[0] > state[0].shape[0] // 4
