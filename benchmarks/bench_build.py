@@ -27,13 +27,12 @@ from pathlib import Path
 
 os.environ.setdefault("NUMBA_NUM_THREADS", "2")
 
-import numba  # noqa: E402
-import numpy as np  # noqa: E402
-from numba import njit  # noqa: E402
-
-from rheosim import neighbours as nb  # noqa: E402
-from rheosim.neighbours import _cell_grid, _cell_x, general_minimum_image  # noqa: E402
-from rheosim.spatial_sort import spatial_order  # noqa: E402
+import numba
+import numpy as np
+from numba import njit
+from rheosim import neighbours as nb
+from rheosim.neighbours import _cell_grid, _cell_x, general_minimum_image
+from rheosim.spatial_sort import spatial_order
 
 EXTRA = 0.3
 OFFSET = 0.37  # Lees-Edwards offset [Lx]

@@ -295,8 +295,8 @@ def _full_rows(lo, hi, pos, diam, Lx, Ly, offset, periodic_y, extra, ncx, ncy, c
         c0 = count
         if as_start:
             rows[i] = min(count, cap)
-        count = _full_row(i, pos, diam, Lx, Ly, offset, periodic_y, extra, ncx, ncy, cell, cellx, cstart, sj, sx, sy, sd,
-                          out, cap, count)
+        count = _full_row(i, pos, diam, Lx, Ly, offset, periodic_y, extra, ncx, ncy, cell, cellx, cstart, sj, sx, sy,
+                          sd, out, cap, count)
         if not as_start:
             rows[i] = count - c0
     return count
@@ -310,8 +310,8 @@ def _half_rows(lo, hi, pos, diam, Lx, Ly, offset, periodic_y, extra, ncx, ncy, c
         c0 = count
         if as_start:
             rows[i] = min(count, cap)
-        count = _half_row(i, pos, diam, Lx, Ly, offset, periodic_y, extra, ncx, ncy, cell, cellx, cstart, sj, sx, sy, sd,
-                          slot, out, cap, count)
+        count = _half_row(i, pos, diam, Lx, Ly, offset, periodic_y, extra, ncx, ncy, cell, cellx, cstart, sj, sx, sy,
+                          sd, slot, out, cap, count)
         if not as_start:
             rows[i] = count - c0
     return count
@@ -335,9 +335,11 @@ def build_pairs(pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr):
     if ncx < 3 or (periodic_y and ncy < 3):
         return _brute_pairs(pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr)
     cap = nbr.size
-    cell, cellx, cstart, sj, sx, sy, sd, slot = _bin_cells(pos, diam, Lx, ncx, ncy, ymin, height, np.bool_(True), np.bool_(True))
-    count = _full_rows(np.int64(0), n, pos, diam, Lx, Ly, offset, periodic_y, extra, ncx, ncy, cell, cellx, cstart, sj, sx, sy,
-                       sd, nbr, cap, np.int64(0), start, np.bool_(True))
+    # np.bool_ / np.int64: non-literal arguments, so that each kernel compiles once for all callers
+    yes = np.bool_(True)
+    cell, cellx, cstart, sj, sx, sy, sd, _slot = _bin_cells(pos, diam, Lx, ncx, ncy, ymin, height, yes, yes)
+    count = _full_rows(np.int64(0), n, pos, diam, Lx, Ly, offset, periodic_y, extra, ncx, ncy, cell, cellx, cstart, sj,
+                       sx, sy, sd, nbr, cap, np.int64(0), start, yes)
     start[n] = min(count, cap)
     return count
 
@@ -387,9 +389,10 @@ def build_pairs_half(pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr):
     if ncx < 3 or (periodic_y and ncy < 3):
         return _brute_pairs(pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr)
     cap = nbr.size
-    cell, cellx, cstart, sj, sx, sy, sd, slot = _bin_cells(pos, diam, Lx, ncx, ncy, ymin, height, np.bool_(False), np.bool_(False))
-    count = _half_rows(np.int64(0), n, pos, diam, Lx, Ly, offset, periodic_y, extra, ncx, ncy, cell, cellx, cstart, sj, sx, sy,
-                       sd, slot, nbr, cap, np.int64(0), start, np.bool_(True))
+    no = np.bool_(False)
+    cell, cellx, cstart, sj, sx, sy, sd, slot = _bin_cells(pos, diam, Lx, ncx, ncy, ymin, height, no, no)
+    count = _half_rows(np.int64(0), n, pos, diam, Lx, Ly, offset, periodic_y, extra, ncx, ncy, cell, cellx, cstart, sj,
+                       sx, sy, sd, slot, nbr, cap, np.int64(0), start, np.bool_(True))
     start[n] = min(count, cap)
     return count
 
@@ -398,7 +401,8 @@ def build_pairs_half(pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr):
 # on the number of threads): (1) each block's bound on its candidates, (2) each block's rows into its
 # own range of a scratch array (prange over blocks), (3) a prefix sum over the rows, (4) each block's
 # pairs copied to their place in ``nbr``; (1), (3) and (4) serial. No atomics; the result is the serial
-# builder's bit for bit. The per-block work is in the serial builders' own (compiled once) functions.
+# builder's bit for bit. Step (2) calls one compiled block function (:func:`_block_rows`) for both
+# stencils, so the parallel region itself stays small to compile.
 _BLOCK = 2048
 
 

@@ -2,7 +2,8 @@
 output, bit for bit: ``start``, ``nbr[:start[n]]`` (the order of the pairs in each row included), the
 returned count, and with ``nbr`` too small the clamped ``start``, the first pairs and nothing written
 past the end. Random states: Lees-Edwards at random offsets, walls, polydisperse, dense and dilute,
-cells too small for the stencil, spatially sorted and not; the threaded builders at 1 and 2 threads.
+disks just outside the cell, cells too small for the stencil, spatially sorted and not; the
+threaded builders at 1 and 2 threads.
 """
 from __future__ import annotations
 
@@ -22,7 +23,7 @@ def _reference(pos, diam, Lx, Ly, offset, periodic_y, extra, half):
     rows below to above, cells left to right, j > i decreasing within a cell; half stencil: own cell
     (j > i), right cell, the 3 cells of the row above, j increasing within a cell; all pairs (j
     increasing) when the cells are too few. The row below/above across y = -+Ly/2 is read at
-    x +- offset. Also asserts that every pair in range is listed once."""
+    x +- offset. Also asserts that every pair in range is listed once (all disks in the cell)."""
     n = diam.size
     w = max(diam.max() + extra, math.sqrt(Lx * Ly / (2.0 * n)))
     ncx = int(Lx // w)
@@ -48,7 +49,7 @@ def _reference(pos, diam, Lx, Ly, offset, periodic_y, extra, half):
     if small:
         key = np.where(hit & upper, 0, -1)
     else:
-        col = lambda xs: np.floor((xs / Lx + 0.5) * ncx).astype(np.int64) % ncx  # noqa: E731
+        col = lambda xs: np.floor((xs / Lx + 0.5) * ncx).astype(np.int64) % ncx
         cx = col(x)
         cy = np.clip(((y - ymin) / height * ncy).astype(np.int64), 0, ncy - 1)
         key = np.full((n, n), -1)
@@ -75,7 +76,9 @@ def _reference(pos, diam, Lx, Ly, offset, periodic_y, extra, half):
         rows_out.append(js)
         start[i + 1] = start[i] + js.size
     nbr = np.concatenate(rows_out)
-    assert nbr.size == int((hit & upper).sum()), "a pair in range missed or listed twice"
+    inside = (np.abs(x) <= 0.5 * Lx).all() and (not periodic_y or (np.abs(y) <= 0.5 * Ly).all())
+    if inside:  # (disks outside the cell can fall out of each other's stencil: the loop wraps them first)
+        assert nbr.size == int((hit & upper).sum()), "a pair in range missed or listed twice"
     return int(nbr.size), start, nbr
 
 
@@ -96,6 +99,10 @@ def _states(seed, count, n_range=(40, 700)):
         pos = np.column_stack([rng.uniform(-Lx / 2, Lx / 2, n), rng.uniform(-0.5 * Ly, 0.5 * Ly, n)])
         diam = rng.uniform(0.5, 1.5, n) if trial % 4 else np.ones(n)
         off = rng.uniform(-Lx, Lx) if periodic else 0.0
+        if trial % 5 == 4:  # a few disks just outside the cell (not wrapped back)
+            out = rng.random(n) < 0.05
+            k = int(out.sum())
+            pos[out] = rng.uniform(0.5, 0.52, (k, 2)) * np.array([Lx, Ly]) * rng.choice([-1, 1], (k, 2))
         extra = float(rng.choice([0.0, 0.3, 0.7]))
         if trial % 2:  # spatially sorted, as in the sorted loops
             perm = spatial_order(pos, n, Lx, Ly, periodic, diam.max() + extra, False)
