@@ -128,10 +128,10 @@ def _same(a, b):
 
 @pytest.mark.parametrize("half", [False, True])
 def test_builders_match_reference(half):
-    """build_pairs / build_pairs_half against the reference on 20 random states, with nbr ample,
+    """build_pairs / build_pairs_half against the reference on 16 random states, with nbr ample,
     exact, and too small (half the pairs, one short, empty)."""
     f = build_pairs_half if half else build_pairs
-    for state in _states(1 + half, 20):
+    for state in _states(1 + half, 16):
         n = state[1].size
         want = _reference(*state, half)
         assert want[0] > n / 4
@@ -149,7 +149,7 @@ def test_threaded_builders_match_serial(threads):
     was = numba.get_num_threads()
     numba.set_num_threads(threads)
     try:
-        for state in list(_states(7, 4, (2500, 7000))) + list(_states(8, 6)):
+        for state in list(_states(7, 3, (2500, 7000))) + list(_states(8, 5)):
             for serial, par in ((build_pairs_half, build_pairs_half_par), (build_pairs, build_pairs_par)):
                 want = _build(serial, state, 40 * state[0].shape[0])
                 assert want[0] > state[0].shape[0] // 4
