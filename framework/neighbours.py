@@ -374,7 +374,7 @@ def build_pairs_half(pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr):
     """The half pair list of :func:`build_pairs` (the same pairs, each once), built from half the
     stencil: for disk i its own cell (j > i), the cell to its right and the three cells of the row
     above (shifted by the Lees-Edwards offset across y = Ly/2); each pair of neighbouring cells is
-    then visited from one side only, so about 15 candidates per disk are tested instead of 27.
+    then visited from one side only, so about 13.5 candidates per disk are tested instead of 27.
 
     Used by the spatially sorted loops (run.sort), whose disks are stored in the row order of the
     same cells: the listed j then need not exceed i, and the order of the pairs (hence the rounding
