@@ -7,13 +7,15 @@ with delta_i the displacement of disk i relative to the affine motion of its pos
 build time and g the shear strain since build, any pair separation is F(g) R + delta_i - delta_j,
 so the list is rebuilt once 2 max|delta| + r_list (1 - sigma_min(g)) reaches the skin
 (sigma_min: smallest singular value of the shear deformation F(g)). Cost is linear in N.
+:func:`build_pairs_half_par` and :func:`build_pairs_par` are the same builds on Numba's threads,
+with the same output bit for bit. Measured costs: docs/performance.md ("The list build").
 """
 from __future__ import annotations
 
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 
 @njit(cache=True)
@@ -41,6 +43,16 @@ def general_minimum_image(dx, dy, Lx, Ly, offset, periodic_y):
 def _cell_x(x, Lx, ncx):
     c = int(math.floor((x / Lx + 0.5) * ncx)) % ncx
     return c
+
+
+@njit(cache=True, inline="always")
+def _cell_x_fast(x, Lx, ncx):
+    """_cell_x without its floor and integer modulo where the disk lies in the cell (v in [0, ncx))."""
+    v = (x / Lx + 0.5) * ncx
+    k = int(v)
+    if v >= 0.0 and k < ncx:
+        return k
+    return int(math.floor(v)) % ncx
 
 
 @njit(cache=True)
@@ -71,37 +83,238 @@ def _cell_grid(pos, diam, Lx, Ly, periodic_y, extra):
 
 
 @njit(cache=True)
-def _bin_cells(pos, diam, Lx, ncx, ncy, ymin, height, descending):
-    """Counting sort of the disks into cells: (cell of each disk, cell offsets, and per slot the
-    disk's index, x, y and diameter), the indices decreasing within a cell if ``descending``."""
+def _bin_cells(pos, diam, Lx, ncx, ncy, ymin, height, descending, copy):
+    """Counting sort of the disks into cells, the indices decreasing within a cell if ``descending``:
+    (cell of each disk and its column, cell offsets, per slot the disk's index, and if ``copy`` its
+    x, y and diameter (else empty), per disk its slot). Index arrays are int32: each array of a
+    build is fresh memory, whose first touch (page faults) costs as much as the list itself."""
     n = pos.shape[0]
     nc = ncx * ncy
     cstart = np.zeros(nc + 1, dtype=np.int64)
-    cell = np.empty(n, dtype=np.int64)
+    cell = np.empty(n, dtype=np.int32)
+    cellx = np.empty(n, dtype=np.int32)
     for i in range(n):
-        cx = _cell_x(pos[i, 0], Lx, ncx)
+        cx = _cell_x_fast(pos[i, 0], Lx, ncx)
         cy = int((pos[i, 1] - ymin) / height * ncy)
         cy = min(max(cy, 0), ncy - 1)
         c = cy * ncx + cx
         cell[i] = c
+        cellx[i] = cx
         cstart[c + 1] += 1
     for c in range(nc):
         cstart[c + 1] += cstart[c]
     fill = cstart[:nc].copy()
-    sj = np.empty(n, dtype=np.int64)
-    sx = np.empty(n)
-    sy = np.empty(n)
-    sd = np.empty(n)
+    sj = np.empty(n, dtype=np.int32)
+    slot = np.empty(n, dtype=np.int32)
+    nx = n if copy else 0
+    sx = np.empty(nx)
+    sy = np.empty(nx)
+    sd = np.empty(nx)
     first, stop, step = (n - 1, -1, -1) if descending else (0, n, 1)
     for i in range(first, stop, step):
         c = cell[i]
         m = fill[c]
         fill[c] = m + 1
         sj[m] = i
-        sx[m] = pos[i, 0]
-        sy[m] = pos[i, 1]
-        sd[m] = diam[i]
-    return cell, cstart, sj, sx, sy, sd
+        slot[i] = m
+        if copy:
+            sx[m] = pos[i, 0]
+            sy[m] = pos[i, 1]
+            sd[m] = diam[i]
+    return cell, cellx, cstart, sj, sx, sy, sd, slot
+
+
+@njit(cache=True, inline="always")
+def _row_ranges(cstart, row, cxs, ncx):
+    """Slot ranges [a0, b0), [a1, b1) of the cells cxs - 1, cxs, cxs + 1 (mod ncx) of a row of cells
+    starting at cell ``row``, in that order ([a1, b1) empty unless the three wrap around in x)."""
+    if cxs == 0:
+        return cstart[row + ncx - 1], cstart[row + ncx], cstart[row], cstart[row + 2]
+    if cxs == ncx - 1:
+        return cstart[row + ncx - 2], cstart[row + ncx], cstart[row], cstart[row + 1]
+    return cstart[row + cxs - 1], cstart[row + cxs + 2], 0, 0
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _scan(a, b, i_min, xi, yi, di, sj, sx, sy, sd, Lx, Ly, offset, periodic_y, extra, out, cap, count):
+    """Append to ``out`` (from ``count``, never at or past ``cap``) the disks j > i_min of slots
+    [a, b) with r_ij < d_ij + extra; return the new count. The arithmetic is that of
+    :func:`general_minimum_image`, but for the x shift, skipped when |dx| <= Lx/2 (where it could
+    only move a pair that is > 1.5 rc apart). Each candidate is stored unconditionally and the
+    count advanced only on a hit (no data-dependent branch)."""
+    hLx = 0.5 * Lx
+    hLy = 0.5 * Ly
+    for m in range(a, b):
+        mu = np.uint64(m)  # unsigned index: no negative-index wraparound code
+        j = sj[mu]
+        dx = xi - sx[mu]
+        dy = yi - sy[mu]
+        if periodic_y:
+            if dy > hLy:
+                dy -= Ly
+                dx -= offset
+            elif dy < -hLy:
+                dy += Ly
+                dx += offset
+        if dx > hLx or dx < -hLx:
+            dx -= Lx * math.floor(dx / Lx + 0.5)
+        rcut = 0.5 * (di + sd[mu]) + extra
+        ok = (j > i_min) & (dx * dx + dy * dy < rcut * rcut)
+        if count < cap:
+            out[np.uint64(count)] = j
+        count += np.int64(ok)
+    return count
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _scan_gather(a, b, xi, yi, di, sj, pos, diam, Lx, Ly, offset, periodic_y, extra, out, cap, count):
+    """:func:`_scan` (all j) reading the candidates' coordinates from ``pos`` and ``diam`` through
+    ``sj``: on spatially sorted disks these reads are near-sequential, and no copies are made."""
+    hLx = 0.5 * Lx
+    hLy = 0.5 * Ly
+    for m in range(a, b):
+        j = sj[np.uint64(m)]
+        ju = np.uint64(j)
+        dx = xi - pos[ju, 0]
+        dy = yi - pos[ju, 1]
+        if periodic_y:
+            if dy > hLy:
+                dy -= Ly
+                dx -= offset
+            elif dy < -hLy:
+                dy += Ly
+                dx += offset
+        if dx > hLx or dx < -hLx:
+            dx -= Lx * math.floor(dx / Lx + 0.5)
+        rcut = 0.5 * (di + diam[ju]) + extra
+        ok = dx * dx + dy * dy < rcut * rcut
+        if count < cap:
+            out[np.uint64(count)] = j
+        count += np.int64(ok)
+    return count
+
+
+@njit(cache=True, error_model="numpy")
+def _brute_pairs(pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr):
+    """The half list by testing all pairs (cells too small for a 3 x 3 stencil); j ascending."""
+    n = pos.shape[0]
+    cap = nbr.size
+    count = 0
+    for i in range(n):
+        start[i] = min(count, cap)
+        for j in range(i + 1, n):
+            dx, dy = general_minimum_image(pos[i, 0] - pos[j, 0], pos[i, 1] - pos[j, 1],
+                                           Lx, Ly, offset, periodic_y)
+            rcut = 0.5 * (diam[i] + diam[j]) + extra
+            if dx * dx + dy * dy < rcut * rcut:
+                if count < cap:
+                    nbr[count] = j
+                count += 1
+    start[n] = min(count, cap)
+    return count
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _full_row(i, pos, diam, Lx, Ly, offset, periodic_y, extra, ncx, ncy, cell, cellx, cstart, sj, sx, sy, sd,
+              out, cap, count):
+    """Disk i's row of :func:`build_pairs` appended to ``out`` from ``count``; the new count."""
+    xi = pos[i, 0]
+    yi = pos[i, 1]
+    di = diam[i]
+    cx = cellx[i]
+    row0 = cell[i] - cx
+    nc = ncx * ncy
+    for dcy in range(-1, 2):
+        row = row0 + dcy * ncx
+        cxs = cx
+        if row < 0:
+            if not periodic_y:
+                continue
+            row += nc
+            cxs = _cell_x_fast(xi + offset, Lx, ncx)
+        elif row >= nc:
+            if not periodic_y:
+                continue
+            row -= nc
+            cxs = _cell_x_fast(xi - offset, Lx, ncx)
+        a0, b0, a1, b1 = _row_ranges(cstart, row, cxs, ncx)
+        count = _scan(a0, b0, i, xi, yi, di, sj, sx, sy, sd, Lx, Ly, offset, periodic_y, extra, out, cap, count)
+        count = _scan(a1, b1, i, xi, yi, di, sj, sx, sy, sd, Lx, Ly, offset, periodic_y, extra, out, cap, count)
+    return count
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _half_ranges(i, xi, Lx, offset, periodic_y, ncx, ncy, cell, cellx, cstart, slot):
+    """Slot ranges of disk i's half stencil, in the list's order: its own cell past i and the cell to
+    its right ([a0, b0), [a1, b1)), then the cells cxs - 1, cxs, cxs + 1 of the row above
+    ([a2, b2), [a3, b3)); empty ranges where cells wrap in x or there is no row above."""
+    c = cell[i]
+    cx = cellx[i]
+    row = c - cx
+    a0 = slot[i] + 1
+    if cx < ncx - 1:
+        b0 = cstart[c + 2]
+        a1 = 0
+        b1 = 0
+    else:
+        b0 = cstart[c + 1]
+        a1 = cstart[row]
+        b1 = cstart[row + 1]
+    row += ncx
+    cxs = cx
+    if row >= ncx * ncy:
+        if not periodic_y:
+            return a0, b0, a1, b1, 0, 0, 0, 0
+        row -= ncx * ncy
+        cxs = _cell_x_fast(xi - offset, Lx, ncx)
+    a2, b2, a3, b3 = _row_ranges(cstart, row, cxs, ncx)
+    return a0, b0, a1, b1, a2, b2, a3, b3
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _half_row(i, pos, diam, Lx, Ly, offset, periodic_y, extra, ncx, ncy, cell, cellx, cstart, sj, sx, sy, sd, slot,
+              out, cap, count):
+    """Disk i's row of :func:`build_pairs_half` appended to ``out`` from ``count``; the new count."""
+    xi = pos[i, 0]
+    yi = pos[i, 1]
+    di = diam[i]
+    a0, b0, a1, b1, a2, b2, a3, b3 = _half_ranges(i, xi, Lx, offset, periodic_y, ncx, ncy, cell, cellx, cstart, slot)
+    count = _scan_gather(a0, b0, xi, yi, di, sj, pos, diam, Lx, Ly, offset, periodic_y, extra, out, cap, count)
+    count = _scan_gather(a1, b1, xi, yi, di, sj, pos, diam, Lx, Ly, offset, periodic_y, extra, out, cap, count)
+    count = _scan_gather(a2, b2, xi, yi, di, sj, pos, diam, Lx, Ly, offset, periodic_y, extra, out, cap, count)
+    count = _scan_gather(a3, b3, xi, yi, di, sj, pos, diam, Lx, Ly, offset, periodic_y, extra, out, cap, count)
+    return count
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _full_rows(lo, hi, pos, diam, Lx, Ly, offset, periodic_y, extra, ncx, ncy, cell, cellx, cstart, sj, sx, sy, sd,
+               out, cap, count, rows, as_start):
+    """Rows of disks lo..hi-1 of :func:`build_pairs` appended to ``out`` from ``count``; per disk
+    ``rows[i]`` = where its row starts (clamped to ``cap``) if ``as_start``, else its length."""
+    for i in range(lo, hi):
+        c0 = count
+        if as_start:
+            rows[i] = min(count, cap)
+        count = _full_row(i, pos, diam, Lx, Ly, offset, periodic_y, extra, ncx, ncy, cell, cellx, cstart, sj, sx, sy,
+                          sd, out, cap, count)
+        if not as_start:
+            rows[i] = count - c0
+    return count
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _half_rows(lo, hi, pos, diam, Lx, Ly, offset, periodic_y, extra, ncx, ncy, cell, cellx, cstart, sj, sx, sy, sd,
+               slot, out, cap, count, rows, as_start):
+    """Rows of disks lo..hi-1 of :func:`build_pairs_half`, as :func:`_full_rows`."""
+    for i in range(lo, hi):
+        c0 = count
+        if as_start:
+            rows[i] = min(count, cap)
+        count = _half_row(i, pos, diam, Lx, Ly, offset, periodic_y, extra, ncx, ncy, cell, cellx, cstart, sj, sx, sy,
+                          sd, slot, out, cap, count)
+        if not as_start:
+            rows[i] = count - c0
+    return count
 
 
 @njit(cache=True, error_model="numpy")
@@ -118,91 +331,15 @@ def build_pairs(pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr):
     contiguous memory) and each candidate is tested without a data-dependent branch.
     """
     n = pos.shape[0]
-    cap = nbr.size
     ncx, ncy, ymin, height = _cell_grid(pos, diam, Lx, Ly, periodic_y, extra)
-    count = 0
     if ncx < 3 or (periodic_y and ncy < 3):
-        # small cell: brute force over all pairs
-        for i in range(n):
-            start[i] = min(count, cap)
-            for j in range(i + 1, n):
-                dx, dy = general_minimum_image(pos[i, 0] - pos[j, 0], pos[i, 1] - pos[j, 1],
-                                               Lx, Ly, offset, periodic_y)
-                rcut = 0.5 * (diam[i] + diam[j]) + extra
-                if dx * dx + dy * dy < rcut * rcut:
-                    if count < cap:
-                        nbr[count] = j
-                    count += 1
-        start[n] = min(count, cap)
-        return count
-    # counting sort into cells, decreasing index within a cell
-    cell, cstart, sj, sx, sy, sd = _bin_cells(pos, diam, Lx, ncx, ncy, ymin, height, True)
-    hLx = 0.5 * Lx
-    hLy = 0.5 * Ly
-    for i in range(n):
-        start[i] = min(count, cap)
-        xi = pos[i, 0]
-        yi = pos[i, 1]
-        di = diam[i]
-        cy = cell[i] // ncx
-        for dcy in range(-1, 2):
-            cy2 = cy + dcy
-            xs = xi
-            if cy2 < 0:
-                if not periodic_y:
-                    continue
-                cy2 += ncy
-                xs = xi + offset
-            elif cy2 >= ncy:
-                if not periodic_y:
-                    continue
-                cy2 -= ncy
-                xs = xi - offset
-            cxs = _cell_x(xs, Lx, ncx)
-            row = cy2 * ncx
-            # cells cxs - 1, cxs, cxs + 1 (mod ncx), in that order: one or two contiguous ranges
-            for part in range(2):
-                if cxs == 0:
-                    if part == 0:
-                        a = cstart[row + ncx - 1]
-                        b = cstart[row + ncx]
-                    else:
-                        a = cstart[row]
-                        b = cstart[row + 2]
-                elif cxs == ncx - 1:
-                    if part == 0:
-                        a = cstart[row + ncx - 2]
-                        b = cstart[row + ncx]
-                    else:
-                        a = cstart[row]
-                        b = cstart[row + 1]
-                else:
-                    if part == 1:
-                        break
-                    a = cstart[row + cxs - 1]
-                    b = cstart[row + cxs + 2]
-                for m in range(a, b):
-                    mu = np.uint64(m)  # unsigned index: no negative-index wraparound code
-                    j = sj[mu]
-                    # general_minimum_image, same arithmetic; the x shift is skipped when
-                    # |dx| <= Lx/2, where it could only move a pair that is > 1.5 rc apart
-                    dx = xi - sx[mu]
-                    dy = yi - sy[mu]
-                    if periodic_y:
-                        if dy > hLy:
-                            dy -= Ly
-                            dx -= offset
-                        elif dy < -hLy:
-                            dy += Ly
-                            dx += offset
-                    if dx > hLx or dx < -hLx:
-                        dx -= Lx * math.floor(dx / Lx + 0.5)
-                    rcut = 0.5 * (di + sd[mu]) + extra
-                    ok = (j > i) & (dx * dx + dy * dy < rcut * rcut)
-                    # store unconditionally, advance only on a hit (branch-free compaction)
-                    if count < cap:
-                        nbr[np.uint64(count)] = j
-                    count += np.int64(ok)
+        return _brute_pairs(pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr)
+    cap = nbr.size
+    # np.bool_ / np.int64: non-literal arguments, so that each kernel compiles once for all callers
+    yes = np.bool_(True)
+    cell, cellx, cstart, sj, sx, sy, sd, _slot = _bin_cells(pos, diam, Lx, ncx, ncy, ymin, height, yes, yes)
+    count = _full_rows(np.int64(0), n, pos, diam, Lx, Ly, offset, periodic_y, extra, ncx, ncy, cell, cellx, cstart, sj,
+                       sx, sy, sd, nbr, cap, np.int64(0), start, yes)
     start[n] = min(count, cap)
     return count
 
@@ -237,68 +374,141 @@ def build_pairs_half(pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr):
     """The half pair list of :func:`build_pairs` (the same pairs, each once), built from half the
     stencil: for disk i its own cell (j > i), the cell to its right and the three cells of the row
     above (shifted by the Lees-Edwards offset across y = Ly/2); each pair of neighbouring cells is
-    then visited from one side only, so about 15 candidates per disk are tested instead of 27.
+    then visited from one side only, so about 13.5 candidates per disk are tested instead of 27.
 
     Used by the spatially sorted loops (run.sort), whose disks are stored in the row order of the
     same cells: the listed j then need not exceed i, and the order of the pairs (hence the rounding
     of the force sums) differs from build_pairs', which the unsorted loops keep bit for bit.
-    Returns the number of pairs; past ``nbr.size`` nothing is written (as build_pairs).
+    Order within a row: own cell (j increasing), right cell, row above left to right, j increasing
+    within a cell. Returns the number of pairs; past ``nbr.size`` nothing is written (as build_pairs).
+    The candidates' coordinates are read from ``pos`` through the cell order (near-sequential on
+    sorted disks), not copied.
     """
     n = pos.shape[0]
     ncx, ncy, ymin, height = _cell_grid(pos, diam, Lx, Ly, periodic_y, extra)
     if ncx < 3 or (periodic_y and ncy < 3):
-        return build_pairs(pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr)
+        return _brute_pairs(pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr)
     cap = nbr.size
-    cell, cstart, sj, sx, sy, sd = _bin_cells(pos, diam, Lx, ncx, ncy, ymin, height, False)  # increasing index
-    hLx = 0.5 * Lx
-    hLy = 0.5 * Ly
-    count = 0
-    for i in range(n):
-        start[i] = min(count, cap)
-        xi = pos[i, 0]
-        yi = pos[i, 1]
-        di = diam[i]
-        c = cell[i]
-        cy = c // ncx
-        cx = c - cy * ncx
-        # ranges of the stencil's cells: own cell past i, the right-hand cell, the row above (3 cells)
-        for part in range(5):
-            if part == 0:
-                a = cstart[c]
-                b = cstart[c + 1]
-            elif part == 1:
-                c2 = cy * ncx + (cx + 1) % ncx
-                a = cstart[c2]
-                b = cstart[c2 + 1]
-            else:
-                cy2 = cy + 1
-                xs = xi
-                if cy2 >= ncy:
-                    if not periodic_y:
-                        break
-                    cy2 -= ncy
-                    xs = xi - offset
-                c2 = cy2 * ncx + (_cell_x(xs, Lx, ncx) + part - 3) % ncx
-                a = cstart[c2]
-                b = cstart[c2 + 1]
-            for m in range(a, b):
-                mu = np.uint64(m)
-                j = sj[mu]
-                dx = xi - sx[mu]
-                dy = yi - sy[mu]
-                if periodic_y:
-                    if dy > hLy:
-                        dy -= Ly
-                        dx -= offset
-                    elif dy < -hLy:
-                        dy += Ly
-                        dx += offset
-                if dx > hLx or dx < -hLx:
-                    dx -= Lx * math.floor(dx / Lx + 0.5)
-                rcut = 0.5 * (di + sd[mu]) + extra
-                ok = ((part != 0) | (j > i)) & (dx * dx + dy * dy < rcut * rcut)
-                if count < cap:
-                    nbr[np.uint64(count)] = j
-                count += np.int64(ok)
+    no = np.bool_(False)
+    cell, cellx, cstart, sj, sx, sy, sd, slot = _bin_cells(pos, diam, Lx, ncx, ncy, ymin, height, no, no)
+    count = _half_rows(np.int64(0), n, pos, diam, Lx, Ly, offset, periodic_y, extra, ncx, ncy, cell, cellx, cstart, sj,
+                       sx, sy, sd, slot, nbr, cap, np.int64(0), start, np.bool_(True))
     start[n] = min(count, cap)
     return count
+
+
+# Threaded builders: the disks in blocks of _BLOCK (a fixed size, so that the output never depends
+# on the number of threads): (1) each block's bound on its candidates, (2) each block's rows into its
+# own range of a scratch array (prange over blocks), (3) a prefix sum over the rows, (4) each block's
+# pairs copied to their place in ``nbr``; (1), (3) and (4) serial. No atomics; the result is the serial
+# builder's bit for bit. Step (2) calls one compiled block function (:func:`_block_rows`) for both
+# stencils, so the parallel region itself stays small to compile.
+_BLOCK = 2048
+
+
+@njit(cache=True, error_model="numpy")
+def _bounds(half, n, pos, Lx, offset, periodic_y, ncx, ncy, cell, cellx, cstart, slot):
+    """bound[b + 1] - bound[b]: the candidates of block b (the slots its disks' stencils cover)."""
+    nb = (n + _BLOCK - 1) // _BLOCK
+    bound = np.zeros(nb + 1, dtype=np.int64)
+    nc = ncx * ncy
+    for i in range(n):
+        if half:
+            a0, b0, a1, b1, a2, b2, a3, b3 = _half_ranges(i, pos[i, 0], Lx, offset, periodic_y, ncx, ncy, cell, cellx,
+                                                          cstart, slot)
+            tot = (b0 - a0) + (b1 - a1) + (b2 - a2) + (b3 - a3)
+        else:
+            tot = 0
+            cx = cellx[i]
+            for dcy in range(-1, 2):
+                row = cell[i] - cx + dcy * ncx
+                cxs = cx
+                if row < 0:
+                    if not periodic_y:
+                        continue
+                    row += nc
+                    cxs = _cell_x_fast(pos[i, 0] + offset, Lx, ncx)
+                elif row >= nc:
+                    if not periodic_y:
+                        continue
+                    row -= nc
+                    cxs = _cell_x_fast(pos[i, 0] - offset, Lx, ncx)
+                a0, b0, a1, b1 = _row_ranges(cstart, row, cxs, ncx)
+                tot += (b0 - a0) + (b1 - a1)
+        bound[i // _BLOCK + 1] += tot
+    for b in range(nb):
+        bound[b + 1] += bound[b]
+    return bound
+
+
+@njit(cache=True)
+def _place_blocks(n, bound, rowc, tmp, start, nbr):
+    """Steps (3) and (4): ``start`` from the row lengths ``rowc``, the block rows of ``tmp``
+    (block b's from ``bound[b]``) copied to ``nbr`` up to its size; the number of pairs."""
+    cap = nbr.size
+    nb = bound.size - 1
+    first = np.empty(nb + 1, dtype=np.int64)
+    count = 0
+    for b in range(nb):
+        first[b] = count
+        for i in range(b * _BLOCK, min(n, (b + 1) * _BLOCK)):
+            start[i] = min(count, cap)
+            count += rowc[i]
+    first[nb] = count
+    start[n] = min(count, cap)
+    for b in range(nb):  # serial: a copy of ~3 words a disk, and one parallel region less to compile
+        k0 = first[b]
+        src = bound[b]
+        for t in range(min(first[b + 1], cap) - k0):
+            nbr[k0 + t] = tmp[src + t]
+    return count
+
+
+@njit(cache=True, error_model="numpy")
+def _block_rows(half, lo, hi, pos, diam, Lx, Ly, offset, periodic_y, extra, ncx, ncy, cell, cellx, cstart, sj, sx, sy,
+                sd, slot, tmp, cap, count, rowc):
+    """One block of step (2) (a function of its own: the parallel region stays small to compile)."""
+    if half:
+        return _half_rows(lo, hi, pos, diam, Lx, Ly, offset, periodic_y, extra, ncx, ncy, cell, cellx, cstart, sj, sx,
+                          sy, sd, slot, tmp, cap, count, rowc, np.bool_(False))
+    return _full_rows(lo, hi, pos, diam, Lx, Ly, offset, periodic_y, extra, ncx, ncy, cell, cellx, cstart, sj, sx, sy,
+                      sd, tmp, cap, count, rowc, np.bool_(False))
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def _rows_par(half, n, bound, pos, diam, Lx, Ly, offset, periodic_y, extra, ncx, ncy, cell, cellx, cstart, sj, sx, sy,
+              sd, slot, tmp, rowc):
+    """Step (2) for either stencil (one parallel region to compile for both builders)."""
+    for b in prange(bound.size - 1):
+        lo = b * _BLOCK
+        _block_rows(half, lo, min(n, lo + _BLOCK), pos, diam, Lx, Ly, offset, periodic_y, extra, ncx, ncy, cell, cellx,
+                    cstart, sj, sx, sy, sd, slot, tmp, bound[b + 1], bound[b], rowc)
+
+
+@njit(cache=True, error_model="numpy")
+def _build_par(half, pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr):
+    n = pos.shape[0]
+    ncx, ncy, ymin, height = _cell_grid(pos, diam, Lx, Ly, periodic_y, extra)
+    if ncx < 3 or (periodic_y and ncy < 3):
+        return _brute_pairs(pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr)
+    cell, cellx, cstart, sj, sx, sy, sd, slot = _bin_cells(pos, diam, Lx, ncx, ncy, ymin, height, not half, not half)
+    bound = _bounds(half, n, pos, Lx, offset, periodic_y, ncx, ncy, cell, cellx, cstart, slot)
+    tmp = np.empty(bound[-1], dtype=np.int64)
+    rowc = np.empty(n, dtype=np.int64)
+    _rows_par(half, n, bound, pos, diam, Lx, Ly, offset, periodic_y, extra, ncx, ncy, cell, cellx, cstart, sj, sx, sy,
+              sd, slot, tmp, rowc)
+    return _place_blocks(n, bound, rowc, tmp, start, nbr)
+
+
+@njit(cache=True, error_model="numpy")
+def build_pairs_half_par(pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr):
+    """:func:`build_pairs_half` on Numba's threads (prange over fixed blocks of disks): the same
+    ``start``, ``nbr[:start[n]]`` and return value bit for bit, for any number of threads."""
+    return _build_par(np.bool_(True), pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr)
+
+
+@njit(cache=True, error_model="numpy")
+def build_pairs_par(pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr):
+    """:func:`build_pairs` on Numba's threads, as :func:`build_pairs_half_par`: the same output bit
+    for bit, for any number of threads."""
+    return _build_par(np.bool_(False), pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr)
