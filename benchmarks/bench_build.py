@@ -31,6 +31,7 @@ import numba
 import numpy as np
 from numba import njit
 from rheosim import neighbours as nb
+from rheosim import neighbours_par as nbp
 from rheosim.neighbours import _cell_grid, _cell_x, general_minimum_image
 from rheosim.spatial_sort import spatial_order
 
@@ -283,8 +284,8 @@ def run_case(n: int, order: str, pos, diam, Lx, Ly, rounds: int, threads: list[i
     start = np.zeros(n + 1, dtype=np.int64)
     nbr = np.zeros(int(n * density * math.pi * (diam.max() + EXTRA) ** 2) + 64, dtype=np.int64)
     cases = []  # (stencil, label, function, threads)
-    for stencil, old, new, par in (("half", old_build_pairs_half, nb.build_pairs_half, nb.build_pairs_half_par),
-                                   ("full", old_build_pairs, nb.build_pairs, nb.build_pairs_par)):
+    for stencil, old, new, par in (("half", old_build_pairs_half, nb.build_pairs_half, nbp.build_pairs_half_par),
+                                   ("full", old_build_pairs, nb.build_pairs, nbp.build_pairs_par)):
         cases += [(stencil, "old", old, 1), (stencil, "new", new, 1)] + [(stencil, "par", par, t) for t in threads]
     want = {}
     for stencil, label, f, t in cases:  # compile, and check the output against the old builder's

@@ -128,8 +128,8 @@ class RunSpec(_Frozen):
     loop: Literal["serial", "parallel", "auto"] = Field(
         "serial", description="the CPU loop: 'serial' (one thread), 'parallel' (the per-step passes over "
         "threads, the same results bit for bit for any run.threads and run.chunk; they differ from the serial "
-        "loop's by rounding; on 2 cores 1.2-1.5 times as fast as the serial loop from 10^4 disks on, "
-        "docs/performance.md), or 'auto' (parallel from 4000 disks and 2 threads on)")
+        "loop's by rounding; on 2 cores about 1.4 times as fast as the serial loop Brownian and 1.1-1.2 "
+        "athermal from 4000 disks on, docs/performance.md), or 'auto' (parallel from 4000 disks and 2 threads on)")
     threads: int | None = Field(None, ge=1, le=1024, description="threads of the parallel loop [-] "
                                 "(default: all of Numba's, NUMBA_NUM_THREADS)")
     backend: Literal["cpu", "cuda"] = Field(

@@ -13,7 +13,8 @@ import numba
 import numpy as np
 import pytest
 
-from rheosim.neighbours import build_pairs, build_pairs_half, build_pairs_half_par, build_pairs_par
+from rheosim.neighbours import build_pairs, build_pairs_half
+from rheosim.neighbours_par import build_pairs_half_par, build_pairs_par
 from rheosim.spatial_sort import spatial_order
 
 

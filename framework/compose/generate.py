@@ -78,11 +78,17 @@ else:
     return force_call, fast_ret, gap_ret
 
 
+def builder_name(plan) -> str:
+    """The list builder of this loop: the half stencil for sorted disks, on threads in the parallel
+    loop (rheosim.neighbours_par: the same list bit for bit)."""
+    return ("build_pairs_half" if plan.sorted else "build_pairs") + ("_par" if plan.parallel else "")
+
+
 def _rebuild(plan, second_list: bool) -> str:
     """The neighbour-list rebuild at the start of a step (with the gap check's scan before it)."""
     rebuild = f"""
 if nl[0] != 0:{{prescan}}{{sort}}
-    count = {"build_pairs_half" if plan.sorted else "build_pairs"}(pos, diam, Lx, Ly, off, {plan.boundary.periodic_y}, reach + skin, start, nbr)
+    count = {builder_name(plan)}(pos, diam, Lx, Ly, off, {plan.boundary.periodic_y}, reach + skin, start, nbr)
     nl[2] += 1
     if count > nbr.size:
         nl[1] = count
@@ -229,7 +235,7 @@ def build(potentials: list[Potential], noise: Noise | None, boundary: Boundary, 
     if plan.sorted:  # disks stored in the cells' row order: the half-stencil build (the same pairs)
         header[-1] = "from rheosim.neighbours import build_pairs_half, pair_owners, sigma_min"
     if parallel:
-        header.append("from rheosim.strips import build_strips")
+        header += [f"from rheosim.neighbours_par import {builder_name(plan)}", "from rheosim.strips import build_strips"]
     if gap_check:
         # gaps below 1e-9 d_ij are rounding (glued wall disks at contact): not checked
         header += ["", f"GAP_FLOOR2 = {(1.0 + 1e-9) ** 2!r}"]

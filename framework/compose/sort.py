@@ -8,7 +8,7 @@ id) and the noise's batches drawn before the rebuild. The list's displacement re
 (``delta``, ``ref_y``) is reset by the rebuild, and the forces, the pair scratch and a
 two-stage step's predicted positions are computed after it, so none of them needs permuting.
 The list is then built by ``build_pairs_half`` (the same pairs as ``build_pairs``, from half the
-cell stencil: 30 % faster on sorted disks). The noise reads ``ids[i]`` as the disk index, so a disk's noise follows it (see noise.py); the
+cell stencil, about half the cost of the full one on sorted disks: docs/performance.md). The noise reads ``ids[i]`` as the disk index, so a disk's noise follows it (see noise.py); the
 observers write per-disk output at ``disk = ids[i]`` (observers.py), and the Simulation keeps
 the state the user sees in id order.
 """
