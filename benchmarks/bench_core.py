@@ -59,7 +59,7 @@ def scene(n: int, noise: str) -> dict:
          "potentials": [{"kind": "harmonic", "kn": KN}],
          "boundary": {"kind": "lees_edwards"},
          "observers": [{"kind": "stress", "every": EVERY}],
-         "run": {"steps": 1000}}
+         "run": {"steps": 1000, "loop": "serial"}}  # the single-core loop (auto would thread N >= 4000)
     if noise == "brownian":
         d["noise"] = {"kind": "brownian"}
     return d

@@ -40,7 +40,7 @@ from rheosim.specs import parse_scene  # noqa: E402
 def scene(n: int, phi: float, noise: bool = True, sort: str = "none") -> dict:
     d = {"system": {"n": n, "phi": phi, "kT": 1.0, "Pe": 0.1, "seed": 1},
          "potentials": [{"kind": "harmonic", "kn": 1.0e4}], "noise": {"kind": "brownian"},
-         "observers": [{"kind": "stress", "every": 100}], "run": {"steps": 1000, "sort": sort}}
+         "observers": [{"kind": "stress", "every": 100}], "run": {"steps": 1000, "sort": sort, "loop": "serial"}}
     if not noise:
         del d["noise"]
     return d

@@ -111,6 +111,11 @@ def _build_par(half, pos, diam, Lx, Ly, offset, periodic_y, extra, start, nbr):
     rowc = np.empty(n, dtype=np.int64)
     _rows_par(half, n, bound, pos, diam, Lx, Ly, offset, periodic_y, extra, ncx, ncy, cell, cellx, cstart, sj, sx, sy,
               sd, slot, tmp, rowc)
+    # each block's pairs within its candidates' bound (step 1 walks the stencils of step 2: were they
+    # ever to differ, the copy would mix blocks silently)
+    for b in range(bound.size - 1):
+        if rowc[b * _BLOCK:min(n, (b + 1) * _BLOCK)].sum() > bound[b + 1] - bound[b]:
+            raise RuntimeError("neighbours_par: a block's rows exceed its candidate bound (builder bug)")
     return _place_blocks(n, bound, rowc, tmp, start, nbr)
 
 

@@ -126,10 +126,13 @@ class RunSpec(_Frozen):
     equilibration_steps: int = Field(0, ge=0, description="steps run and discarded first [-]")
     chunk: int = Field(10_000, ge=1, le=10_000_000, description="steps per compiled call [-]")
     loop: Literal["serial", "parallel", "auto"] = Field(
-        "serial", description="the CPU loop: 'serial' (one thread), 'parallel' (the per-step passes over "
+        "serial", description="the CPU loop: 'serial' (one thread, the default), 'parallel' (the per-step passes over "
         "threads, the same results bit for bit for any run.threads and run.chunk; they differ from the serial "
-        "loop's by rounding; on 2 cores about 1.4 times as fast as the serial loop Brownian and 1.1-1.2 "
-        "athermal from 4000 disks on, docs/performance.md), or 'auto' (parallel from 4000 disks and 2 threads on)")
+        "loop's by rounding; on 2 cores about 1.4 times as fast as the serial loop Brownian and 1.06-1.23 "
+        "athermal from 4000 disks on, docs/performance.md), or 'auto' (parallel from 4000 disks and 2 threads "
+        "on, where the scene allows it and run.near_list is not 'on'; in a sweep's local worker processes each "
+        "takes its share of the cores. Its choice depends on the threads available, so its results can differ by "
+        "rounding between machines and sweep worker counts: 'serial' or 'parallel' give the same bits everywhere)")
     threads: int | None = Field(None, ge=1, le=1024, description="threads of the parallel loop [-] "
                                 "(default: all of Numba's, NUMBA_NUM_THREADS)")
     backend: Literal["cpu", "cuda"] = Field(
@@ -159,7 +162,8 @@ class RunSpec(_Frozen):
         "close in memory (the noise is keyed by each disk's permanent id and every output is in id order, so "
         "a sorted run agrees with an unsorted one to rounding): 'cell' row by row of cells, 'hilbert' along "
         "a Hilbert curve, 'none' never; 'auto': 'cell' from SORT_AUTO_MIN_N = 20000 disks on (measured in "
-        "docs/performance.md), 'none' below and with an adaptive integrator")
+        "docs/performance.md) and always in the parallel loop (its force strips), 'none' below and with an "
+        "adaptive integrator")
     sort_every: int = Field(1, ge=1, le=1_000_000, description="sort at every sort_every-th neighbour-list "
                             "rebuild (the first one included) [-]")
     near_list: Literal["auto", "on", "off"] = Field(

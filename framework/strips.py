@@ -4,7 +4,7 @@ The disks are grouped into horizontal strips by their height at the neighbour-li
 (``ref_y``): rows of the spatial sort's cells (``rheosim.spatial_sort``: rows at least one list
 radius high), consecutive rows to a strip. A listed pair was closer than the list radius at the
 build, so its two disks lie in the same strip or in adjacent ones (across y = +-Ly/2 too, when y
-is periodic: the number of strips is then a multiple of 3). Strips are coloured ``s mod 3``: two
+is periodic: the number of strips is then a multiple of 3, or 1). Strips are coloured ``s mod 3``: two
 strips of one colour are at least three apart and touch disjoint sets of disks, so each can sum
 its pairs' forces into the disks' totals (Newton's third law, the serial loop's fused pass) on its
 own thread, without atomics, one colour after the other. Every disk's force is then summed in an

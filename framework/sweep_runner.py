@@ -112,6 +112,14 @@ def commit_done(store, point: Point, sim, t0: float) -> dict:
     return {"key": point.key, "state": "done", "wall_time_s": wall, "message": ""}
 
 
+def _worker_init(parent: int, threads: int) -> None:  # pragma: no cover - runs in pool workers
+    """A pool worker: its share of the cores for run.loop = 'auto', and its end with the sweep's."""
+    from .parallel_mode import WORKER_THREADS_ENV
+
+    os.environ[WORKER_THREADS_ENV] = str(threads)
+    _die_with_parent(parent)
+
+
 def _die_with_parent(parent: int | None = None) -> None:  # pragma: no cover - runs in pool workers
     """Pool workers end when the sweep process is killed (Linux), so no orphan writes later."""
     if sys.platform.startswith("linux"):
@@ -192,8 +200,10 @@ def run_sweep(sweep: SweepSpec, out: str | Path, *, workers: int | None = None, 
                 record(run_point(path, p), 0)
         else:
             n = min(workers or os.cpu_count() or 1, len(todo))
+            cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+            share = max(1, cores // n)  # threads per worker for run.loop = 'auto'
             with ProcessPoolExecutor(max_workers=n, mp_context=get_context("spawn"),
-                                     initializer=_die_with_parent, initargs=(os.getpid(),)) as pool:
+                                     initializer=_worker_init, initargs=(os.getpid(), share)) as pool:
                 futures = {pool.submit(run_point, path, p) for p in todo}
                 while futures:
                     finished, futures = wait(futures, return_when=FIRST_COMPLETED)

@@ -89,12 +89,16 @@ def _capped(ref, cap):
     return count, np.minimum(start, cap), nbr[:min(count, cap)]
 
 
-def _states(seed, count, n_range=(40, 700)):
-    """Random test states: (pos, diam, Lx, Ly, offset, periodic_y, extra)."""
+def _states(seed, count, n_range=(40, 700), sized=False):
+    """Random test states: (pos, diam, Lx, Ly, offset, periodic_y, extra); ``sized``: the cell sized
+    for n disks at about 0.9 per unit area (so that n stays as drawn)."""
     rng = np.random.default_rng(seed)
     for trial in range(count):
         n = int(rng.integers(*n_range))
         Lx, Ly = rng.uniform(4.0, 1.2 * math.sqrt(n), 2)
+        if sized:
+            aspect = rng.uniform(0.7, 1.4)
+            Lx, Ly = math.sqrt(n / 0.9 * aspect), math.sqrt(n / 0.9 / aspect)
         n = max(8, min(n, int(1.1 * Lx * Ly)))  # at most about a dense packing's density
         periodic = trial % 3 != 0
         pos = np.column_stack([rng.uniform(-Lx / 2, Lx / 2, n), rng.uniform(-0.5 * Ly, 0.5 * Ly, n)])
@@ -144,13 +148,19 @@ def test_builders_match_reference(half):
 @pytest.mark.parametrize("threads", [1, 2])
 def test_threaded_builders_match_serial(threads):
     """build_pairs_half_par / build_pairs_par give the serial builders' output bit for bit at 1 and 2
-    threads, over several blocks of disks (n > 2048) and with nbr too small."""
+    threads, over several blocks of disks (n > 2 x 2048: Lees-Edwards and walls, sorted and not,
+    polydisperse and not) and with nbr too small."""
     if threads > numba.config.NUMBA_NUM_THREADS:
         pytest.skip("needs NUMBA_NUM_THREADS >= 2")
     was = numba.get_num_threads()
     numba.set_num_threads(threads)
     try:
-        for state in list(_states(7, 3, (2500, 7000))) + list(_states(8, 5)):
+        big = list(_states(7, 4, (4200, 7000), sized=True))
+        from rheosim.neighbours_par import _BLOCK
+
+        assert all(s[0].shape[0] > 2 * _BLOCK for s in big)  # three or four blocks, every kind of state
+        assert {(s[5], bool(s[4])) for s in big} >= {(True, True), (False, False)}
+        for state in big + list(_states(8, 5)):
             for serial, par in ((build_pairs_half, build_pairs_half_par), (build_pairs, build_pairs_par)):
                 want = _build(serial, state, 40 * state[0].shape[0])
                 assert want[0] > state[0].shape[0] // 4

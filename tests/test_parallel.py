@@ -151,3 +151,31 @@ def test_the_parallel_loop_is_independent_of_the_chunking():
     b = rheosim.Simulation(spec).run(steps=300)
     assert np.array_equal(a.state.positions, b.state.positions)
     assert np.array_equal(a.samples["stress"].values, b.samples["stress"].values)
+
+
+def test_auto_threads_a_large_scene_but_a_sweep_worker_only_with_its_share(monkeypatch):
+    """run.loop = 'auto': parallel from PARALLEL_AUTO_MIN_N disks on, serial below and with an
+    explicit run.near_list = 'on'; a sweep's pool worker (RHEOSIM_WORKER_THREADS, set by run_sweep to
+    cores // workers) keeps to its share, so two workers on 2 cores stay serial instead of
+    oversubscribing them. The default stays 'serial' (the same bits on every machine)."""
+    from rheosim.compose.parallel import PARALLEL_AUTO_MIN_N
+    from rheosim.parallel_mode import WORKER_THREADS_ENV, parallel_mode
+    from rheosim.specs import parse_scene
+
+    if not TWO:
+        pytest.skip("Numba has one thread here")
+    every = numba.config.NUMBA_NUM_THREADS
+    spec = scene("auto")
+    spec["run"]["threads"] = None
+    parsed = parse_scene(spec)
+    assert parallel_mode(parsed, PARALLEL_AUTO_MIN_N, False) == (True, every)
+    assert parallel_mode(parsed, PARALLEL_AUTO_MIN_N - 1, False)[0] is False
+    near_on = parse_scene({**spec, "run": {**spec["run"], "near_list": "on"}})
+    assert parallel_mode(near_on, 10 ** 6, False)[0] is False
+    monkeypatch.setenv(WORKER_THREADS_ENV, "1")
+    assert parallel_mode(parsed, 10 ** 6, False) == (False, 1)
+    explicit = parse_scene({**spec, "run": {**spec["run"], "loop": "parallel"}})
+    assert parallel_mode(explicit, 10 ** 6, False) == (True, every)  # asked for: the user's choice
+    default = dict(spec["run"])
+    del default["loop"]
+    assert parse_scene({**spec, "run": default}).run.loop == "serial"

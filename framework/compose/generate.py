@@ -234,7 +234,8 @@ def build(potentials: list[Potential], noise: Noise | None, boundary: Boundary, 
               "from rheosim.neighbours import build_pairs, pair_owners, sigma_min"]
     if plan.sorted:  # disks stored in the cells' row order: the half-stencil build (the same pairs)
         header[-1] = "from rheosim.neighbours import build_pairs_half, pair_owners, sigma_min"
-    if parallel:
+    if parallel:  # its builder is the threaded one
+        header[-1] = header[-1].replace("build_pairs_half, " if plan.sorted else "build_pairs, ", "")
         header += [f"from rheosim.neighbours_par import {builder_name(plan)}", "from rheosim.strips import build_strips"]
     if gap_check:
         # gaps below 1e-9 d_ij are rounding (glued wall disks at contact): not checked

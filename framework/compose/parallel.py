@@ -29,7 +29,7 @@ from .text import indent
 
 # run.loop = "auto": parallel from this many disks and threads on. Measured on 2 cores
 # (docs/performance.md, benchmarks/bench_threads.py): 2 threads run about 1.4 times as fast as the
-# serial loop Brownian and 1.1-1.2 athermal from 4000 disks on, and 0.7-0.8 times at 1000 (the
+# serial loop Brownian and 1.06-1.23 athermal from 4000 disks on, and 0.7-0.8 times at 1000 (the
 # per-step thread start-ups are then a large part of a step).
 PARALLEL_AUTO_MIN_N = 4000
 PARALLEL_AUTO_MIN_THREADS = 2
