@@ -128,6 +128,37 @@ def test_strips_of_one_colour_share_no_disk(periodic):
     assert ns1 == 1 and np.array_equal(spair1, np.arange(start[n])) and kfirst1[0] == 0
 
 
+def test_strips_stay_disjoint_with_wall_disks_beyond_the_mobile_band():
+    """Between walls the strips' rows span the mobile disks' band; the wall disks, stored after the
+    mobile ones and lying beyond it, are clamped into the first and last strips, whose pairs with
+    them stay within adjacent strips: strips of one colour still touch disjoint disks."""
+    from rheosim.neighbours import build_pairs
+    from rheosim.strips import build_strips
+
+    pos, Ly, start, nbr, r_list = _listed_state(periodic=False)
+    n_mobile = pos.shape[0]
+    top, bottom = pos[:, 1].max(), pos[:, 1].min()
+    xs = np.arange(-20.0, 20.0, 0.9)
+    walls = np.vstack([np.column_stack([xs, np.full(xs.size, top + 0.6)]),
+                       np.column_stack([xs + 0.45, np.full(xs.size, bottom - 0.6)])])
+    allpos = np.vstack([pos, walls])
+    diam = np.ones(allpos.shape[0])
+    start = np.zeros(allpos.shape[0] + 1, dtype=np.int64)
+    nbr = np.zeros(40 * allpos.shape[0], dtype=np.int64)
+    Lx = 2 * float(np.abs(allpos[:, 0]).max()) + 2.0
+    count = build_pairs(allpos, diam, Lx, Ly, 0.0, False, 0.3, start, nbr)
+    n = allpos.shape[0]
+    ns, sbase, spair, kfirst, _ = build_strips(allpos[:, 1].copy(), n_mobile, start, nbr[:count], Ly, False, 1.3)
+    assert ns >= 6
+    owner = np.repeat(np.arange(n), np.diff(start))
+    touched = [set(owner[spair[sbase[s]:sbase[s + 1]]]) | set(nbr[spair[sbase[s]:sbase[s + 1]]]) for s in range(ns)]
+    walls_seen = set(range(n_mobile, n)) & set(owner[:count]) | set(range(n_mobile, n)) & set(nbr[:count])
+    assert walls_seen and walls_seen <= touched[0] | touched[ns - 1]  # the wall disks' pairs are listed
+    for s in range(ns):
+        for t in range(s + 3, ns, 3):
+            assert not touched[s] & touched[t], (s, t)
+
+
 @pytest.mark.parametrize("periodic", [True, False])
 def test_sorted_disks_make_strips_of_consecutive_disks(periodic):
     """Sorted as the loop's spatial sort sorts them (the same rows of cells), each strip's disks
