@@ -60,27 +60,40 @@ def _hilbert_index(side, x, y):
 
 
 @njit(cache=True)
-def _keys(pos, lo, hi, Lx, Ly, periodic_y, width, hilbert, key):
-    """Cell key of each disk in [lo, hi); returns the number of distinct keys possible."""
-    ncx = max(1, int(Lx // width))
+def sort_rows(y, lo, hi, Ly, periodic_y, width):
+    """(ymin, height, rows): the sort's rows of cells, at least ``width`` [d] high, over the periodic
+    cell or the band of heights ``y[lo:hi]`` (the parallel loop's strips are made of these rows)."""
     ymin = -0.5 * Ly
     height = Ly
     if not periodic_y and hi > lo:
-        ymin = pos[lo, 1]
-        ymax = pos[lo, 1]
+        ymin = y[lo]
+        ymax = y[lo]
         for i in range(lo, hi):
-            ymin = min(ymin, pos[i, 1])
-            ymax = max(ymax, pos[i, 1])
+            ymin = min(ymin, y[i])
+            ymax = max(ymax, y[i])
         height = ymax - ymin + 1e-9
-    ncy = max(1, int(height // width))
+    return ymin, height, max(1, int(height // width))
+
+
+@njit(cache=True, inline="always")
+def row_of(y, ymin, height, rows):
+    """The sort's row of height ``y``, clamped to the rows."""
+    cy = int((y - ymin) / height * rows)
+    return min(max(cy, 0), rows - 1)
+
+
+@njit(cache=True)
+def _keys(pos, lo, hi, Lx, Ly, periodic_y, width, hilbert, key):
+    """Cell key of each disk in [lo, hi); returns the number of distinct keys possible."""
+    ncx = max(1, int(Lx // width))
+    ymin, height, ncy = sort_rows(pos[:, 1], lo, hi, Ly, periodic_y, width)
     side = 1
     while side < max(ncx, ncy):
         side *= 2
     for i in range(lo, hi):
         cx = int(math.floor((pos[i, 0] / Lx + 0.5) * ncx))
         cx = min(max(cx, 0), ncx - 1)
-        cy = int((pos[i, 1] - ymin) / height * ncy)
-        cy = min(max(cy, 0), ncy - 1)
+        cy = row_of(pos[i, 1], ymin, height, ncy)
         key[i] = _hilbert_index(side, cx, cy) if hilbert else cy * ncx + cx
     return side * side if hilbert else ncx * ncy
 

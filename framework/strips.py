@@ -17,21 +17,15 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .spatial_sort import row_of, sort_rows
+
 
 @njit(cache=True)
 def strip_rows(ref_y, n_mobile, Ly, periodic_y, height_min):
-    """(rows, ymin, height, strips): the spatial sort's rows of cells (at least ``height_min`` [d]
-    high, over the periodic cell or the mobile disks' band) and how many strips they make."""
-    ymin = -0.5 * Ly
-    height = Ly
-    if not periodic_y and n_mobile > 0:
-        ymin = ref_y[0]
-        ymax = ref_y[0]
-        for i in range(n_mobile):
-            ymin = min(ymin, ref_y[i])
-            ymax = max(ymax, ref_y[i])
-        height = ymax - ymin + 1e-9
-    rows = max(1, int(height // height_min))
+    """(rows, ymin, height, strips): the spatial sort's rows of cells (``sort_rows``: at least
+    ``height_min`` [d] high, over the periodic cell or the mobile disks' band) and how many strips
+    they make."""
+    ymin, height, rows = sort_rows(ref_y, 0, n_mobile, Ly, periodic_y, height_min)
     ns = rows
     if periodic_y:  # a multiple of 3: the colours alternate across the wrap too
         ns = rows - rows % 3 if rows >= 3 else 1
@@ -51,9 +45,7 @@ def build_strips(ref_y, n_mobile, start, nbr, Ly, periodic_y, height_min):
     rows, ymin, height, ns = strip_rows(ref_y, n_mobile, Ly, periodic_y, height_min)
     strip = np.empty(n, dtype=np.int64)
     for i in range(n):
-        cy = int((ref_y[i] - ymin) / height * rows)  # the sort's row (spatial_sort._keys)
-        cy = min(max(cy, 0), rows - 1)
-        strip[i] = cy * ns // rows
+        strip[i] = row_of(ref_y[i], ymin, height, rows) * ns // rows
     apart = False
     if ns > 1:
         for i in range(n):
