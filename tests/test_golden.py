@@ -191,8 +191,17 @@ def test_trip_case_stops_at_the_gap_check():
     assert rec["positions"] == rec["sim_positions"]  # the simulation keeps the last good state
 
 
+def _recorder():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("record_golden", Path(__file__).parent / "record_golden.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
 def test_recording_refuses_under_ci_and_on_a_dirty_tree():
-    import record_golden as rec
+    rec = _recorder()
 
     assert "CI" in rec.refusal({"CI": "true"}, "")
     assert "differs from its commit" in rec.refusal({}, " M framework/simulation.py\n")
