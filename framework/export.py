@@ -66,7 +66,8 @@ class Frames:
         """Frame k's positions (disk, 3) mapped into its tilted cell, z = 0."""
         box = self.boxes()[k]
         x, y = self.positions[k, :, 0], self.positions[k, :, 1]
-        x = x - box[0] * np.floor((x - box[3] * y) / box[0] + 0.5)
+        lx, _, _, xy, _, _ = box  # a HOOMD box (not the loop's): [Lx, Ly, Lz, xy, xz, yz]
+        x = x - lx * np.floor((x - xy * y) / lx + 0.5)
         return np.stack([x, y, np.zeros_like(x)], axis=1)
 
 

@@ -21,6 +21,7 @@ from .spatial_sort import sort_mode
 from .parallel_mode import parallel_mode
 from .start_state import initial_state
 from .state import State
+from .loop_interface import FATAL, Box, Stop, new_box
 from .stops import START_OVERLAP, STATUS_MESSAGES, status_details
 
 
@@ -144,9 +145,9 @@ class Simulation:
                 raise SpecError(f"boundary.wall_drag = {zeta_wall:.3g} is too light for dt = {self.dt:.3g}: "
                                 f"dt k Lx / zeta_w = {ratio:.2g} > 1 (k = {k:.3g}, Lx = {st.Lx:.3g}); "
                                 f"raise it to at least {self.dt * k * st.Lx:.3g} or lower the time step")
-        self._box = np.array([st.Lx, st.Ly, st.offset, st.strain,
-                              spec.boundary.band_half_width(st.Ly), self.gamma_dot * st.Ly / 2, st.strain,
-                              p_wall, zeta_wall])
+        self._box = new_box(Lx=st.Lx, Ly=st.Ly, off=st.offset, strain=st.strain,
+                            band_half=spec.boundary.band_half_width(st.Ly), V=self.gamma_dot * st.Ly / 2,
+                            strain_build=st.strain, p_wall=p_wall, zeta_wall=zeta_wall)
         self._every = np.array([o.every for o in spec.observers], dtype=np.int64)
         self.samples: dict[str, Samples] = {}
         self._sample_lists = [[] for _ in spec.observers]
@@ -293,9 +294,9 @@ class Simulation:
         status, done = out[0], out[1]
         if self.loop_state is not None:
             self.loop_state.returned(out[2:])
-        if status in (2, 3, 4, 5, 6, 7):
+        if status in FATAL:
             bad_step = step0 + done
-            if status == 6:  # seen at the force pass that follows the step (or the chunk's last)
+            if status == Stop.GAP:  # seen at the force pass that follows the step (or the chunk's last)
                 bad_step -= 1
             details = status_details(self, status)
             st.positions[:], self._box[:], self._delta[:], self._ref_y[:], self._nl[:], self._ids[:] = good
@@ -307,10 +308,10 @@ class Simulation:
             self._sync_state()
             msg = STATUS_MESSAGES[status].format(max_step=spec.run.max_step, dt=self.dt, skin=spec.run.skin,
                                                  max_overlap=spec.run.max_overlap, **details)
-            if status in (2, 7) and any(p.stiffness(self.context) is None for p in spec.potentials):
+            if status in (Stop.BLOW_UP, Stop.ADAPTIVE_MIN_DT) and any(p.stiffness(self.context) is None for p in spec.potentials):
                 if not np.all(np.isfinite(self.forces())):
                     msg = START_OVERLAP.format(step=st.step) + "; " + msg
-            if status == 3 and done == 0 and self.steps_run == 0:
+            if status == Stop.OVERLAP and done == 0 and self.steps_run == 0:
                 # the overlap was there before the first step: the start state, not the dynamics
                 msg = (f"the given start state already has an overlap (d_ij - r)/d_ij beyond run.max_overlap = "
                        f"{spec.run.max_overlap}: relax it first (e.g. a short run with softer contacts or a larger "
@@ -331,7 +332,7 @@ class Simulation:
                 self._sample_lists[k].append(b[:nrow].copy())
                 self._sample_steps[k].append(first + every * np.arange(nrow, dtype=np.int64))
         self._sync_state()
-        if status == 1:  # neighbour list overflow: grow, rebuild at the next step
+        if status == Stop.LIST_FULL:  # neighbour list overflow: grow, rebuild at the next step
             self._nbr = np.zeros(int(self._nl[1] * 1.25) + 64, dtype=np.int64)
             self._r2hist = np.zeros(self._nbr.size)  # (checked before the failed build)
             self._nl[0] = 1
@@ -385,10 +386,10 @@ class Simulation:
         return values
 
     def _sync_state(self) -> None:
-        self.state.offset = float(self._box[2])
-        self.state.strain = float(self._box[3])
+        self.state.offset = float(self._box[Box.off])
+        self.state.strain = float(self._box[Box.strain])
         if self.moving_walls:  # the gap, and the free area between the wall planes with it
-            gap = float(self._box[1])
+            gap = float(self._box[Box.Ly])
             if self.state.area is not None:
                 self.state.area += self.state.Lx * (gap - self.state.Ly)
             self.state.Ly = gap
@@ -440,8 +441,8 @@ class Simulation:
             nbr = np.zeros(count + 64, dtype=np.int64)
         force = np.zeros((n, 2))
         res = self._probe.forces(st.positions, st.diameters, start, nbr, force, st.Lx, st.Ly,
-                                 st.offset, self._box[4], self.reach, *self.potential_params, True)
-        area = st.Lx * 2 * self._box[4]
+                                 st.offset, self._box[Box.band_half], self.reach, *self.potential_params, True)
+        area = st.Lx * 2 * self._box[Box.band_half]
         s = np.array([[res[1], res[2]], [res[2], res[3]]]) / area
         return force, s
 

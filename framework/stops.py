@@ -4,22 +4,10 @@ from __future__ import annotations
 
 import math
 
-STATUS_MESSAGES = {
-    2: "a step moved a disk by more than run.max_step = {max_step} d relative to the flow (or produced NaN): the time "
-       "step is too large for the forces; {lower_dt}{or_kn}",
-    3: "an overlap (d_ij - r)/d_ij exceeded run.max_overlap = {max_overlap}: the contacts are too soft "
-       "for this pressure (raise k_n) or the time step too large ({lower_dt})",
-    4: "a mobile disk escaped through a wall: raise boundaries.walls.wall_layer or lower the time step",
-    5: "a predictor step moved a disk by about half the Verlet skin or more (or produced NaN), so one neighbour "
-       "list cannot serve both force evaluations of the step: raise run.skin (now {skin}) or {lower_dt}",
-    6: "a step {change} of the pair ({i}, {j}) from {g:.3g} d to {g2:.3g} d, by {c:.0%} of {which}: more than "
-       "run.max_gap_closure = {f}; the largest dt that keeps the change under that fraction is about "
-       "{dt_ok:.3g} (now dt = {dt:.3g}; {scaling}): lower integrator.dt (or dt_fraction), or use the "
-       "adaptive_heun integrator, which retries such a step smaller",
-    7: "an adaptive step was rejected at its smallest size integrator.dt_min = {dt_min:.3g} (error estimate "
-       "{err:.3g} d against integrator.tolerance = {tol:.3g} d): the forces are too stiff or singular there "
-       "(an overlap under a potential unbounded at contact?); lower integrator.dt_min or raise the tolerance",
-}
+from .loop_interface import STOPS, Stop
+
+# the message of each stop code (the table in loop_interface)
+STATUS_MESSAGES = {int(code): info.message for code, info in STOPS.items() if code != Stop.LIST_FULL}
 # prefixed to messages 2 and 7 when the state kept (where the chunk started) already has an infinite force
 START_OVERLAP = ("the state at step {step} already has a pair at or inside contact under a potential unbounded "
                  "there (an infinite force): start from a state without overlaps (the random packing leaves "
@@ -31,7 +19,7 @@ def status_details(sim, status: int) -> dict:
     explicit = sim.spec.integrator.dt is not None
     out = {"lower_dt": f"lower integrator.{'dt' if explicit else 'dt_fraction'} (now dt = {sim.dt:.3g})",
            "or_kn": " or raise k_n consistently" if any(p.stiffness_field for p in sim.spec.potentials) else ""}
-    if status == 6:
+    if status == Stop.GAP:
         c, g, g2, i, j = (float(v) for v in sim._gap_diag)
         f = sim.max_gap_closure
         noisy = sim.spec.noise is not None
@@ -47,6 +35,6 @@ def status_details(sim, status: int) -> dict:
         out.update(c=c, g=g, g2=g2, i=sim.disk_id(int(i)), j=sim.disk_id(int(j)), f=f, dt_ok=dt_ok, scaling=scaling,
                    change="opened the gap" if opened else "closed the gap",
                    which="the new gap" if opened else "it")
-    if status == 7:
+    if status == Stop.ADAPTIVE_MIN_DT:
         out.update(sim.loop_state.stop_details())
     return out

@@ -95,3 +95,13 @@ def test_plugin_guide_example_gives_the_hertz_force(guide_example):
     # zero beyond contact
     apart = rheosim.State(positions=[p0, p0 + 1.21 * u], diameters=d, Lx=8.0, Ly=8.0)
     assert np.all(rheosim.Simulation(sim.spec, state=apart).forces() == 0.0)
+
+
+def test_plugin_guide_loop_interface_tables_are_generated():
+    """The box-field and stop-code tables of the plugin guide are those of rheosim.loop_interface."""
+    from rheosim.loop_interface import box_table, stop_table
+
+    text = (DOCS / "plugin-guide.md").read_text()
+    for name, table in (("box", box_table()), ("stops", stop_table())):
+        m = re.search(rf"<!-- loop-interface:{name} -->\n(.*?)\n<!-- /loop-interface:{name} -->", text, re.S)
+        assert m and m.group(1) == table, f"regenerate the {name} table from rheosim.loop_interface"

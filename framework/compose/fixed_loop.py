@@ -2,6 +2,7 @@
 (predictor-corrector) step, and the ``run_chunk`` skeleton that runs them."""
 from __future__ import annotations
 
+from ..loop_interface import Stop, box_stores, set_status
 from .forces import forces_source
 from .near import NEAR_MOVE
 from .text import CHUNK_HEAD, DISK_STATE, indent
@@ -25,7 +26,7 @@ pos[i, 0] = x
 pos[i, 1] = y
 """.strip("\n")
     move = ("if not (abs(ddx - gdot * y * dt) < max_step and abs(ddy) < max_step):\n"
-            "    status = 2\n    break\n" + move_tail)
+            f"    {set_status(Stop.BLOW_UP)}\n    break\n" + move_tail)
     return move_tail, move
 
 
@@ -40,7 +41,7 @@ def one_stage_step(*, rebuild, samp_set, force_call, batch_call, off_next, disp,
 {indent(samp_set, 0)}
 {indent(force_call, 0)}
 if rmin < min_ratio:
-    status = 3
+    {set_status(Stop.OVERLAP)}
     break
 {indent(batch_call, 0)}
 {indent(off_next, 0)}
@@ -148,13 +149,13 @@ while True:
         built = True
 {indent(force_call, 1)}
     if rmin < min_ratio:
-        status = 3
+        {set_status(Stop.OVERLAP)}
         break
 {indent(predictor, 1)}
     if 2.0 * math.sqrt(maxp2) + r_list * (1.0 - sigma_min(strain + gdot * dt - strain_build)) < skin:
         break
     if built:
-        status = 5
+        {set_status(Stop.PREDICTOR_SKIN)}
         break
     nl[0] = 1
 if status != 0:
@@ -162,7 +163,7 @@ if status != 0:
 # corrector: forces at r*, then the step
 {fast2_fixed}
 if rmin2 < min_ratio:
-    status = 3
+    {set_status(Stop.OVERLAP)}
     break
 maxd2 = 0.0
 for i in range(n_mobile):
@@ -215,9 +216,7 @@ def run_chunk({chunk_args}):
         done += 1
         if 2.0 * math.sqrt(maxd2) + r_list * (1.0 - sigma_min(strain - strain_build)) >= skin:
             nl[0] = 1{_after(near_check, 2)}{gap_end}
-    box[2] = off
-    box[3] = strain
-    box[6] = strain_build{wall_end}
+{indent(box_stores("off", "strain", "strain_build"), 1)}{wall_end}
     return status, done
 """
     return chunk_src

@@ -3,6 +3,7 @@ feature modules (forces, noise, observers, boundaries, gap check, fixed and adap
 from __future__ import annotations
 
 from ..components import Boundary, Integrator, Noise, Observer, Potential
+from ..loop_interface import Stop, set_status
 from .boundaries import boundary_code
 from .fixed_loop import fixed_chunk, move_code, one_stage_step, two_stage_pieces
 from .forces import GAP_ARGS_OF, fast_source, forces_source
@@ -74,7 +75,7 @@ else:
     else:
         force_call = fast_stmt
     if gap_mode == "history":
-        force_call += "\nif qc > max_closure:\n    status = 6\n    break"
+        force_call += f"\nif qc > max_closure:\n    {set_status(Stop.GAP)}\n    break"
     return force_call, fast_ret, gap_ret
 
 
@@ -92,7 +93,7 @@ if nl[0] != 0:{{prescan}}{{sort}}
     nl[2] += 1
     if count > nbr.size:
         nl[1] = count
-        status = 1
+        {set_status(Stop.LIST_FULL)}
         break
     nl[0] = 0
     if count > owner.size:
@@ -115,7 +116,7 @@ if nl[0] != 0:{{prescan}}{{sort}}
                   if second_list else "")
 ,
         # the history gap check scans the old list before it is renumbered, and clears the history
-        "prescan": f"\n    qc = gap_scan({GAP_SCAN_ARGS})\n    if qc > max_closure:\n        status = 6\n        break"
+        "prescan": f"\n    qc = gap_scan({GAP_SCAN_ARGS})\n    if qc > max_closure:\n        {set_status(Stop.GAP)}\n        break"
                    if history else "",
         "reset": "\n    for k in range(count):\n        r2hist[k] = 0.0" if history else "",
         # the parallel loop's force pass runs by strips of the list's heights (see rheosim.strips)
@@ -185,7 +186,7 @@ def build(potentials: list[Potential], noise: Noise | None, boundary: Boundary, 
         move_src, move_step = parallel_move(plan, nz.disp, plan.wrap, nz.batch_block, kicks)
         fast_src += "\n" + move_src
         step_src = "\n".join([indent(rebuild, 0), indent(obs.samp_set, 0), indent(force_call, 0),
-                               "if rmin < min_ratio:\n    status = 3\n    break", indent(bnd.off_next, 0),
+                               f"if rmin < min_ratio:\n    {set_status(Stop.OVERLAP)}\n    break", indent(bnd.off_next, 0),
                                indent(move_step, 0)])
         stage_alloc = (MOVE_ALLOC + "\n"
                        + STRIPS_CALL.replace("{periodic_y}", str(plan.boundary.periodic_y)))
@@ -221,7 +222,7 @@ def build(potentials: list[Potential], noise: Noise | None, boundary: Boundary, 
         keep_init = "\n    keep = 1.0 - max_closure" if gap_mode == "history" else ""
         # the last step of the chunk is checked within the chunk (its state restored on a stop)
         gap_end = (f"\n    if status == 0 and done > 0:\n        qc = gap_scan({GAP_SCAN_ARGS})\n"
-                   "        if qc > max_closure:\n            status = 6") if gap_mode == "history" else ""
+                   f"        if qc > max_closure:\n            {set_status(Stop.GAP)}") if gap_mode == "history" else ""
         chunk_src = fixed_chunk(
             chunk_args=chunk_args, wall_init=bnd.wall_init, scratch_cols=plan.scratch_cols,
             batch_alloc=nz.batch_alloc, keep_init=keep_init, stage_alloc=stage_alloc, step_src=step_src,

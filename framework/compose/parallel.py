@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import re
 
+from ..loop_interface import Stop, set_status
 from .forces import pair_sum
 from .text import indent
 
@@ -191,7 +192,7 @@ for b in prange(nblock):
 maxd2 = 0.0
 for b in range(nblock):
     if bad[b] != 0:
-        status = 2
+        {set_status(Stop.BLOW_UP)}
     if bmax[b] > maxd2 or bmax[b] != bmax[b]:
         maxd2 = bmax[b]
 if status != 0:

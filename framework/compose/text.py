@@ -5,6 +5,8 @@ from __future__ import annotations
 import re
 import textwrap
 
+from ..loop_interface import box_loads
+
 _FIELD = re.compile(r"\{(\w+)\}")
 
 
@@ -40,14 +42,7 @@ def step_plus(k: int, step: str = "step") -> str:
 DISK_STATE = "x = pos[i, 0]\ny = pos[i, 1]\nfx = force[i, 0]\nfy = force[i, 1]\niz = iz_all[i]"
 
 # the start of every run_chunk: the cell and the shear state, unpacked from box (see Simulation)
-CHUNK_HEAD = """\
-    n = pos.shape[0]
-    Lx = box[0]
-    Ly = box[1]
-    off = box[2]
-    strain = box[3]
-    band_half = box[4]
-    inv_area = 1.0 / (Lx * 2.0 * band_half)
-    V = box[5]
-    strain_build = box[6]"""
+CHUNK_HEAD = textwrap.indent("\n".join([
+    "n = pos.shape[0]", box_loads("Lx", "Ly", "off", "strain", "band_half"),
+    "inv_area = 1.0 / (Lx * 2.0 * band_half)", box_loads("V", "strain_build")]), "    ")
 

@@ -24,13 +24,14 @@ from __future__ import annotations
 import math
 
 from ..neighbours import _cell_grid, _cell_x, general_minimum_image
+from ..loop_interface import box_loads, box_ref
 from .device import device_function
 
 CELL_SOURCE = '''
 def cl_count(pos, cell, cnt, ctl, box, Lx, ymin, height, ncx, ncy):
     if cuda.grid(1) == 0:  # the list is being rebuilt: the rebuild request is served, the strain clock reset
         ctl[0] = 0.0
-        box[6] = box[3]
+        BOX_STRAIN_BUILD = BOX_STRAIN
     for i in range(cuda.grid(1), pos.shape[0], cuda.gridsize(1)):
         cx = cell_x(pos[i, 0], Lx, ncx)
         cy = int((pos[i, 1] - ymin) / height * ncy)
@@ -100,9 +101,7 @@ def cl_permute(slots, cell, cell2, pos, pos2, diam, diam2, iz, iz2, sz, sz2, ids
 
 
 def cl_rows(pos, diam, cell, cstart, slots, nbr, nnb, delta, ref_y, need, box, extra, ncx, ncy):
-    Lx = box[0]
-    Ly = box[1]
-    off = box[2]
+    BOX_LOADS
     maxnb = nbr.shape[0]
     for i in range(cuda.grid(1), pos.shape[0], cuda.gridsize(1)):
         xi = pos[i, 0]
@@ -136,7 +135,8 @@ def cl_rows(pos, diam, cell, cstart, slots, nbr, nnb, delta, ref_y, need, box, e
         delta[i, 0] = 0.0
         delta[i, 1] = 0.0
         ref_y[i] = yi
-'''
+'''.replace("BOX_STRAIN_BUILD", box_ref("strain_build")).replace("BOX_STRAIN", box_ref("strain")).replace(
+    "BOX_LOADS", box_loads("Lx", "Ly", "off").replace("\n", "\n    "))
 
 
 def cell_namespace() -> dict:

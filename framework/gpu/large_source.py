@@ -22,6 +22,7 @@ import ast
 import textwrap
 
 from ..compose.text import indent
+from ..loop_interface import Stop, box_loads, box_ref, box_stores
 from .source import displacement_code, force_expression, plan_fragment
 
 SAMPLE_CHUNK = 256  # accumulators combined per thread of sample_reduce, in disk order
@@ -79,9 +80,7 @@ MAX_THREADS = {MAX_THREADS}
 def step_kernel(k, step0, pin, pout, diam, iz_all, sz, ids, box, ctl, nbr, nnb, delta, ref_y, red, gdot, dt,
                 max_step, noise_key, noise_amp{pots}):
 {indent(_RUN, 1)}
-    Lx = box[0]
-    Ly = box[1]
-    off = box[2]
+{indent(box_loads("Lx", "Ly", "off"), 1)}
     step = step0 + k
 {indent(image_next, 1)}
     t = cuda.threadIdx.x
@@ -179,19 +178,16 @@ def decide_kernel(k, box, ctl, red, nred, tred, gdot, dt, skin, r_list, min_rati
             if tred[q, 2] > anybad:
                 anybad = tred[q, 2]
         if rmin < min_ratio:
-            ctl[1] = 3.0
+            ctl[1] = {float(Stop.OVERLAP)!r}
         elif anybad > 0.0:
-            ctl[1] = 2.0
+            ctl[1] = {float(Stop.BLOW_UP)!r}
         else:
-            Lx = box[0]
-            Ly = box[1]
-            off = box[2]
-            strain = box[3] + gdot * dt
+{indent(box_loads("Lx", "Ly", "off"), 3)}
+            strain = {box_ref("strain")} + gdot * dt
 {indent(box_advance, 3)}
-            box[2] = off
-            box[3] = strain
+{indent(box_stores("off", "strain"), 3)}
             ctl[2] = k + 1
-            if not (2.0 * math.sqrt(maxd2) + r_list * (1.0 - sigma_min(strain - box[6])) < skin):
+            if not (2.0 * math.sqrt(maxd2) + r_list * (1.0 - sigma_min(strain - {box_ref("strain_build")})) < skin):
                 ctl[0] = 1.0
 '''
     if obs_fragments:
@@ -219,9 +215,7 @@ def _sample_source(obs_fragments, rules, pots: str, force_expr: str) -> str:
 
 def sample_pairs(k, pos, diam, box, ctl, nbr, nnb, acc{samps}{pots}{qs}):
 {indent(_RUN, 1)}
-    Lx = box[0]
-    Ly = box[1]
-    off = box[2]
+{indent(box_loads("Lx", "Ly", "off"), 1)}
     for i in range(cuda.grid(1), pos.shape[0], cuda.gridsize(1)):
         xi = pos[i, 0]
         yi = pos[i, 1]
@@ -255,9 +249,7 @@ def sample_finish(k, box, ctl, afin, rows, n_mobile{samps}{bufs}{qs}):
 {indent(_RUN, 1)}
     if cuda.grid(1) != 0:
         return
-    Lx = box[0]
-    Ly = box[1]
-    band_half = box[4]
+{indent(box_loads("Lx", "Ly", "band_half"), 1)}
     inv_area = 1.0 / (Lx * 2.0 * band_half)
 {indent(load, 1)}
 {indent(finish, 1)}

@@ -20,6 +20,7 @@ from __future__ import annotations
 import textwrap
 
 from ..compose.text import fill, indent
+from ..loop_interface import Stop, box_loads, box_stores, set_status
 
 # the scene's scalars from box (as CHUNK_HEAD of the CPU loop), per system s
 _HEAD = """\
@@ -28,14 +29,9 @@ t = cuda.threadIdx.x
 bs = cuda.blockDim.x
 n = pos.shape[1]
 n_mobile = n
-Lx = box[s, 0]
-Ly = box[s, 1]
-off = box[s, 2]
-strain = box[s, 3]
-band_half = box[s, 4]
+""" + box_loads("Lx", "Ly", "off", "strain", "band_half", row="s") + """
 inv_area = 1.0 / (Lx * 2.0 * band_half)
-V = box[s, 5]
-strain_build = box[s, 6]
+""" + box_loads("V", "strain_build", row="s") + """
 gdot = gdot_a[s]
 dt = dt_a[s]
 skin = skin_a[s]
@@ -148,7 +144,7 @@ for s_ in range(nsteps):
             if tred[s, q, 3] > need:
                 need = tred[s, q, 3]
         if need > maxnb:
-            status = 1
+            {set_status(Stop.LIST_FULL)}
             if t == 0:
                 ctl[s, 3] = need
             break
@@ -185,7 +181,7 @@ for s_ in range(nsteps):
         if tred[s, q, 0] < rmin:
             rmin = tred[s, q, 0]
     if rmin < min_ratio:
-        status = 3
+        {set_status(Stop.OVERLAP)}
         break
 {indent(sample, 1)}
 {indent(plan_fragment(plan, 'image_next'), 1)}
@@ -220,7 +216,7 @@ for s_ in range(nsteps):
         if tred[s, q, 2] > anybad:
             anybad = tred[s, q, 2]
     if anybad > 0.0:
-        status = 2
+        {set_status(Stop.BLOW_UP)}
         break
     strain += gdot * dt
 {indent(plan_fragment(plan, 'box_advance'), 1)}
@@ -229,9 +225,7 @@ for s_ in range(nsteps):
         rebuild = 1
     cuda.syncthreads()
 if t == 0:
-    box[s, 2] = off
-    box[s, 3] = strain
-    box[s, 6] = strain_build
+{indent(box_stores("off", "strain", "strain_build", row="s"), 1)}
     ctl[s, 0] = rebuild
     ctl[s, 1] = status
     ctl[s, 2] = done

@@ -31,6 +31,7 @@ from typing import ClassVar, Literal
 from pydantic import Field
 
 from rheosim.components import Context
+from rheosim.loop_interface import Stop, box_loads, box_stores, set_status
 from rheosim.registry import register
 
 from .walls import ESCAPE_CHECK, Walls
@@ -52,10 +53,8 @@ class PressureWalls(Walls):
         "gap0": "the gap Ly at the start of the step [d]",
         "wall_load": "F_top + F_bottom, the disks' outward force on the walls at the start of the step [E/d]"}
     # the gap moves by dt (F_top + F_bottom - 2 P Lx)/zeta_w from the forces at the start of the
-    # step, each wall by half of it (P = box[7], zeta_w = box[8], see Simulation)
-    chunk_init = """
-p_wall = box[7]
-zeta_wall = box[8]
+    # step, each wall by half of it (P and zeta_w: the box's p_wall and zeta_wall, see Simulation)
+    chunk_init = box_loads("p_wall", "zeta_wall") + """
 band_frac = band_half / Ly
 wall_load = 0.0
 gap0 = Ly
@@ -67,7 +66,7 @@ for i in range(n_mobile, n):
 gap0 = Ly
 dgap = dt * (wall_load - 2.0 * p_wall * Lx) / zeta_wall
 if not (abs(dgap) < max_step):
-    status = 2
+    """ + set_status(Stop.BLOW_UP) + """
     break
 for i in range(n_mobile, n):
     ddx = wall_sign[i] * V * dt
@@ -90,11 +89,7 @@ band_half = band_frac * Ly
 inv_area = 1.0 / (Lx * 2.0 * band_half)
 V = 0.5 * gdot * Ly
 """
-    chunk_end = """
-box[1] = Ly
-box[4] = band_half
-box[5] = V
-"""
+    chunk_end = "\n" + box_stores("Ly", "band_half", "V") + "\n"
 
     def wall_drag_value(self, ctx: Context, k: float | None) -> float:
         """zeta_w [force time/length]: the field, or max(0.2 zeta Lx/d, 2 dt k Lx) (k: the stiffest

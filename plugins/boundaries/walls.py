@@ -12,6 +12,7 @@ from numba import njit
 from pydantic import Field
 
 from rheosim.components import Boundary
+from rheosim.loop_interface import Stop, set_status
 from rheosim.registry import register
 
 
@@ -50,10 +51,10 @@ def band_weight(yi, yj, band_half):
 
 
 # a mobile disk beyond ``escape`` (set by the wall motion) stops the run (status 4)
-ESCAPE_CHECK = """
+ESCAPE_CHECK = f"""
 for i in range(n_mobile):
     if abs(pos[i, 1]) > escape:
-        status = 4
+        {set_status(Stop.ESCAPE)}
         break
 if status != 0:
     break

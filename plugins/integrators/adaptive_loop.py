@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from rheosim.compose.gap_check import gap_check_code
 from rheosim.compose.text import CHUNK_HEAD, DISK_STATE, indent
+from rheosim.loop_interface import Stop, box_stores, set_status
 
 
 def adaptive_noise(draw_into) -> tuple[str, str]:
@@ -181,7 +182,7 @@ while True:  # one attempt per pass
     if fresh:
 {indent(force_call, 2)}
         if rmin < min_ratio:
-            status = 3
+            {set_status(Stop.OVERLAP)}
             break
         fresh = False
 {indent(take, 1)}
@@ -231,7 +232,7 @@ while True:  # one attempt per pass
                 hn = dt_min
             else:
                 ad_f[4] = err2
-                status = 7
+                {set_status(Stop.ADAPTIVE_MIN_DT)}
                 break
         ad_f[0] = hn
         continue
@@ -320,9 +321,7 @@ def run_chunk({chunk_args}):
     for s in range(nsteps):
 {indent(body, 2)}
 {indent(noise_end, 1)}
-    box[2] = off
-    box[3] = strain
-    box[6] = strain_build
+{indent(box_stores("off", "strain", "strain_build"), 1)}
     return status, done, st_t, st_w
 """
 
