@@ -181,7 +181,12 @@ def sweep(sweep_file: Path = typer.Argument(..., help="sweep TOML file (base sce
                   f"{len(report.failed)} failed, {len(report.skipped)} held by other processes")
     for key, msg in report.failed:
         console.print(f"  [red]failed[/red] {escape(key)}: {escape(msg.splitlines()[0] if msg else '')}")
-    raise typer.Exit(1 if report.failed else 0)
+    if report.failed_before:
+        console.print(f"{len(report.failed_before)} points failed in an earlier run and were not retried "
+                      "(--retry-failed reruns them):")
+        for key, msg in report.failed_before:
+            console.print(f"  [red]failed before[/red] {escape(key)}: {escape(msg.splitlines()[0] if msg else '')}")
+    raise typer.Exit(1 if report.failed or report.failed_before else 0)
 
 
 @app.command()

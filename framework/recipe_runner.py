@@ -173,7 +173,8 @@ class RecipeReport:
 
     @property
     def failed(self) -> list[tuple[str, str]]:
-        return [(f"{k}/{key}", msg) for k, r in self.sweeps.items() for key, msg in r.failed]
+        """Points that failed now, or earlier and were not retried (their sweep's NaN)."""
+        return [(f"{k}/{key}", msg) for k, r in self.sweeps.items() for key, msg in r.failed + r.failed_before]
 
 
 def output_paths(name: str, out: Path) -> tuple[Path, Path]:
@@ -238,8 +239,10 @@ def run_recipe(name: str, out: str | Path | None = None, mode: str = "full", *, 
                 raise RecipeError(f"--from {src}: has no sweep {key!r}; run a recipe that makes it "
                                   f"(or leave out --from to run it here)")
             st = SweepStore.open(path)
-            states = [s.state for s in st.statuses()]
-            report.sweeps[key] = SweepReport(total=len(states), done_before=states.count("done"))
+            statuses = st.statuses()
+            report.sweeps[key] = SweepReport(total=len(statuses), done_before=sum(s.state == "done" for s in statuses),
+                                             failed_before=[(s.key, s.message) for s in statuses
+                                                            if s.state == "failed"])
             paths[key] = path
     else:
         for key, sw in sweeps.items():

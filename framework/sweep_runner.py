@@ -39,6 +39,7 @@ class SweepReport:
     failed: list[tuple[str, str]] = field(default_factory=list)
     skipped: list[str] = field(default_factory=list)  # held by another live process
     wall_time_s: float = 0.0
+    failed_before: list[tuple[str, str]] = field(default_factory=list)  # failed earlier, not retried now
 
 
 def _point_kn(spec) -> float:
@@ -174,7 +175,10 @@ def run_sweep(sweep: SweepSpec, out: str | Path, *, workers: int | None = None, 
     store.repair_status()
     todo = store.todo(retry_failed)
     total = len(store.points)
-    report = SweepReport(total=total, done_before=total - len(todo))
+    todo_keys = {p.key for p in todo}
+    earlier = [st for st in store.statuses() if st.key not in todo_keys]
+    report = SweepReport(total=total, done_before=sum(st.state == "done" for st in earlier),
+                         failed_before=[(st.key, st.message) for st in earlier if st.state == "failed"])
     path = str(Path(out).resolve())
     display = _Display(len(todo), report.done_before, progress)
 

@@ -59,3 +59,31 @@ def test_no_bare_box_index_or_status_code_in_the_sources():
     found = [f"{p.relative_to(ROOT)}: {m.group(0).strip()}" for p, text in _sources()
              for rx in (bare_box, bare_status) for m in rx.finditer(text)]
     assert not found, found
+
+
+def _boundary_plan(**fragments):
+    """A Plan whose boundary is Lees-Edwards with the given fragments replaced."""
+    from rheosim.compose.plan import Plan
+    from rheosim.specs import parse_scene
+
+    spec = parse_scene({"system": {"n": 16, "phi": 0.5, "Pe": 1.0, "seed": 1},
+                        "potentials": [{"kind": "harmonic", "kn": 100.0}], "run": {"steps": 10}})
+    cls = type(spec.boundary)
+    odd = type("OddBoundary", (cls,), {"__module__": __name__, **fragments})
+    b = odd.model_construct(**spec.boundary.model_dump())
+    return Plan(list(spec.potentials), None, b, spec.integrator, list(spec.observers))
+
+
+def test_boundary_fragments_are_checked_like_the_others():
+    from rheosim.compose.boundaries import boundary_code
+    from rheosim.compose.names import FragmentError
+
+    boundary_code(_boundary_plan())  # Lees-Edwards as it is
+    with pytest.raises(FragmentError, match=r"box_advance fragment reads 'strainn'"):
+        boundary_code(_boundary_plan(box_advance="off = strainn * Ly"))
+    with pytest.raises(FragmentError, match=r"after_step fragment assigns 'Lx'.*may assign 'Ly', 'V', 'band_half'"):
+        boundary_code(_boundary_plan(after_step="Lx = 2.0 * Lx"))
+    with pytest.raises(FragmentError, match=r"image_next fragment assigns 'status'"):
+        boundary_code(_boundary_plan(image_next="off_next = off\nstatus = 2"))
+    # a name one fragment assigns is the boundary's own state, readable by its other fragments
+    boundary_code(_boundary_plan(chunk_init="twice = 2.0", box_advance="off = off + twice * 0.0"))

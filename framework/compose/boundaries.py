@@ -6,6 +6,7 @@ from __future__ import annotations
 import textwrap
 from dataclasses import dataclass
 
+from .names import BOUNDARY_SLOTS, check_fragment, own_names
 from .plan import label
 from .text import fill, indent
 
@@ -25,9 +26,16 @@ def boundary_code(plan) -> BoundaryCode:
     if plan.moves_walls_y and plan.adaptive:
         raise ValueError("walls that move in y need a fixed-step integrator")
 
+    texts = {slot: fill(textwrap.dedent(getattr(b, slot)).strip("\n"), {"wrap": plan.wrap}) for slot in BOUNDARY_SLOTS}
+    own = set().union(*(own_names(t) for t in texts.values() if t.strip()))
+    for slot, text in texts.items():
+        if text.strip():
+            check_fragment(text, b, slot, extra=own | {plan.wrap} | {a.name for a in plan.args},
+                           provided=set(b.provides))
+
     def frag(slot: str) -> str:
-        text = textwrap.dedent(getattr(b, slot)).strip("\n")
-        return f"# {label(b)}: {slot}\n" + fill(text, {"wrap": plan.wrap}) if text.strip() else ""
+        text = texts[slot]
+        return f"# {label(b)}: {slot}\n" + text if text.strip() else ""
 
     def chunk_level(slot: str) -> str:  # appended to a line of the chunk's head or end
         text = frag(slot)

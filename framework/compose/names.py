@@ -27,11 +27,43 @@ SLOT_NAMES: dict[str, set[str]] = {
     "noise_update": {"ddx", "ddy"} | {f"{c}{k}" for c in "nxy" for k in range(8)} | {f"n{c}{k}" for c in "xy"
                                                                                         for k in range(8)},
 }
+# boundaries: each slot's extra names (read and write) beyond COMMON; a boundary's fragments may
+# also read the names any of its own fragments assign (its state across slots: pressure_walls'
+# p_wall, wall_load, band_frac) and the loop arguments its walls bring
+_WALL_STEP = {"pos", "force", "delta", "ref_y", "wall_sign", "n", "maxd2", "max_step", "wall_layer", "status",
+              "i", "x", "y", "ddx", "ddy", "d2"}
+SLOT_NAMES.update({
+    "image_next": {"off_next"},
+    "box_advance": set(),
+    "wall_motion": _WALL_STEP,
+    "after_step": {"inv_area"},
+    "chunk_init": {"box"},
+    "chunk_end": {"box"},
+})
+BOUNDARY_SLOTS = ("image_next", "box_advance", "wall_motion", "after_step", "chunk_init", "chunk_end")
+# the loop locals a fragment may assign (by slot); assigning another of PROTECTED is refused (an
+# observer or integrator fragment may assign none of them, only names of its own)
+PROTECTED = COMMON | {"off_next", "status", "maxd2", "inv_area", "box", "pos", "force", "delta", "ref_y", "done",
+                      "n", "nsteps", "step0"}
+SLOT_WRITES: dict[str, set[str]] = {
+    "image_next": {"off_next"},
+    "box_advance": {"off"},
+    "wall_motion": {"status", "maxd2"},
+    "after_step": {"Ly", "band_half", "inv_area", "V"},
+    "chunk_init": set(),
+    "chunk_end": set(),
+}
 _BUILTINS = set(dir(builtins))
 
 
 class FragmentError(ValueError):
     """A component's fragment uses a name it may not read, or is not valid Python."""
+
+
+def own_names(code: str) -> set[str]:
+    """The names ``code`` assigns (its own variables)."""
+    tree = ast.parse(code)
+    return {n.id for n in ast.walk(tree) if isinstance(n, ast.Name) and isinstance(n.ctx, ast.Store)}
 
 
 def check_fragment(code: str, component, slot: str, extra: set[str] = frozenset(),
@@ -43,6 +75,13 @@ def check_fragment(code: str, component, slot: str, extra: set[str] = frozenset(
         raise FragmentError(f"{label(component)}: its {slot} fragment is not valid Python "
                             f"(line {err.lineno}: {err.msg}):\n{code}") from None
     assigned = {n.id for n in ast.walk(tree) if isinstance(n, ast.Name) and isinstance(n.ctx, ast.Store)}
+    clobbered = sorted((assigned & PROTECTED) - SLOT_WRITES.get(slot, set()))
+    if clobbered:
+        may = sorted(SLOT_WRITES.get(slot, set()))
+        raise FragmentError(
+            f"{label(component)}: its {slot} fragment assigns {', '.join(map(repr, clobbered))}, a loop variable "
+            f"it may not change there; a {slot} fragment may assign {', '.join(map(repr, may)) or 'no loop variable'}"
+            " and names of its own (see docs/plugin-guide.md)")
     allowed = COMMON | SLOT_NAMES[slot] | set(extra) | set(provided) | assigned | _BUILTINS
     unknown = sorted({n.id for n in ast.walk(tree) if isinstance(n, ast.Name) and isinstance(n.ctx, ast.Load)}
                      - allowed)

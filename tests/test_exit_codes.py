@@ -1,0 +1,100 @@
+"""The command line's exit codes for runs that stop and sweeps and recipes with failed points
+(docs/user-guide.md): 3 with the last good state written, 1 with the failed points named. Each
+case is a real blow-up (an overlap beyond run.max_overlap), typed as a user would."""
+from __future__ import annotations
+
+import subprocess
+import sys
+from types import SimpleNamespace
+
+import numpy as np
+from typer.testing import CliRunner
+
+import rheosim
+from rheosim.cli import app
+
+# soft contacts, a tight overlap bound: the overlap exceeds 3 % at step 143 (chunks of 50 steps)
+SCENE = """[system]
+n = 40
+phi = 0.80
+kT = 1.0
+Pe = 1.0
+seed = 2
+[[potentials]]
+kind = "harmonic"
+kn = 3000.0
+[[observers]]
+kind = "stress"
+every = 10
+[run]
+strain = 0.2
+chunk = 50
+max_overlap = 0.03
+"""
+SWEEP = """name = "exit-code-sweep"
+[base]
+system = { n = 40, phi = 0.80, kT = 1.0, Pe = 1.0, seed = 2 }
+potentials = [ { kind = "harmonic", kn = 3000.0 } ]
+observers = [ { kind = "stress", every = 10 } ]
+run = { strain = 0.2, chunk = 50, max_overlap = 0.03 }
+[grid]
+"potentials.0.kn" = [3000.0, 30000.0]
+[names]
+"potentials.0.kn" = "stiffness"
+"""
+
+
+def _cli(*args, cwd):
+    return subprocess.run([sys.executable, "-m", "rheosim", *args], cwd=cwd, capture_output=True, text=True,
+                          timeout=300)
+
+
+def test_run_that_stops_exits_3_with_the_last_good_state(tmp_path):
+    (tmp_path / "scene.toml").write_text(SCENE)
+    res = _cli("run", "scene.toml", "-o", "out.zarr", cwd=tmp_path)
+    text = " ".join((res.stdout + res.stderr).split())
+    assert res.returncode == 3, text
+    assert "Traceback" not in text
+    assert "stopped at step 143" in text and "run.max_overlap = 0.03" in text and "raise k_n" in text
+    snap = tmp_path / "out.last_good.npz"
+    assert snap.exists() and "out.last_good.npz" in text
+    assert not (tmp_path / "out.zarr").exists()  # no Dataset of a run that did not finish
+    good = rheosim.State.load(snap)
+    assert good.step == 100 and good.positions.shape == (40, 2) and np.all(np.isfinite(good.positions))
+    # the documented recovery: stiffer contacts from the good state run on
+    spec = {"system": {"n": 40, "phi": 0.80, "kT": 1.0, "Pe": 1.0, "seed": 2},
+            "potentials": [{"kind": "harmonic", "kn": 3.0e4}], "run": {"steps": 200, "max_overlap": 0.03}}
+    sim = rheosim.Simulation(spec, state=good).run(steps=200)
+    assert sim.state.step == 300
+
+
+def test_sweep_with_a_failed_point_exits_1_and_keeps_the_other(tmp_path):
+    (tmp_path / "sweep.toml").write_text(SWEEP)
+    res = _cli("sweep", "sweep.toml", "--out", "sw.zarr", "-j", "1", cwd=tmp_path)
+    text = " ".join((res.stdout + res.stderr).split())
+    assert res.returncode == 1, text
+    assert "1 failed" in text and "stiffness=3000" in text and "stopped at step 143" in text
+    status = _cli("status", "sw.zarr", cwd=tmp_path)
+    assert status.returncode == 0 and "1 done" in status.stdout and "1 failed" in status.stdout
+    # rerun: the done point is kept and the failed one not retried without --retry-failed; the store
+    # still holds a failed point, so the exit is still 1 and the point is named
+    again = _cli("sweep", "sweep.toml", "--out", "sw.zarr", "-j", "1", cwd=tmp_path)
+    text = " ".join((again.stdout + again.stderr).split())
+    assert again.returncode == 1, text
+    assert "ran 0 points" in text and "(1 were done before)" in text
+    assert "1 points failed in an earlier run" in text and "stiffness=3000" in text
+
+
+def test_recipe_with_failed_points_exits_1_naming_them(tmp_path, monkeypatch):
+    """The recipe verb's exit code follows its report (the runner is replaced by one whose point failed)."""
+    import rheosim.recipe_runner as rr
+
+    def fake(name, out, mode, **kw):
+        return SimpleNamespace(table="point  tau\n", total=2, ran=2, done_before=0, wall_time_s=0.1,
+                               failed=[("brownian__phi=0.73__Pe=0.3", "stopped at step 9: an overlap ...")],
+                               store=str(out), data_group="data", txt="t.txt", png="p.png")
+
+    monkeypatch.setattr(rr, "run_recipe", fake)
+    res = CliRunner().invoke(app, ["recipe", "fig2", "--smoke", "-o", str(tmp_path / "r.zarr")])
+    assert res.exit_code == 1, res.output
+    assert "1 failed" in res.output and "brownian__phi=0.73__Pe=0.3" in res.output
