@@ -10,6 +10,7 @@ Layout of ``store.zarr``::
                   wall time, status, message); a failed point holds only attrs
     claims/<key>.json   a point being run: host, pid, start time; its mtime is a heartbeat
     claims/events.jsonl one line per commit (who, when, the token its run group carries)
+    states/<key>.final_state.npz  a done point's final State (where a continued point starts)
 
 The template (metadata, coordinates, NaN-filled variables) is written once, by renaming a
 finished temporary store into place, and never rewritten. A point commits by renaming its
@@ -43,6 +44,8 @@ from .sweep import Point, SweepSpec, expand, parse_sweep
 STALE_AFTER_S = 600.0  # a claim whose heartbeat is older than this is abandoned
 HEARTBEAT_S = 30.0
 
+
+FINAL_STATE = ".final_state.npz"  # states/<key> + this: a done point's final state (where a continued one starts)
 
 class StoreError(RuntimeError):
     """The store cannot be used for this sweep (another sweep's store, or damaged)."""
@@ -81,6 +84,7 @@ class SweepStore:
             root = zarr.open_group(tmp, mode="a")
             root.create_group("runs")
             root.create_group("claims")
+            root.create_group("states")
             try:
                 os.rename(tmp, path)
             except OSError:  # another process made it first
@@ -115,6 +119,16 @@ class SweepStore:
     def dataset(self) -> xr.Dataset:
         """The summary grid as a Dataset (lazy)."""
         return xr.open_zarr(self.path, consolidated=False, chunks=None)
+
+    def final_state(self, key: str):
+        """The State a done point ended in (None if it is not done or stored none)."""
+        from .state import State
+
+        attrs = self._run_attrs(key)
+        path = self.path / "states" / f"{key}{FINAL_STATE}"
+        if attrs is None or attrs.get("status") != "done" or not path.exists():
+            return None
+        return State.load(path)
 
     def run_dataset(self, key: str) -> xr.Dataset:
         """The full Dataset of one done point."""
@@ -213,10 +227,14 @@ class SweepStore:
         region = {d: slice(i, i + 1) for d, i in zip(dims, point.index)}
         xr.Dataset(data).to_zarr(self.path, region=region, mode="r+", consolidated=False)
 
-    def commit(self, point: Point, run: xr.Dataset | None, attrs: dict, extra: xr.Dataset | None = None) -> bool:
+    def commit(self, point: Point, run: xr.Dataset | None, attrs: dict, extra: xr.Dataset | None = None,
+               final_state=None) -> bool:
         """Write a finished (``run`` given) or failed (``run`` None) point; False if it was already done.
 
-        ``extra``: variables kept with a failed point (its last good state).
+        ``extra``: variables kept with a failed point (its last good state). ``final_state``: the
+        State a done point ended in (``states/<key>.final_state.npz``, written atomically before the
+        run group's atomic rename, and read only once the group says done: a continued point
+        starts from it, :meth:`final_state`).
         """
         key = point.key
         runs = self.path / "runs"
@@ -246,6 +264,10 @@ class SweepStore:
         ds.attrs["point"] = json.dumps(point.coords)
         ds.attrs["commit_token"] = token
         ds.to_zarr(tmp, mode="w", consolidated=False)
+        if final_state is not None and run is not None:
+            if not (self.path / "states" / "zarr.json").exists():  # a store made before continuation
+                zarr.open_group(self.path, mode="a").require_group("states")
+            final_state.save(self.path / "states" / f"{key}{FINAL_STATE}", attrs.get("spec", ""))
         # logged before the rename: a kill in between leaves a line whose token no run group has
         self.log("commit", key, status=ds.attrs["status"], token=token)
         old = runs / key

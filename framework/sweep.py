@@ -71,6 +71,28 @@ class Range(_Frozen):
         return [float(v) for v in np.logspace(*self.logspace, self.num)]
 
 
+# scene paths a continuation may not run along: a start state belongs to its packing
+NOT_CONTINUABLE = ("system.n", "system.phi", "system.seed", "system.sizes", "system.polydispersity",
+                   "system.drag", "boundary")
+
+
+class Continuation(_Frozen):
+    """Points along one grid axis start from the final state of their neighbour on it.
+
+    The points that share every other coordinate form a chain, ordered along ``axis``; the
+    first of each chain starts from the scene's own packing, each later one from the final
+    state its predecessor stored (a failed predecessor: a fresh start, recorded). The start's
+    memory is discarded as the scene's equilibration. A point runs only once its predecessor is
+    committed and reads that commit, so the results do not depend on scheduling."""
+
+    axis: str = Field(..., description="the grid path to continue along, e.g. 'system.Pe'")
+    order: str = Field("descending", pattern="^(ascending|descending)$",
+                       description="the chain's direction along the axis ('descending': from the largest value)")
+    equilibration_strain: float | None = Field(
+        None, ge=0, description="the strain a continued point discards instead of run.equilibration_strain "
+        "(none: the scene's own); its production's drift check says whether it was enough [-]")
+
+
 class SweepSpec(_Frozen):
     """A base scene, its system variants and the grid of points."""
 
@@ -82,6 +104,8 @@ class SweepSpec(_Frozen):
                                                "list of values or a linspace/logspace range")
     names: dict[str, str] = Field(default_factory=dict, description="axis names for grid paths (default: last part of the path)")
     retry_failed: bool = Field(False, description="rerun points recorded as failed when the sweep is restarted")
+    continuation: Continuation | None = Field(None, description="start points along one axis from their "
+                                              "neighbour's final state (none: every point starts fresh)")
 
     @field_validator("grid")
     @classmethod
@@ -110,7 +134,28 @@ class SweepSpec(_Frozen):
         for path in self.names:
             if path not in self.grid:
                 raise ValueError(f"names.{path}: not a grid path")
+        if self.continuation is not None:
+            axis = self.continuation.axis
+            if axis not in self.grid:
+                raise ValueError(f"continuation.axis: {axis!r} is not a grid path (grid: {list(self.grid)})")
+            if any(axis == p or axis.startswith(p + ".") for p in NOT_CONTINUABLE):
+                raise ValueError(f"continuation.axis: {axis!r} changes the packing, so a point cannot start from "
+                                 "its neighbour's state; continue along the shear rate or a potential's field")
         return self
+
+    def predecessors(self, points: list["Point"]) -> dict[str, str | None]:
+        """Point key -> the key of the point it continues from (None: a fresh start)."""
+        if self.continuation is None:
+            return {p.key: None for p in points}
+        dim = self.axis_name(self.continuation.axis)
+        chains: dict[tuple, list[Point]] = {}
+        for p in points:
+            chains.setdefault(tuple((k, _hashable(v)) for k, v in p.coords.items() if k != dim), []).append(p)
+        out = {}
+        for chain in chains.values():
+            chain.sort(key=lambda p: p.coords[dim], reverse=self.continuation.order == "descending")
+            out.update({p.key: (chain[i - 1].key if i else None) for i, p in enumerate(chain)})
+        return out
 
     def axis_name(self, path: str) -> str:
         return self.names.get(path, path.split(".")[-1])
@@ -124,7 +169,9 @@ class SweepSpec(_Frozen):
 
     def digest(self) -> str:
         """Hash of the sweep's content (which store it may resume)."""
-        text = json.dumps(self.model_dump(mode="json", exclude={"retry_failed"}))  # order matters: axis order
+        # order matters: axis order; no continuation leaves the digest of the sweeps made before it
+        skip = {"retry_failed"} | ({"continuation"} if self.continuation is None else set())
+        text = json.dumps(self.model_dump(mode="json", exclude=skip))
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 

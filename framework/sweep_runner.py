@@ -25,7 +25,7 @@ import xarray as xr
 
 from .version import __version__
 from .specs import parse_scene, scene_json
-from .store import SweepStore
+from .store import StoreError, SweepStore
 from .sweep import Point, SweepSpec
 
 
@@ -47,8 +47,20 @@ def _point_kn(spec) -> float:
     return max(kns) if kns else math.nan
 
 
-def run_point(store_path: str, point: Point) -> dict:
-    """Claim, run and commit one point (runs on a worker). Returns {key, state, wall_time_s, message}."""
+def start_of(store, after: str | None) -> tuple:
+    """(start State or None, provenance attrs) of a point continuing from ``after`` (a point key)."""
+    if after is None:
+        return None, {"start": "fresh"}
+    state = store.final_state(after)
+    if state is None:
+        return None, {"start": "fresh", "continued_from": "",
+                      "start_note": f"its predecessor {after} did not finish: started from a fresh packing"}
+    return state, {"start": "continued", "continued_from": after, "continued_from_step": int(state.step)}
+
+
+def run_point(store_path: str, point: Point, after: str | None = None) -> dict:
+    """Claim, run and commit one point (runs on a worker); ``after``: the key of the point whose final
+    state it starts from (continuation). Returns {key, state, wall_time_s, message}."""
     from .simulation import Simulation, SimulationError
 
     store = SweepStore.open_light(store_path)
@@ -59,13 +71,20 @@ def run_point(store_path: str, point: Point) -> dict:
     try:
         with store.heartbeat(key):
             try:
-                sim = Simulation(parse_scene(point.scene))  # applies [stiffness] (sim.calibration)
+                start, provenance = start_of(store, after)
+                scene = parse_scene(point.scene)
+                cont = store.sweep.continuation
+                if start is not None and cont is not None and cont.equilibration_strain is not None:
+                    scene = scene.model_copy(update={"run": scene.run.model_copy(
+                        update={"equilibration_strain": cont.equilibration_strain})})
+                    provenance["equilibration_strain"] = cont.equilibration_strain
+                sim = Simulation(scene, state=start)  # applies [stiffness] (sim.calibration)
                 sim.run_scene()
             except SimulationError as err:
                 return commit_stopped(store, point, err, t0)
             except Exception as err:  # bad parameters, a plugin's error: recorded, the sweep goes on
                 return commit_error(store, point, err, t0)
-            return commit_done(store, point, sim, t0)
+            return commit_done(store, point, sim, t0, provenance)
     finally:
         store.release(key)
 
@@ -100,16 +119,22 @@ def commit_error(store, point: Point, err: Exception, t0: float) -> dict:
     return {"key": point.key, "state": "failed", "wall_time_s": wall, "message": msg}
 
 
-def commit_done(store, point: Point, sim, t0: float) -> dict:
-    """Record a point's results Dataset and its bookkeeping."""
+def commit_done(store, point: Point, sim, t0: float, provenance: dict | None = None) -> dict:
+    """Record a point's results Dataset, its bookkeeping and start (``provenance``) and its final state."""
     from .io import results_dataset
 
     ds = results_dataset(sim)
     wall = time.perf_counter() - t0
     attrs = {**_who(), "wall_time_s": wall, "run_wall_time_s": float(sim.wall_seconds),
              "steps_per_second": float(sim.steps_per_second), "steps": int(sim.steps_run),
-             "dt": float(sim.dt), "phi_actual": float(sim.phi), "kn": _point_kn(sim.spec), **sim.calibration}
-    store.commit(point, ds, attrs)
+             "dt": float(sim.dt), "phi_actual": float(sim.phi), "kn": _point_kn(sim.spec), **sim.calibration,
+             **(provenance or {"start": "fresh"})}
+    if (provenance or {}).get("start") == "continued":
+        drift = [v for v in ("tau", "P") if v in ds and "drift" in str(ds[v].attrs.get("error_warning", ""))]
+        attrs["continuation_warning"] = (
+            f"{', '.join(drift)} drift between the halves of the production: the start's memory may not have "
+            "been discarded; lengthen run.equilibration_strain" if drift else "")
+    store.commit(point, ds, attrs, final_state=sim.state)
     return {"key": point.key, "state": "done", "wall_time_s": wall, "message": ""}
 
 
@@ -180,6 +205,12 @@ def run_sweep(sweep: SweepSpec, out: str | Path, *, workers: int | None = None, 
     report = SweepReport(total=total, done_before=sum(st.state == "done" for st in earlier),
                          failed_before=[(st.key, st.message) for st in earlier if st.state == "failed"])
     path = str(Path(out).resolve())
+    preds = sweep.predecessors(store.points)
+    after = {p.key: preds.get(p.key) for p in todo}
+    held = {st.key for st in store.statuses() if st.state == "running"}
+    if sweep.continuation is not None and todo and parse_scene(todo[0].scene).run.backend == "cuda":
+        raise StoreError("continuation runs points one after another along its axis; the cuda backend's batched "
+                         "sweep does not: drop [continuation] or run on the cpu backend")
     display = _Display(len(todo), report.done_before, progress)
 
     def record(res: dict, running: int) -> None:
@@ -192,16 +223,39 @@ def run_sweep(sweep: SweepSpec, out: str | Path, *, workers: int | None = None, 
             report.skipped.append(res["key"])
         display.update(res, running)
 
+    # a continued point waits for its predecessor (one of todo) to be committed; one whose
+    # predecessor another process holds is left for that process's sweep
+    waiting = [p for p in todo if after[p.key] in held]
+    for p in waiting:
+        record({"key": p.key, "state": "skipped", "wall_time_s": 0.0,
+                "message": f"waits for {after[p.key]}, held by another process"}, 0)
+    todo = [p for p in todo if after[p.key] not in held]
+    keys = {p.key for p in todo}
+
+    def waves(points):
+        """The points in rounds whose predecessors are all in earlier rounds (or not to run)."""
+        left, done_keys, out = list(points), set(), []
+        while left:
+            wave = [p for p in left if after[p.key] not in keys or after[p.key] in done_keys]
+            out.append(wave)
+            done_keys |= {p.key for p in wave}
+            left = [p for p in left if p.key not in done_keys]
+        return out
+
     try:
         if scheduler is not None:
-            _run_dask(scheduler, path, todo, record)
+            for wave in waves(todo):
+                _run_dask(scheduler, path, wave, record, after)
         elif todo and parse_scene(todo[0].scene).run.backend == "cuda":
             from .gpu.sweep_points import run_points_on_gpu
 
             run_points_on_gpu(path, todo, record)
         elif (workers or os.cpu_count() or 1) == 1 or len(todo) <= 1:
-            for p in todo:
-                record(run_point(path, p), 0)
+            for wave in waves(todo):
+                for p in wave:
+                    record(run_point(path, p, after[p.key]), 0)
+        elif sweep.continuation is not None:
+            _run_chains(path, todo, after, keys, workers, record)
         else:
             n = min(workers or os.cpu_count() or 1, len(todo))
             cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
@@ -219,7 +273,31 @@ def run_sweep(sweep: SweepSpec, out: str | Path, *, workers: int | None = None, 
     return report
 
 
-def _run_dask(scheduler, path: str, todo: list[Point], record) -> None:
+def _pool(n: int) -> ProcessPoolExecutor:
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    share = max(1, cores // n)  # threads per worker for run.loop = 'auto'
+    return ProcessPoolExecutor(max_workers=n, mp_context=get_context("spawn"), initializer=_worker_init,
+                               initargs=(os.getpid(), share))
+
+
+def _run_chains(path: str, todo: list[Point], after: dict, keys: set, workers: int | None, record) -> None:
+    """Continued points in a local pool: each is submitted once its predecessor has been committed."""
+    n = min(workers or os.cpu_count() or 1, len(todo))
+    successors: dict[str, list[Point]] = {}
+    for p in todo:
+        successors.setdefault(after[p.key], []).append(p)
+    with _pool(n) as pool:
+        futures = {pool.submit(run_point, path, p, after[p.key]): p.key for p in todo if after[p.key] not in keys}
+        while futures:
+            finished, _ = wait(set(futures), return_when=FIRST_COMPLETED)
+            for fut in finished:
+                key = futures.pop(fut)
+                record(fut.result(), min(len(futures), n))
+                for q in successors.get(key, []):
+                    futures[pool.submit(run_point, path, q, key)] = q.key
+
+
+def _run_dask(scheduler, path: str, todo: list[Point], record, after: dict | None = None) -> None:
     try:
         from distributed import Client, as_completed
     except ImportError:  # pragma: no cover
@@ -227,8 +305,8 @@ def _run_dask(scheduler, path: str, todo: list[Point], record) -> None:
     own = isinstance(scheduler, str)
     client = Client(scheduler) if own else (scheduler if isinstance(scheduler, Client) else Client(scheduler))
     try:
-        futures = [client.submit(run_point, path, p, pure=False, key=f"rheosim-point-{p.key}-{time.time_ns()}")
-                   for p in todo]
+        futures = [client.submit(run_point, path, p, (after or {}).get(p.key), pure=False,
+                                 key=f"rheosim-point-{p.key}-{time.time_ns()}") for p in todo]
         remaining = len(futures)
         for fut in as_completed(futures):
             remaining -= 1
