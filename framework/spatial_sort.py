@@ -20,6 +20,8 @@ import math
 import numpy as np
 from numba import njit
 
+from .capabilities import refusal
+
 MODES = ("cell", "hilbert")
 # run.sort = "auto" sorts from this many disks on (docs/performance.md: below it the whole state
 # stays in the caches and the sort gains nothing measurable)
@@ -35,9 +37,8 @@ def sort_mode(run, n: int, adaptive: bool, parallel: bool = False) -> str:
     if run.sort != "none" and adaptive:
         from .specs import SpecError
 
-        raise SpecError(f"run.sort = {run.sort!r} needs a fixed-step integrator (an adaptive one keeps "
-                        "per-disk noise between attempts that the sort does not permute): use run.sort = "
-                        "'none' or 'auto'")
+        why = refusal("sort", {"adaptive": "an adaptive integrator"})
+        raise SpecError(f"run.sort = {run.sort!r} needs a fixed-step integrator: {why}")
     return run.sort
 
 

@@ -15,6 +15,7 @@ from typing import Annotated, Any, Literal, Union
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, create_model, model_validator
 
+from .capabilities import refused_text
 from .precision import PrecisionSpec
 from .registry import STRESS_OBSERVER, components, on_register
 from .spec_errors import error_lines, show
@@ -130,15 +131,16 @@ class RunSpec(_Frozen):
         "threads, the same results bit for bit for any run.threads and run.chunk; they differ from the serial "
         "loop's by rounding; on 2 cores about 1.4 times as fast as the serial loop Brownian and 1.06-1.23 "
         "athermal from 4000 disks on, docs/performance.md), or 'auto' (parallel from 4000 disks and 2 threads "
-        "on, where the scene allows it and run.near_list is not 'on'; in a sweep's local worker processes each "
+        "on, where the scene allows it and run.near_list is not 'on'; the parallel loop refuses "
+        f"{refused_text('parallel')}; in a sweep's local worker processes each "
         "takes its share of the cores. Its choice depends on the threads available, so its results can differ by "
         "rounding between machines and sweep worker counts: 'serial' or 'parallel' give the same bits everywhere)")
     threads: int | None = Field(None, ge=1, le=1024, description="threads of the parallel loop [-] "
                                 "(default: all of Numba's, NUMBA_NUM_THREADS)")
     backend: Literal["cpu", "cuda"] = Field(
         "cpu", description="where the chunk loop runs: 'cpu' (Numba), or 'cuda' (a GPU through numba-cuda, "
-        "pip install \"rheosim[cuda]\"; one-stage fixed-step integrators, lees_edwards, stress and contacts "
-        "observers; NUMBA_ENABLE_CUDASIM=1 runs it in the CUDA simulator). On 'cuda' a system of fewer than "
+        f"pip install \"rheosim[cuda]\"; it refuses {refused_text('cuda')}, and its large path "
+        f"{refused_text('cuda_large')}; NUMBA_ENABLE_CUDASIM=1 runs it in the CUDA simulator). On 'cuda' a system of fewer than "
         "LARGE_MIN_N = 4096 disks runs in one thread block (ensembles of them fill the GPU), a larger one on "
         "the large path: each step over all disks with many blocks and a device cell list (docs/performance.md)")
     skin: float = Field(0.3, gt=0, le=2.0, description="Verlet skin [d]")
@@ -162,17 +164,16 @@ class RunSpec(_Frozen):
         "close in memory (the noise is keyed by each disk's permanent id and every output is in id order, so "
         "a sorted run agrees with an unsorted one to rounding): 'cell' row by row of cells, 'hilbert' along "
         "a Hilbert curve, 'none' never; 'auto': 'cell' from SORT_AUTO_MIN_N = 20000 disks on (measured in "
-        "docs/performance.md) and always in the parallel loop (its force strips), 'none' below and with an "
-        "adaptive integrator")
+        "docs/performance.md) and always in the parallel loop (its force strips), 'none' below and with "
+        f"{refused_text('sort')} (which an explicit sort refuses)")
     sort_every: int = Field(1, ge=1, le=1_000_000, description="sort at every sort_every-th neighbour-list "
                             "rebuild (the first one included) [-]")
     near_list: Literal["auto", "on", "off"] = Field(
         "auto",
         description="the near list (the same results bit for bit): the fixed one-stage CPU loops' steps where "
         "no pair observer samples read, instead of the whole Verlet list, the listed pairs within d_ij + reach "
-        "+ skin/3, refreshed by a displacement bound of its own. 'on': compiled in (refused for two-stage or "
-        "adaptive integrators, walls that move in y, the gap check, the parallel loop and run.backend = "
-        "'cuda'); 'off': never; 'auto': on without noise from NEAR_AUTO_MIN_N = 1000 disks on, where it was "
+        f"+ skin/3, refreshed by a displacement bound of its own. 'on': compiled in (refused for "
+        f"{refused_text('near')} and run.backend = 'cuda'); 'off': never; 'auto': on without noise from NEAR_AUTO_MIN_N = 1000 disks on, where it was "
         "measured to pay for the seconds it adds to a cold compile (docs/performance.md), off otherwise")
     max_gap_closure: Annotated[float, Field(gt=0, le=1.0)] | Literal["auto", "off"] | None = Field(
         "auto",

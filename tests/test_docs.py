@@ -105,3 +105,11 @@ def test_plugin_guide_loop_interface_tables_are_generated():
     for name, table in (("box", box_table()), ("stops", stop_table())):
         m = re.search(rf"<!-- loop-interface:{name} -->\n(.*?)\n<!-- /loop-interface:{name} -->", text, re.S)
         assert m and m.group(1) == table, f"regenerate the {name} table from rheosim.loop_interface"
+
+
+def test_plugin_guide_capability_table_is_generated():
+    from rheosim.capabilities import table_markdown
+
+    text = (DOCS / "plugin-guide.md").read_text()
+    m = re.search(r"<!-- capabilities -->\n(.*?)\n<!-- /capabilities -->", text, re.S)
+    assert m and m.group(1) == table_markdown(), "regenerate the capability table from rheosim.capabilities"

@@ -6,6 +6,7 @@ from __future__ import annotations
 import textwrap
 from dataclasses import dataclass
 
+from ..capabilities import features, refusal
 from .names import BOUNDARY_SLOTS, check_fragment, own_names
 from .plan import label
 from .text import fill, indent
@@ -23,8 +24,9 @@ class BoundaryCode:
 
 def boundary_code(plan) -> BoundaryCode:
     b = plan.boundary
-    if plan.moves_walls_y and plan.adaptive:
-        raise ValueError("walls that move in y need a fixed-step integrator")
+    why = refusal("adaptive_loop", features(boundary=b)) if plan.adaptive else None
+    if why:
+        raise ValueError(why)
 
     texts = {slot: fill(textwrap.dedent(getattr(b, slot)).strip("\n"), {"wrap": plan.wrap}) for slot in BOUNDARY_SLOTS}
     own = set().union(*(own_names(t) for t in texts.values() if t.strip()))

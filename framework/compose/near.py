@@ -36,6 +36,8 @@ the composer writes with no near list, so cached loops and the golden records ar
 """
 from __future__ import annotations
 
+from ..capabilities import features, refusal
+
 from .text import indent
 
 NEAR_FRACTION = 1.0 / 3.0  # s2 / skin
@@ -242,20 +244,7 @@ def near_unsupported(integrator, boundary, gap_check: bool, parallel: bool) -> s
     """Why a loop of these components cannot take its steps from the near list (None: it can).
     The near list serves the fixed one-stage loops, serial, without the gap check, with walls that
     do not move in y (its displacement bound covers those and no others)."""
-    name = f"integrator {getattr(integrator, 'kind', type(integrator).__name__)!r}"
-    if integrator.adaptive:
-        return f"{name} is adaptive (its own loop retries steps; the near list serves fixed-step loops)"
-    if integrator.force_evaluations == 2:
-        return (f"{name} takes two force passes a step (the second at the predicted positions, which the "
-                "near list's displacement bound does not cover)")
-    if boundary.moves_walls_y:
-        return (f"boundary {getattr(boundary, 'kind', type(boundary).__name__)!r} moves its walls in y (the "
-                "near list's displacement bound does not cover a changing gap)")
-    if gap_check:
-        return "the gap check (run.max_gap_closure) is on: its pass reads every listed pair at each step"
-    if parallel:
-        return "the parallel loop (run.loop) has a pass of its own"
-    return None
+    return refusal("near", features(integrator, boundary, gap_check=gap_check, parallel=parallel))
 
 
 def check_near(plan) -> None:

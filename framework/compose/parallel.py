@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import re
 
+from ..capabilities import features, refusal
 from ..loop_interface import Stop, set_status
 from .forces import pair_sum
 from .text import indent
@@ -38,17 +39,7 @@ PARALLEL_AUTO_MIN_THREADS = 2
 
 def parallel_unsupported(integrator, boundary, observers, gap_check: bool) -> str | None:
     """Why the parallel loop cannot run these components (None if it can)."""
-    if integrator.adaptive or integrator.force_evaluations != 1:
-        return (f"integrator {integrator.kind!r}: the parallel loop runs one-stage fixed-step integrators "
-                "(euler_maruyama, leimkuhler_matthews)")
-    if boundary.moves_walls_y:
-        return f"boundary {boundary.kind!r}: the parallel loop does not move walls in y"
-    if gap_check:
-        return "the gap check (run.max_gap_closure) is not in the parallel loop: set it 'off'"
-    for obs in observers:
-        if obs.particle_code.strip():
-            return f"observer {obs.kind!r}: the parallel loop runs observers without a particle fragment"
-    return None
+    return refusal("parallel", features(integrator, boundary, observers, gap_check=gap_check))
 
 
 def check_parallel(plan) -> None:

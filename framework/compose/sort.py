@@ -14,8 +14,8 @@ the state the user sees in id order.
 """
 from __future__ import annotations
 
+from ..capabilities import features, refusal
 from ..spatial_sort import MODES, permute_pairs, permute_rows, spatial_order
-from .plan import label
 from .text import indent
 
 
@@ -23,10 +23,9 @@ def check_sort(plan) -> None:
     """Refuse a sort this loop cannot honour, naming the field."""
     if plan.sort not in ("none",) + MODES:
         raise ValueError(f"run.sort must be 'none', 'cell' or 'hilbert' here, got {plan.sort!r}")
-    if plan.sorted and plan.adaptive:
-        raise ValueError(f"run.sort = {plan.sort!r} needs a fixed-step integrator: {label(plan.integrator)} "
-                         "keeps per-disk noise between attempts that the sort does not permute; "
-                         "use run.sort = 'none' (or 'auto', which leaves such scenes unsorted)")
+    why = refusal("sort", features(plan.integrator)) if plan.sorted else None
+    if why:
+        raise ValueError(f"run.sort = {plan.sort!r} needs a fixed-step integrator: {why}")
 
 
 def sort_code(plan) -> str:

@@ -21,6 +21,7 @@ import warnings
 
 import numpy as np
 
+from ..capabilities import features, refusal
 from ..compose.plan import Plan
 from ..compose.text import fill
 from ..neighbours import sigma_min
@@ -38,20 +39,8 @@ def simulated() -> bool:
 
 def unsupported(spec, gap_check: bool) -> str | None:
     """Why the CUDA backend cannot run this scene (None if it can)."""
-    integ = spec.integrator
-    if spec.run.sort not in ("auto", "none"):
-        return (f"run.sort = {spec.run.sort!r}: the CUDA backend orders the disks itself (one block: in id order; "
-                "the large path: by cell at each list rebuild); use 'auto' or 'none'")
-    if integ.adaptive or integ.force_evaluations != 1:
-        return f"integrator {integ.kind!r}: the CUDA backend runs one-stage fixed-step integrators only"
-    if spec.boundary.walls():
-        return f"boundary {spec.boundary.kind!r}: the CUDA backend runs boundaries without walls (lees_edwards)"
-    if gap_check:
-        return "the gap check (run.max_gap_closure) is not on the CUDA backend: set it 'off' or use an integrator step small enough"
-    for obs in spec.observers:
-        if obs.particle_code.strip() or obs.kernels or not obs.keeps_rows or obs.needs:
-            return f"observer {obs.kind!r}: the CUDA backend runs observers of pair and finish fragments only (stress, contacts)"
-    return None
+    return refusal("cuda", features(spec.integrator, spec.boundary, spec.observers, gap_check=gap_check,
+                                    sort=spec.run.sort))
 
 
 def observer_fragments(spec, index: str = "") -> list[tuple[list[str], str, str]]:

@@ -21,6 +21,7 @@ import warnings
 import numba
 import numpy as np
 
+from ..capabilities import features, refusal
 from ..compose.plan import Plan
 from ..specs import SpecError
 from .backend import device_namespace, observer_fragments
@@ -33,8 +34,9 @@ _CELLS: dict[str, object] = {}
 
 def large_unsupported(spec) -> str | None:
     """Why the large path cannot run this scene beyond what backend.unsupported refuses (None if it can)."""
-    if not spec.boundary.periodic_y:
-        return f"boundary {spec.boundary.kind!r}: the large path (one system of many disks) runs y-periodic boundaries only"
+    why = refusal("cuda_large", features(boundary=spec.boundary))
+    if why:
+        return why
     for (names, code, _), obs in zip(observer_fragments(spec), spec.observers):
         if code.strip() and combine_rules(names, code) is None:
             return (f"observer {obs.kind!r}: the large path combines the disks' partial accumulators, so each must "

@@ -1,0 +1,152 @@
+"""Which loop modes accept which scene features: one declared table.
+
+A scene's features come from what its components declare (an adaptive integrator, two force
+evaluations per step, walls, walls that move in y, a boundary not periodic in y, observers with
+a particle fragment or kernels of their own) and from the run (the gap check); no branch names a
+component. Each mode (the near list, the parallel loop, the spatial sort, the CUDA backend and
+its large path, and the adaptive integrators' loop) lists the features it refuses, with the reason.
+The refusals (``refusal``) and the RunSpec descriptions (``refused_text``) are generated from
+:data:`REFUSES`.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Feature:
+    """A property of a scene that some mode cannot run."""
+
+    name: str
+    text: str  # for the descriptions: "adaptive integrators"
+
+
+FEATURES = {f.name: f for f in (
+    Feature("adaptive", "adaptive integrators"),
+    Feature("two_stage", "two-stage integrators"),
+    Feature("walls", "walls"),
+    Feature("moving_walls", "walls that move in y"),
+    Feature("aperiodic_y", "boundaries not periodic in y"),
+    Feature("gap_check", "the gap check"),
+    Feature("particle_observer", "observers with a particle fragment"),
+    Feature("device_observer", "observers other than pair-and-finish ones (stress, contacts)"),
+    Feature("explicit_sort", "an explicit run.sort"),
+    Feature("parallel", "the parallel loop"),
+)}
+
+# mode -> feature -> why the mode refuses it ({who}: the component that brings it)
+REFUSES: dict[str, dict[str, str]] = {
+    "adaptive_loop": {
+        "moving_walls": "{who} moves its walls in y, which needs a fixed-step integrator",
+    },
+    "near": {
+        "adaptive": "{who} is adaptive (its own loop retries steps; the near list serves fixed-step loops)",
+        "two_stage": ("{who} takes two force passes a step (the second at the predicted positions, which the "
+                      "near list's displacement bound does not cover)"),
+        "moving_walls": ("{who} moves its walls in y (the near list's displacement bound does not cover a "
+                         "changing gap)"),
+        "gap_check": "the gap check (run.max_gap_closure) is on: its pass reads every listed pair at each step",
+        "parallel": "the parallel loop (run.loop) has a pass of its own",
+    },
+    "parallel": {
+        "adaptive": "{who}: the parallel loop runs one-stage fixed-step integrators (euler_maruyama, leimkuhler_matthews)",
+        "two_stage": "{who}: the parallel loop runs one-stage fixed-step integrators (euler_maruyama, leimkuhler_matthews)",
+        "moving_walls": "{who}: the parallel loop does not move walls in y",
+        "gap_check": "the gap check (run.max_gap_closure) is not in the parallel loop: set it 'off'",
+        "particle_observer": "{who}: the parallel loop runs observers without a particle fragment",
+    },
+    "sort": {
+        "adaptive": ("{who} keeps per-disk noise between attempts that the sort does not permute; use "
+                     "run.sort = 'none' (or 'auto', which leaves such scenes unsorted)"),
+    },
+    "cuda": {
+        "explicit_sort": ("{who}: the CUDA backend orders the disks itself (one block: in id order; the large "
+                          "path: by cell at each list rebuild); use 'auto' or 'none'"),
+        "adaptive": "{who}: the CUDA backend runs one-stage fixed-step integrators only",
+        "two_stage": "{who}: the CUDA backend runs one-stage fixed-step integrators only",
+        "walls": "{who}: the CUDA backend runs boundaries without walls (lees_edwards)",
+        "gap_check": ("the gap check (run.max_gap_closure) is not on the CUDA backend: set it 'off' or use an "
+                      "integrator step small enough"),
+        "device_observer": "{who}: the CUDA backend runs observers of pair and finish fragments only (stress, contacts)",
+    },
+    "cuda_large": {
+        "aperiodic_y": "{who}: the large path (one system of many disks) runs y-periodic boundaries only",
+    },
+}
+
+
+# for the table: a feature that implies another (walls that move are walls), a mode that runs
+# only what another accepts (the large path is part of the CUDA backend)
+IMPLIES = {"moving_walls": "walls"}
+INHERITS = {"cuda_large": "cuda"}
+
+
+def refuses(mode: str, feature: str) -> bool:
+    """Whether ``mode`` refuses ``feature`` (through an implied feature or the mode it runs within)."""
+    modes = [mode] + ([INHERITS[mode]] if mode in INHERITS else [])
+    names = [feature] + ([IMPLIES[feature]] if feature in IMPLIES else [])
+    return any(n in REFUSES[m] for m in modes for n in names)
+
+
+def _label(component) -> str:
+    kind = getattr(component, "kind", type(component).__name__)
+    return f"{getattr(component, 'component', 'component')} {kind!r}"
+
+
+def features(integrator=None, boundary=None, observers=(), *, gap_check: bool = False, sort: str = "none",
+             parallel: bool = False) -> dict[str, str]:
+    """Feature name -> the component (label) or run setting that brings it, from the components'
+    own declarations (Integrator.adaptive, force_evaluations; Boundary.walls(), moves_walls_y,
+    periodic_y; Observer.particle_code, kernels, keeps_rows, needs)."""
+    out: dict[str, str] = {}
+    if integrator is not None:
+        if integrator.adaptive:
+            out["adaptive"] = _label(integrator)
+        elif integrator.force_evaluations == 2:
+            out["two_stage"] = _label(integrator)
+    if boundary is not None:
+        if boundary.walls():
+            out["walls"] = _label(boundary)
+        if boundary.moves_walls_y:
+            out["moving_walls"] = _label(boundary)
+        if not boundary.periodic_y:
+            out["aperiodic_y"] = _label(boundary)
+    for obs in observers:
+        if obs.particle_code.strip():
+            out.setdefault("particle_observer", _label(obs))
+        if obs.particle_code.strip() or obs.kernels or not obs.keeps_rows or obs.needs:
+            out.setdefault("device_observer", _label(obs))
+    if gap_check:
+        out["gap_check"] = "run.max_gap_closure"
+    if sort not in ("auto", "none"):
+        out["explicit_sort"] = f"run.sort = {sort!r}"
+    if parallel:
+        out["parallel"] = "run.loop"
+    return out
+
+
+def refusal(mode: str, found: dict[str, str]) -> str | None:
+    """Why ``mode`` cannot run a scene with these features (the first refused, in table order), or None."""
+    for feature, why in REFUSES[mode].items():
+        if feature in found:
+            return why.format(who=found[feature])
+    return None
+
+
+def refused_text(mode: str) -> str:
+    """'adaptive integrators, two-stage integrators, ...': what ``mode`` refuses, for descriptions."""
+    seen = []
+    for feature in REFUSES[mode]:
+        text = FEATURES[feature].text
+        if text not in seen:
+            seen.append(text)
+    return ", ".join(seen)
+
+
+def table_markdown() -> str:
+    """The capability table (markdown): a row per feature, a column per mode ('-' refused)."""
+    modes = list(REFUSES)
+    rows = ["| feature | " + " | ".join(modes) + " |", "|---|" + "---|" * len(modes)]
+    for name, f in FEATURES.items():
+        rows.append(f"| {f.text} | " + " | ".join("refused" if refuses(m, name) else "yes" for m in modes) + " |")
+    return "\n".join(rows)
