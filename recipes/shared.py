@@ -84,6 +84,11 @@ class Params:
     gk_phi: tuple[float, ...] = ()      # the Green-Kubo eta_B runs at Pe = 0 (brownian_gk)
     gk_time: float = 1000.0             # their production [eta_f d^3/kT]
     gk_equilibration: float = 50.0      # discarded before it [eta_f d^3/kT]
+    # the Pe scans' points stop at this target error ([precision]: run.strain is then the least
+    # production) and start from their higher-Pe neighbour's final state ([continuation]), which
+    # discards continuation_strain (None: every point starts fresh)
+    precision: dict | None = None
+    continuation_strain: float | None = None
 
 
 def _half_decades(lo: int, hi: int) -> tuple[float, ...]:
@@ -101,12 +106,14 @@ PARAMS = {
     "full": Params(n=1000, pe=_half_decades(-3, 2), phi_pair=(0.73, 0.82),
                    phi_map=(0.50, 0.60, 0.65, 0.70, 0.76, 0.79),
                    phi_rigid=(0.60, 0.65, 0.70, 0.74, 0.77, 0.79, 0.80, 0.81, 0.82), rigid_pe=1.0,
-                   equilibration_strain=2.0, strain=10.0,
+                   equilibration_strain=2.0, strain=4.0,
                    stiffness={"kn_over_P": 1.0e4, "tolerance": 0.05, "max_iterations": 6,
                               "strain": 0.5, "equilibration_strain": 0.3},
                    j_pressure=(1e-4, 3e-4, 1e-3, 3e-3, 1e-2), pressure_settle_strain=5.0,
                    stress_every=500, stress_every_high=50,
-                   gk_phi=(0.50, 0.60, 0.65, 0.70, 0.73, 0.76, 0.79, 0.82), gk_time=3000.0, gk_equilibration=200.0),
+                   gk_phi=(0.50, 0.60, 0.65, 0.70, 0.73, 0.76, 0.79, 0.82), gk_time=3000.0, gk_equilibration=200.0,
+                   precision={"observable": "tau", "rel_error": 0.02, "max_strain": 40.0, "check_strain": 2.0},
+                   continuation_strain=1.0),
     # N = 100, Pe from 0.01 (the low-Pe plateau at phi = 0.73 lies below: not reached),
     # strain 1 after 0.3, a looser calibration: every figure in under 15 minutes on 2 cores
     "quick": Params(n=100, pe=_half_decades(-2, 2), phi_pair=(0.73, 0.82), phi_map=(0.60, 0.67),
@@ -170,9 +177,20 @@ def sheared_base(p: Params, n: int | None = None, high_pe: bool = False) -> dict
     }
 
 
-def sweep(name: str, base: dict, systems: dict, grid: dict):
+def sweep(name: str, base: dict, systems: dict, grid: dict, continuation: dict | None = None):
     """A validated SweepSpec (every point checked before anything runs)."""
-    return parse_sweep({"name": name, "base": base, "systems": systems, "grid": grid})
+    spec = {"name": name, "base": base, "systems": systems, "grid": grid}
+    if continuation:
+        spec["continuation"] = continuation
+    return parse_sweep(spec)
+
+
+def continuation(p: Params) -> dict | None:
+    """The Pe scans' continuation: from the highest Pe down, each point starting from its
+    neighbour's final state (None where the mode starts every point fresh)."""
+    if p.continuation_strain is None:
+        return None
+    return {"axis": "system.Pe", "order": "descending", "equilibration_strain": p.continuation_strain}
 
 
 def pe_scan(key: str, p: Params, systems, phis, pes=None, n: int | None = None) -> dict:
@@ -185,8 +203,11 @@ def pe_scan(key: str, p: Params, systems, phis, pes=None, n: int | None = None) 
     for part, high, values in (("lowpe", False, [v for v in pes if v <= 1]), ("highpe", True, [v for v in pes if v > 1])):
         if values:
             sys_ = systems(p, high) if callable(systems) else systems
-            out[f"{key}_{part}"] = sweep(f"{key}_{part}", sheared_base(p, n, high), sys_,
-                                         {"system.phi": list(phis), "system.Pe": values})
+            base = sheared_base(p, n, high)
+            if p.precision:  # each point stops at its target error (run.strain: the least production)
+                base["precision"] = dict(p.precision)
+            out[f"{key}_{part}"] = sweep(f"{key}_{part}", base, sys_,
+                                         {"system.phi": list(phis), "system.Pe": values}, continuation(p))
     return out
 
 

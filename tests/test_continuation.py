@@ -117,3 +117,14 @@ def test_a_continued_point_reaches_the_fresh_steady_state(serial_store, tmp_path
         assert np.all(ex / x < 0.1)  # the comparison resolves 10 % differences at least
     # the chain heads are the same runs: identical bits
     assert cont["P"].sel(Pe=3.0).values.item() == new["P"].sel(Pe=3.0).values.item()
+
+
+def test_full_mode_pe_scans_continue_and_stop_at_their_target():
+    import recipes.shared as shared
+
+    for key, sw in shared.brownian_pair("full").items():
+        assert sw.continuation.axis == "system.Pe" and sw.continuation.order == "descending"
+        assert sw.base["precision"]["rel_error"] == 0.02 and sw.base["run"]["strain"] == 4.0
+    for mode in ("quick", "smoke"):  # these keep fresh starts and fixed strains
+        for sw in shared.brownian_pair(mode).values():
+            assert sw.continuation is None and "precision" not in sw.base
