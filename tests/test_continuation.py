@@ -120,7 +120,7 @@ def test_a_continued_point_reaches_the_fresh_steady_state(serial_store, tmp_path
 
 
 def test_full_mode_pe_scans_continue_and_stop_at_their_target():
-    import recipes.shared as shared
+    from rheosim.recipes import shared
 
     for key, sw in shared.brownian_pair("full").items():
         assert sw.continuation.axis == "system.Pe" and sw.continuation.order == "descending"
