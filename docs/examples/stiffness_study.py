@@ -142,6 +142,44 @@ def run(args) -> None:
                       flush=True)
 
 
+LAWS = {"brownian": "sqrt", "analogue": "inverse", "rigid": "inverse"}  # stated, then checked by "power"
+FIT_MIN_RATIO = 300.0  # the fits use k_n/P >= 300 (at 100 the overlaps reach ~10 % of d)
+TARGET = 0.02          # the recipes' target statistical error (full mode: tau to 2 %)
+
+
+def corner_fits(rows: list[dict]) -> list[dict]:
+    """Per corner and observable: the stated law's fit, the free exponent, each ratio's shift."""
+    from rheosim.analysis.rigid_limit import fit_rigid_limit
+
+    out = []
+    for system, phi, pe, _ in CORNERS:
+        pts = [r for r in rows if (r["system"], r["phi"], r["Pe"]) == (system, phi, pe)
+               and r["kn_over_P_target"] >= FIT_MIN_RATIO]
+        for q in ("P", "tau", "mu", "eta"):
+            use = [r for r in pts if f"{q}_err" in r and r[f"{q}_err"] > 0]
+            if len(use) < 3:
+                continue
+            k = [r["kn"] for r in use]
+            args = (k, [r[q] for r in use], [r[f"{q}_err"] for r in use])
+            law = LAWS[system]
+            fit = fit_rigid_limit(*args, law)
+            rec = {"system": system, "phi": phi, "Pe": pe, "observable": q, "law": law, "n_points": len(use),
+                   "q_inf": fit.q_inf, "q_inf_err": fit.q_inf_err, "c": fit.c, "c_err": fit.c_err,
+                   "chi2": fit.chi2, "dof": fit.dof, "p_value": fit.p_value}
+            if len(use) >= 4:
+                free = fit_rigid_limit(*args, "power")
+                rec.update(free_exponent=free.exponent, free_exponent_err=free.exponent_err,
+                           free_q_inf=free.q_inf, free_q_inf_err=free.q_inf_err, free_chi2=free.chi2)
+            rec["shifts"] = []
+            for r in [r for r in rows if (r["system"], r["phi"], r["Pe"]) == (system, phi, pe)]:
+                rel, rel_e = fit.relative_shift(r["kn"])
+                rec["shifts"].append({"kn_over_P_target": r["kn_over_P_target"], "kn": r["kn"],
+                                      "rel_shift": rel, "rel_shift_err": rel_e,
+                                      "below_half_target": bool(abs(rel) + 2 * rel_e < TARGET / 2)})
+            out.append(rec)
+    return out
+
+
 def summary(args) -> None:
     out_dir = Path(args.out_dir)
     rows = []
@@ -153,9 +191,63 @@ def summary(args) -> None:
                              "kn_over_P": rec["kn"] / rec["P"], **rec})
     meta = {"n": N, "equilibration_strain": EQUILIBRATION_STRAIN, "strain": STRAIN, "seed": SEED,
             "integrator": "euler_maruyama", "dt_fraction": DT_FRACTION, "eps_c": EPS_C,
+            "laws": LAWS, "fit_min_ratio": FIT_MIN_RATIO, "target": TARGET,
             "script": "docs/examples/stiffness_study.py"}
-    Path(args.json).write_text(json.dumps({"meta": meta, "points": rows}, indent=1) + "\n")
-    print(f"{len(rows)} points -> {args.json}")
+    fits = corner_fits(rows)
+    Path(args.json).write_text(json.dumps({"meta": meta, "points": rows, "fits": fits}, indent=1) + "\n")
+    print(f"{len(rows)} points, {len(fits)} fits -> {args.json}")
+    for f in fits:
+        free = (f" free a = {f['free_exponent']:.2f} ± {f['free_exponent_err']:.2f}, q_inf = {f['free_q_inf']:.4g} ± "
+                f"{f['free_q_inf_err']:.2g}" if "free_exponent" in f else "")
+        print(f"{f['system']:9s} phi={f['phi']:.2f} Pe={f['Pe']:<6g} {f['observable']:4s} {f['law']:7s} "
+              f"q_inf = {f['q_inf']:.4g} ± {f['q_inf_err']:.2g}  chi2/dof = {f['chi2']:.1f}/{f['dof']}{free}")
+    if args.png:
+        picture(rows, fits, args.png)
+
+
+def picture(rows, fits, png) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    corners = [c for c in CORNERS if any((r["system"], r["phi"], r["Pe"]) == c[:3] for r in rows)]
+    fig, axes = plt.subplots(2, len(corners), figsize=(3.2 * len(corners), 5.6), squeeze=False)
+    for col, (system, phi, pe, _) in enumerate(corners):
+        pts = sorted([r for r in rows if (r["system"], r["phi"], r["Pe"]) == (system, phi, pe)],
+                     key=lambda r: r["kn"])
+        for row, q in enumerate(("P", "mu")):
+            ax = axes[row, col]
+            kn = np.array([r["kn"] for r in pts])
+            ax.errorbar(kn, [r[q] for r in pts], [r[f"{q}_err"] for r in pts], fmt="o", ms=4, capsize=2,
+                        label="runs")
+            for r in pts:
+                ax.annotate(f"{r['kn_over_P_target']:g}", (r["kn"], r[q]), fontsize=6, xytext=(3, -9),
+                            textcoords="offset points")
+            fit = next((f for f in fits if (f["system"], f["phi"], f["Pe"], f["observable"]) ==
+                        (system, phi, pe, q)), None)
+            if fit is not None:
+                kk = np.geomspace(kn.min(), 30 * kn.max(), 100)
+                a = {"sqrt": 0.5, "inverse": 1.0}[fit["law"]]
+                ax.plot(kk, fit["q_inf"] + fit["c"] * kk ** -a, "-", lw=1, label=f"{fit['law']} law")
+                ax.axhspan(fit["q_inf"] - fit["q_inf_err"], fit["q_inf"] + fit["q_inf_err"], color="0.88")
+                if "free_exponent" in fit:
+                    c = (np.mean([r[q] for r in pts if r["kn"] == kn.max()]) - fit["free_q_inf"]) * kn.max() ** fit["free_exponent"]
+                    ax.plot(kk, fit["free_q_inf"] + c * kk ** -fit["free_exponent"], "--", lw=1,
+                            label=f"free: a = {fit['free_exponent']:.2f}")
+            lo = min(r[q] - 2 * r[f"{q}_err"] for r in pts if r["kn_over_P_target"] >= FIT_MIN_RATIO / 3)
+            hi = max(r[q] + 2 * r[f"{q}_err"] for r in pts)
+            ax.set_ylim(lo - 0.1 * (hi - lo), hi + 0.25 * (hi - lo))
+            ax.set_xscale("log")
+            ax.set_xlabel("k_n [kT/d^2] (labels: k_n/P)")
+            ax.set_ylabel(q)
+            ax.legend(fontsize=6)
+            if row == 0:
+                ax.set_title(f"{system}, phi={phi}, Pe={pe:g}", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(png, dpi=110)
+    print(f"picture -> {png}")
 
 
 def main(argv=None) -> None:
@@ -165,6 +257,7 @@ def main(argv=None) -> None:
     ap.add_argument("--only", action="append")
     ap.add_argument("--until")
     ap.add_argument("--json", default=str(Path(__file__).resolve().parents[1] / "stiffness_study.json"))
+    ap.add_argument("--png", default=str(Path(__file__).resolve().parents[1] / "img" / "stiffness_study.png"))
     args = ap.parse_args(argv)
     (run if args.what == "run" else summary)(args)
 
