@@ -87,3 +87,15 @@ def test_boundary_fragments_are_checked_like_the_others():
         boundary_code(_boundary_plan(image_next="off_next = off\nstatus = 2"))
     # a name one fragment assigns is the boundary's own state, readable by its other fragments
     boundary_code(_boundary_plan(chunk_init="twice = 2.0", box_advance="off = off + twice * 0.0"))
+
+
+def test_shared_loop_pieces_are_written_once():
+    """The pair force, the move's bound, the displacement record and the skin criterion are
+    written in rheosim.loop_pieces only: no loop variant or boundary spells them out again."""
+    spelled = {"pair force": re.compile(r"\bfr = f / r\b"),
+               "move bound": re.compile(r"< max_step and abs\(ddy\)"),
+               "displacement record": re.compile(r"gdot \* ref_y\["),
+               "skin criterion": re.compile(r"r_list \* \(1\.0 - sigma_min\(")}
+    found = [f"{p.relative_to(ROOT)}: {what}" for p, text in _sources() if p.name != "loop_pieces.py"
+             for what, rx in spelled.items() if rx.search(text)]
+    assert not found, found

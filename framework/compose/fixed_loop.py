@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from ..loop_interface import Stop, box_stores, set_status
+from ..loop_pieces import MOVE_IN_BOUNDS, advected_x, record_displacement, skin_covers, skin_spent
 from .forces import forces_source
 from .near import NEAR_MOVE
 from .text import CHUNK_HEAD, DISK_STATE, indent
@@ -16,8 +17,7 @@ def move_code(part_obs: str, wrap: str, near: bool = False) -> tuple[str, str]:
     # particle observers, the list's displacement record, and the move (wrapped at t + dt)
     move_tail = f"""
 {part_obs}
-delta[i, 0] += ddx - gdot * ref_y[i] * dt
-delta[i, 1] += ddy
+{record_displacement()}
 d2 = delta[i, 0] * delta[i, 0] + delta[i, 1] * delta[i, 1]
 if d2 > maxd2:
     maxd2 = d2{near_move}
@@ -25,7 +25,7 @@ x, y = {wrap}(x + ddx, y + ddy, Lx, Ly, off_next)
 pos[i, 0] = x
 pos[i, 1] = y
 """.strip("\n")
-    move = ("if not (abs(ddx - gdot * y * dt) < max_step and abs(ddy) < max_step):\n"
+    move = (f"if not ({MOVE_IN_BOUNDS}):\n"
             f"    {set_status(Stop.BLOW_UP)}\n    break\n" + move_tail)
     return move_tail, move
 
@@ -78,7 +78,7 @@ def two_stage_pieces(*, plan, obs, nz, rebuild, samp_set, force_call, batch_call
         pred_fixed = f"""
 for i in range(n_mobile, n):
     ddx = wall_sign[i] * V * dt
-    ex = delta[i, 0] + ddx - gdot * ref_y[i] * dt
+    ex = {advected_x()}
     ey = delta[i, 1]
     d2 = ex * ex + ey * ey
     if d2 > maxp2 or d2 != d2:
@@ -114,7 +114,7 @@ for i in range(n_mobile):
 {indent(disp, 1)}
     pdisp[i, 0] = ddx
     pdisp[i, 1] = ddy
-    ex = delta[i, 0] + ddx - gdot * ref_y[i] * dt
+    ex = {advected_x()}
     ey = delta[i, 1] + ddy
     d2 = ex * ex + ey * ey
     if d2 > maxp2 or d2 != d2:  # a NaN sticks: it fails the criterion below
@@ -152,7 +152,7 @@ while True:
         {set_status(Stop.OVERLAP)}
         break
 {indent(predictor, 1)}
-    if 2.0 * math.sqrt(maxp2) + r_list * (1.0 - sigma_min(strain + gdot * dt - strain_build)) < skin:
+    if {skin_covers("maxp2", "strain + gdot * dt")}:
         break
     if built:
         {set_status(Stop.PREDICTOR_SKIN)}
@@ -214,7 +214,7 @@ def run_chunk({chunk_args}):
 {indent(finish_code, 2)}
 {indent(wall_update, 2)}
         done += 1
-        if 2.0 * math.sqrt(maxd2) + r_list * (1.0 - sigma_min(strain - strain_build)) >= skin:
+        if {skin_spent()}:
             nl[0] = 1{_after(near_check, 2)}{gap_end}
 {indent(box_stores("off", "strain", "strain_build"), 1)}{wall_end}
     return status, done

@@ -5,6 +5,7 @@ from __future__ import annotations
 import textwrap
 
 from .gap_check import GAP_HISTORY_DETAIL, GAP_HISTORY_FAST, GAP_HISTORY_PAIR
+from ..loop_pieces import pair_force
 from .text import indent
 
 # the extra arguments of the force passes that carry the gap check's state
@@ -64,10 +65,7 @@ def {name}({forces_args}):
             r = math.sqrt(dx * dx + dy * dy)
             if r < rmin * dij:
                 rmin = r / dij{gap_block}
-            f = {plan.force_expr}
-            fr = f / r
-            fx = fr * dx
-            fy = fr * dy
+{indent(pair_force(plan.force_expr), 3)}
             fxi += fx
             fyi += fy
             force[j, 0] -= fx
@@ -102,10 +100,7 @@ dij = scratch[t, 2]
 r = math.sqrt(scratch[t, 3])
 if r < rmin * dij:
     rmin = r / dij{indent(extra, 1) and chr(10) + indent(extra, 1)}
-f = {force_expr}
-fr = f / r
-fx = fr * dx
-fy = fr * dy
+{indent(pair_force(force_expr), 0)}
 fxi += fx
 fyi += fy
 force[ju, 0] -= fx

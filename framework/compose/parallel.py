@@ -26,6 +26,7 @@ import re
 
 from ..capabilities import features, refusal
 from ..loop_interface import Stop, set_status
+from ..loop_pieces import MOVE_IN_BOUNDS, record_displacement
 from .forces import pair_sum
 from .text import indent
 
@@ -154,9 +155,8 @@ for i in range(lo, hi):
     fy = force[i, 1]
     iz = iz_all[i]
 {indent(disp, 1)}
-    bb |= 0 if (abs(ddx - gdot * y * dt) < max_step and abs(ddy) < max_step) else 1
-    delta[i, 0] += ddx - gdot * ref_y[i] * dt
-    delta[i, 1] += ddy
+    bb |= 0 if ({MOVE_IN_BOUNDS}) else 1
+{indent(record_displacement(), 1)}
     d2 = delta[i, 0] * delta[i, 0] + delta[i, 1] * delta[i, 1]
     if d2 > mb or d2 != d2:
         mb = d2

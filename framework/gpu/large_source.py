@@ -21,6 +21,7 @@ from __future__ import annotations
 import ast
 import textwrap
 
+from ..loop_pieces import MOVE_IN_BOUNDS, pair_force, record_displacement, skin_covers
 from ..compose.text import indent
 from ..loop_interface import Stop, box_loads, box_ref, box_stores
 from .source import displacement_code, force_expression, plan_fragment
@@ -101,10 +102,7 @@ def step_kernel(k, step0, pin, pout, diam, iz_all, sz, ids, box, ctl, nbr, nnb, 
             r = math.sqrt(dx * dx + dy * dy)
             if r < lrmin * dij:
                 lrmin = r / dij
-            f = {force_expr}
-            fr = f / r
-            fx = fr * dx
-            fy = fr * dy
+{indent(pair_force(force_expr), 3)}
             fxi += fx
             fyi += fy
         x = xi
@@ -114,10 +112,9 @@ def step_kernel(k, step0, pin, pout, diam, iz_all, sz, ids, box, ctl, nbr, nnb, 
         iz = iz_all[i]
 {indent(disp, 2)}
         bad = 0.0
-        if not (abs(ddx - gdot * y * dt) < max_step and abs(ddy) < max_step):
+        if not ({MOVE_IN_BOUNDS}):
             bad = 1.0
-        delta[i, 0] += ddx - gdot * ref_y[i] * dt
-        delta[i, 1] += ddy
+{indent(record_displacement(), 2)}
         x, y = bnd_wrap(x + ddx, y + ddy, Lx, Ly, off_next)
         pout[i, 0] = x
         pout[i, 1] = y
@@ -187,7 +184,7 @@ def decide_kernel(k, box, ctl, red, nred, tred, gdot, dt, skin, r_list, min_rati
 {indent(box_advance, 3)}
 {indent(box_stores("off", "strain"), 3)}
             ctl[2] = k + 1
-            if not (2.0 * math.sqrt(maxd2) + r_list * (1.0 - sigma_min(strain - {box_ref("strain_build")})) < skin):
+            if not ({skin_covers(build=box_ref("strain_build"))}):
                 ctl[0] = 1.0
 '''
     if obs_fragments:
@@ -227,10 +224,7 @@ def sample_pairs(k, pos, diam, box, ctl, nbr, nnb, acc{samps}{pots}{qs}):
                 dx, dy = bnd_minimum_image(xi - pos[j, 0], yi - pos[j, 1], Lx, Ly, off)
                 dij = 0.5 * (di + diam[j])
                 r = math.sqrt(dx * dx + dy * dy)
-                f = {force_expr}
-                fr = f / r
-                fx = fr * dx
-                fy = fr * dy
+{indent(pair_force(force_expr), 4)}
                 w = 1.0
 {indent(pair, 4)}
 {indent(store, 2)}

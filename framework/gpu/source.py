@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import textwrap
 
+from ..loop_pieces import MOVE_IN_BOUNDS, pair_force, record_displacement, skin_covers
 from ..compose.text import fill, indent
 from ..loop_interface import Stop, box_loads, box_stores, set_status
 
@@ -97,10 +98,7 @@ if {any_samp}:
                     dx, dy = bnd_minimum_image(xi - pos[s, j, 0], yi - pos[s, j, 1], Lx, Ly, off)
                     dij = 0.5 * (di + diam[s, j])
                     r = math.sqrt(dx * dx + dy * dy)
-                    f = {force_expr}
-                    fr = f / r
-                    fx = fr * dx
-                    fy = fr * dy
+{indent(pair_force(force_expr), 5)}
                     w = 1.0
 {indent(pair_obs, 5)}
 {indent(finish, 2)}
@@ -166,10 +164,7 @@ for s_ in range(nsteps):
             r = math.sqrt(dx * dx + dy * dy)
             if r < lrmin * dij:
                 lrmin = r / dij
-            f = {force_expr}
-            fr = f / r
-            fx = fr * dx
-            fy = fr * dy
+{indent(pair_force(force_expr), 3)}
             fxi += fx
             fyi += fy
         force[s, i, 0] = fxi
@@ -195,10 +190,9 @@ for s_ in range(nsteps):
         fy = force[s, i, 1]
         iz = iz_all[s, i]
 {indent(disp, 2)}
-        if not (abs(ddx - gdot * y * dt) < max_step and abs(ddy) < max_step):
+        if not ({MOVE_IN_BOUNDS}):
             bad = 1.0
-        delta[s, i, 0] += ddx - gdot * ref_y[s, i] * dt
-        delta[s, i, 1] += ddy
+{indent(record_displacement("s, i"), 2)}
         d2 = delta[s, i, 0] * delta[s, i, 0] + delta[s, i, 1] * delta[s, i, 1]
         if d2 > lmax2 or d2 != d2:
             lmax2 = d2
@@ -221,7 +215,7 @@ for s_ in range(nsteps):
     strain += gdot * dt
 {indent(plan_fragment(plan, 'box_advance'), 1)}
     done += 1
-    if not (2.0 * math.sqrt(maxd2) + r_list * (1.0 - sigma_min(strain - strain_build)) < skin):
+    if not ({skin_covers()}):
         rebuild = 1
     cuda.syncthreads()
 if t == 0:

@@ -32,6 +32,8 @@ from pydantic import Field
 
 from rheosim.components import Context
 from rheosim.loop_interface import Stop, box_loads, box_stores, set_status
+from rheosim.loop_pieces import record_displacement
+from rheosim.compose.text import indent
 from rheosim.registry import register
 
 from .walls import ESCAPE_CHECK, Walls
@@ -71,8 +73,7 @@ if not (abs(dgap) < max_step):
 for i in range(n_mobile, n):
     ddx = wall_sign[i] * V * dt
     ddy = 0.5 * wall_sign[i] * dgap
-    delta[i, 0] += ddx - gdot * ref_y[i] * dt
-    delta[i, 1] += ddy
+""" + indent(record_displacement(), 1) + """
     d2 = delta[i, 0] * delta[i, 0] + delta[i, 1] * delta[i, 1]
     if d2 > maxd2:
         maxd2 = d2

@@ -13,6 +13,7 @@ from pydantic import Field
 
 from rheosim.components import Boundary
 from rheosim.loop_interface import Stop, set_status
+from rheosim.loop_pieces import record_displacement_x
 from rheosim.registry import register
 
 
@@ -79,7 +80,7 @@ class Walls(Boundary):
     wall_motion = """
 for i in range(n_mobile, n):
     ddx = wall_sign[i] * V * dt
-    delta[i, 0] += ddx - gdot * ref_y[i] * dt
+    """ + record_displacement_x() + """
     d2 = delta[i, 0] * delta[i, 0] + delta[i, 1] * delta[i, 1]
     if d2 > maxd2:
         maxd2 = d2

@@ -6,6 +6,7 @@ from __future__ import annotations
 from rheosim.compose.gap_check import gap_check_code
 from rheosim.compose.text import CHUNK_HEAD, DISK_STATE, indent
 from rheosim.loop_interface import Stop, box_stores, set_status
+from rheosim.loop_pieces import MOVE_IN_BOUNDS, skin_covers, skin_spent
 
 
 def adaptive_noise(draw_into) -> tuple[str, str]:
@@ -188,7 +189,7 @@ while True:  # one attempt per pass
 {indent(take, 1)}
 {indent(off_next, 1)}
 {indent(predictor, 1)}
-    covered = 2.0 * math.sqrt(maxp2) + r_list * (1.0 - sigma_min(strain + gdot * dt - strain_build)) < skin
+    covered = {skin_covers("maxp2", "strain + gdot * dt")}
     if not covered and not built:
         # the list cannot serve r*: rebuild it at r_n and attempt again, same h, same noise
 {indent(restore, 2)}
@@ -209,7 +210,7 @@ while True:  # one attempt per pass
             e2 = ex * ex + ey * ey
             if not (e2 <= err2):  # NaN sticks
                 err2 = e2
-            if not (abs(ddx - gdot * y * dt) < max_step and abs(ddy) < max_step):
+            if not ({MOVE_IN_BOUNDS}):
                 err2 = math.inf
 {indent(stepd_rec, 3)}
         err2 *= inv_tol2
@@ -251,7 +252,7 @@ while True:  # one attempt per pass
 {indent(finish_code, 2)}
 {indent(samp_off, 2)}
         first = False
-    if 2.0 * math.sqrt(maxd2) + r_list * (1.0 - sigma_min(strain - strain_build)) >= skin:
+    if {skin_spent()}:
         nl[0] = 1
     fresh = True
     # controller: h_new = h clip(safety E^-exponent, fmin, fmax), no growth right after a rejection
