@@ -64,10 +64,11 @@ def test_lees_edwards_affine_advection(make_scene, make_snapshot):
     prof = sim.samples["velocity_profile"].values
     sums, counts = prof[:, :10].sum(0), prof[:, 10:].sum(0)
     ybins = (np.arange(10) + 0.5) / 10 * L - L / 2
-    mean_y = np.zeros(10)
     assert counts.sum() == n * prof.shape[0]
-    # the binned mean of gdot*y equals gdot * (mean y in the bin): within half a bin width
-    np.testing.assert_allclose(sums / counts, gdot * ybins, atol=gdot * L / 20 + mean_y.max())
+    # without forces u_x = gdot y exactly: this checks the binning only (the profile with forces is
+    # tests/test_velocity_profile.py); the binned mean of gdot y is gdot (mean y in the bin),
+    # within half a bin width of the centre
+    np.testing.assert_allclose(sums / counts, gdot * ybins, atol=gdot * L / 20)
 
 
 def test_walls_move_and_bulk_follows_affine_drift(make_scene):
