@@ -151,7 +151,7 @@ def sweep(sweep_file: Path = typer.Argument(..., help="sweep TOML file (base sce
           out: Path = typer.Option(..., "--out", "-o", help="zarr store (created, or resumed if it holds this sweep)"),
           overwrite: bool = typer.Option(False, "--overwrite", help="replace an existing --out that holds something "
                                          "else (a store of this sweep is always resumed)"),
-          workers: Optional[int] = typer.Option(None, "--workers", "-j", help="local processes (default: all cores)"),
+          workers: Optional[int] = typer.Option(None, "--workers", "-j", min=1, help="local processes (default: all cores)"),
           scheduler: Optional[str] = typer.Option(None, help="dask scheduler address, e.g. tcp://host:8786"),
           retry_failed: bool = typer.Option(False, "--retry-failed", help="rerun points recorded as failed"),
           progress: bool = typer.Option(True, help="show a progress bar")):
@@ -241,7 +241,12 @@ def fit(store: Path = typer.Argument(..., help="sweep store"),
     except InputError as err:
         _refuse(err)
     ds = xr.open_zarr(store, consolidated=False, chunks=None).load()
-
+    missing = [d for d in ("phi", "Pe") if d not in ds.dims]
+    if missing:
+        console.print(f"[red]{escape(str(store))}: the fits need a sweep over phi and Pe; this store's axes are "
+                      f"{', '.join(map(str, ds.dims))} (missing {', '.join(missing)}). Sweep system.phi and system.Pe "
+                      "(a single value each is enough for an axis), or fit with rheosim.analysis.fits in Python[/red]")
+        raise typer.Exit(2)
     fits = fit_dataset(ds)
     sys.stdout.write(format_fits(fits) + "\n")
     if write:
@@ -265,7 +270,7 @@ def converge(scene: Path = typer.Argument(..., help="scene TOML file"),
              kn_over_p: Optional[str] = typer.Option(None, "--kn-over-p", help="comma-separated k_n/P (needs a "
                                                      "\\[stiffness] table in the scene)"),
              png: Optional[Path] = typer.Option(None, help="work-precision picture (default: <out>.png)"),
-             workers: Optional[int] = typer.Option(None, "--workers", "-j", help="local processes"),
+             workers: Optional[int] = typer.Option(None, "--workers", "-j", min=1, help="local processes"),
              progress: bool = typer.Option(True, help="show a progress bar")):
     """Error against run time: runs the scene over integrators x dt (x N, k_n/P), fits the dt -> 0
     reference and writes the analysis Dataset (<out>/analysis) and a work-precision picture."""

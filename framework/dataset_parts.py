@@ -30,7 +30,7 @@ def warnings_of(series: np.ndarray, n_eff: float, method: str) -> str:
     if ":" in method:
         out.append(method.split(":", 1)[1])
     if np.isfinite(n_eff) and n_eff < N_EFF_MIN:
-        out.append(f"too short: {n_eff:.0f} effective samples < {N_EFF_MIN:.0f}")
+        out.append(f"too short: {n_eff:.1f} effective samples < {N_EFF_MIN:.0f}")
     h = series.size // 2
     if h >= 16:
         a, b = mean_with_error(series[:h]), mean_with_error(series[h:])
@@ -87,6 +87,13 @@ class DatasetParts:
         if warning:
             self.data[name][2]["error_warning"] = warning
         return m, e
+
+    def inherit_warning(self, name: str, *sources: str) -> None:
+        """Give the derived ``name`` the error warnings of the means it is computed from."""
+        said = [f"from {s}: {self.data[s][2]['error_warning']}" for s in sources
+                if s in self.data and self.data[s][2].get("error_warning")]
+        if said and name in self.data:
+            self.data[name][2]["error_warning"] = "; ".join(said)
 
     def value(self, name: str, value: float, units: str, long_name: str, dims=("phi", "Pe")) -> None:
         """A variable without an error (a fit, a profile)."""

@@ -250,7 +250,9 @@ def error_lines(err: ValidationError, data, root: type[BaseModel]) -> list[tuple
         e = errs[0] if len(errs) == 1 else _merge(errs, value)
         where = path_text(key)
         text = _one(e, value, root, data, list(key)) if e["type"] != "union" else e["msg"]
-        if not where or text.startswith(where) or f"{where}." in text:
+        # the text names its field already (as a whole name: 'u' is not named by 'unknown field')
+        named = re.search(rf"(?<![\w.]){re.escape(where)}(?![\w])", text) if where else None
+        if not where or named:
             lines.append((key, text))
         else:
             lines.append((key, f"{where}: {text}"))

@@ -98,3 +98,31 @@ def test_recipe_with_failed_points_exits_1_naming_them(tmp_path, monkeypatch):
     res = CliRunner().invoke(app, ["recipe", "fig2", "--smoke", "-o", str(tmp_path / "r.zarr")])
     assert res.exit_code == 1, res.output
     assert "1 failed" in res.output and "brownian__phi=0.73__Pe=0.3" in res.output
+
+
+def test_refusals_without_traceback(tmp_path):
+    """`fit` on a store without phi and Pe axes, and a negative worker count: exit 2, a message, no traceback."""
+    (tmp_path / "seeds.toml").write_text("""name = "seeds"
+[base]
+system = { n = 16, phi = 0.7, kT = 1.0, Pe = 0.05, seed = 4 }
+potentials = [ { kind = "harmonic", kn = 1000.0 } ]
+run = { strain = 0.01 }
+[grid]
+"system.seed" = [4, 5]
+""")
+    assert _cli("sweep", "seeds.toml", "--out", "s.zarr", "-j", "1", cwd=tmp_path).returncode == 0
+    res = _cli("fit", "s.zarr", cwd=tmp_path)
+    text = " ".join((res.stdout + res.stderr).split())
+    assert res.returncode == 2 and "Traceback" not in text and "missing phi, Pe" in text, text
+    for verb in (["sweep", "seeds.toml", "--out", "t.zarr"], ["recipe", "fig4", "--smoke", "-o", "r.zarr"]):
+        res = _cli(*verb, "-j", "-3", cwd=tmp_path)
+        text = " ".join((res.stdout + res.stderr).split())
+        assert res.returncode == 2 and "Traceback" not in text and "--workers" in text, text
+
+
+def test_default_scene_prints_no_flag(tmp_path):
+    """`rheosim run` with no argument: every printed error bar is trusted (no 'not to be trusted')."""
+    res = _cli("run", "--no-progress", cwd=tmp_path)
+    text = " ".join((res.stdout + res.stderr).split())
+    assert res.returncode == 0, text
+    assert "not to be trusted" not in text and "tau [E/d^2]" in text

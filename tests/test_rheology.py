@@ -325,3 +325,11 @@ def test_fit_dataset_pools_seeds_and_keeps_other_dims():
         assert np.allclose(e.sel(parameter=div), e0.sel(parameter=div) / np.sqrt(2))
     with pytest.raises(ValueError, match="needs dimensions phi and Pe"):
         fit_dataset(base.isel(Pe=0))
+
+
+def test_a_fit_that_says_nothing_is_printed_as_unconstrained():
+    from rheosim.analysis.sweep_fits import unconstrained
+
+    assert unconstrained({"mu_c": (0.04, 0.003), "a": (1.2, 0.1), "nu": (0.5, 0.05)}, 12) == ""
+    why = unconstrained({"mu_c": (-0.0, 6.0), "a": (1.0, 0.5), "nu": (0.0, 7.0)}, 4)
+    assert "4 points for 3 parameters" in why and "mu_c, nu not resolved at 1 sigma" in why

@@ -207,3 +207,12 @@ def test_a_run_store_is_not_taken_for_a_sweep_store(tmp_path):
     with pytest.raises(SpecError, match=r"exists and is not a zarr store; write the sweep 'msg' to another --out"):
         check_store_sweep(tmp_path / "plain", sweep)
     assert json.loads((out / "zarr.json").read_text())["node_type"] == "group"  # the user's store is untouched
+
+
+def test_a_one_letter_unknown_field_is_named():
+    """Found by the fuzz test: a top-level field 'u' was not named, since 'unknown field' starts with u."""
+    from rheosim.specs import SpecError, parse_scene
+
+    with pytest.raises(SpecError, match=r"u: unknown field"):
+        parse_scene({"system": {"n": 10, "phi": 0.5}, "potentials": [{"kind": "harmonic", "kn": 10.0}],
+                     "run": {"steps": 1}, "u": 0})

@@ -182,6 +182,19 @@ def fit_dataset(ds: xr.Dataset, *, reference="rigid", exclude_low_pe=True, slope
     return out
 
 
+def unconstrained(values: dict[str, tuple[float, float]], n_points: int) -> str:
+    """Why a fit's parameters say nothing ('' when they do): fewer than one degree of freedom per
+    parameter, or a parameter whose error is as large as its value (not resolved at 1 sigma)."""
+    npar = len(values)
+    why = []
+    if n_points - npar < npar:
+        why.append(f"{n_points} points for {npar} parameters (fewer than one degree of freedom per parameter)")
+    loose = [n for n, (v, e) in values.items() if not (np.isfinite(e) and abs(v) > e)]
+    if loose:
+        why.append(f"{', '.join(loose)} not resolved at 1 sigma")
+    return "; ".join(why)
+
+
 def format_fits(fit_ds: xr.Dataset) -> str:
     """A short text table of the fits in a fit_dataset result, e.g. 'mu_c = 0.041 ± 0.003'."""
     gdims = [d for d in fit_ds.status.dims if d != "fit"]
@@ -194,10 +207,13 @@ def format_fits(fit_ds: xr.Dataset) -> str:
             if s.status.item() != "ok":
                 lines.append(f"{label:24s} {f:10s} failed: {s.message.item()}")
                 continue
-            pars = ", ".join(f"{n} = {pm(s.value.sel(parameter=n).item(), s.error.sel(parameter=n).item())}"
-                             for n in _NAMES[model])
+            names = _NAMES[model]
+            vals = {n: (s.value.sel(parameter=n).item(), s.error.sel(parameter=n).item()) for n in names}
+            pars = ", ".join(f"{n} = {pm(*vals[n])}" for n in names)
+            warn = unconstrained(vals, int(s.n_points.item()))
             lines.append(f"{label:24s} {f:10s} {pars}; chi2/dof = {s.reduced_chi2.item():.3g} "
-                         f"(n = {int(s.n_points.item())})" + (f" [{s.message.item()}]" if s.message.item() else ""))
+                         f"(n = {int(s.n_points.item())})" + (f" [{s.message.item()}]" if s.message.item() else "")
+                         + (f" [UNCONSTRAINED: {warn}]" if warn else ""))
         eps = [f"{p:.3g}: {pm(v, e)}" for p, v, e in zip(sub.phi.values, sub.eps_c.values, sub.eps_c_err.values)
                if np.isfinite(v)]
         if eps:

@@ -60,6 +60,10 @@ class Stress(Observer):
             out.scalar("mu", mu, mu_e, "1", LONG_NAMES["mu"])
             out.scalar("J", gdot / p, gdot * p_e / p**2, "1", LONG_NAMES["J"])
             out.scalar("eta", tau / gdot, tau_e / gdot, "1", LONG_NAMES["eta"])
+            # a flag on tau or P carries over to what is computed from them
+            out.inherit_warning("mu", "tau", "P")
+            out.inherit_warning("J", "P")
+            out.inherit_warning("eta", "tau")
         else:
             for name in ("mu", "J", "eta"):
                 out.scalar(name, math.nan, math.nan, "1", LONG_NAMES[name],
