@@ -1,10 +1,14 @@
 """Stability suite (issue 4): stiff and extreme scenes either run correctly or stop clearly.
 
 Each case of ``rheosim.validation.cases()`` is one parametrized test. It asserts the expected
-outcome: ``stable-and-correct`` (agrees with a dt/4 reference within 3 combined standard errors,
-or with a deterministic/exact reference to a stated tolerance) or ``clear-stop`` (SpecError
+outcome: ``stable-and-correct`` (agrees with a dt/4 reference within 3 paired standard errors,
+the error of the difference of the two runs, which share their start, and resolves a 5 %
+difference; or agrees with a deterministic/exact reference to a stated tolerance) or
+``clear-stop`` (SpecError
 before anything runs, or SimulationError with a good last state, the message naming the cause
-and a remedy). ``silent-wrong`` and ``unclear-stop`` always fail. Cases where the framework is
+and a remedy). ``silent-wrong`` and ``unclear-stop`` always fail. A statistical short form that
+runs without a stop but cannot resolve a 5 % difference is ``stable-unresolved``: it passes as a
+stability check only (the run neither stops nor is shown wrong) and says so in its record. Cases where the framework is
 known to fall short today are marked xfail with the reason (see docs/stability.md); they turn
 into XPASS once the framework is fixed, and the marker should then go.
 
@@ -16,7 +20,7 @@ import os
 
 import pytest
 
-from rheosim.validation import (STABLE, STOP, cases, compressed_state, dense_stability_limit,
+from rheosim.validation import (STABLE, STOP, UNRESOLVED, cases, compressed_state, dense_stability_limit,
                                harmonic_hessian_lmax, pair_overshoot_limit)
 
 FULL = os.environ.get("RHEOSIM_FULL") == "1"
@@ -36,8 +40,10 @@ def test_case(case, record_property):
     for key in ("outcome", "message", "wall_s", "steps", "ns_per_particle_step"):
         record_property(key, getattr(res, key))
     detail = f"{res.outcome}: {res.message!r} {res.checks}"
-    assert res.outcome in (STABLE, STOP), detail
-    assert res.outcome == case.expected, detail
+    record_property("resolves", res.checks.get("resolves", True))
+    assert res.outcome in (STABLE, STOP, UNRESOLVED), detail
+    expected = (STABLE, UNRESOLVED) if case.expected == STABLE and res.outcome == UNRESOLVED else (case.expected,)
+    assert res.outcome in expected, detail
     if res.outcome == STOP:
         assert res.checks["cause_named"], f"cause /{case.cause}/ not named: {res.message!r}"
         assert res.checks["remedy_named"], f"remedy /{case.remedy}/ not named: {res.message!r}"

@@ -51,7 +51,10 @@ DT_CHECKS = ((1e4, 200.0, 0.025), (1e5, 80.0, 0.025))
 # The one-component Z_s put into SHY: Kolafa-Rottner (simulation-based) in its fluid range, phi <= 0.691;
 # at 0.7, past the one-component fluid's freezing, Henderson's (the metastable fluid branch, an
 # extrapolation). The relative allowance the slow test grants the reference (docs/validation.md):
-EOS_ALLOWANCE = {0.3: 0.005, 0.5: 0.005, 0.6: 0.005, 0.7: 0.04}
+EOS_ALLOWANCE = {0.3: 0.005, 0.5: 0.005, 0.6: 0.005}
+# points the page calls open: no reference good enough to pass or fail them (no allowance makes them pass)
+EOS_OPEN = {0.7: "SHY with Henderson's Z_s is an extrapolation past freezing, and the three k_n do not follow "
+                 "the sqrt law: not established until an exact reference for the mixture (NVT Monte Carlo)"}
 
 
 def reference_zs(phi: float):

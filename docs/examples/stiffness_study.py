@@ -203,6 +203,39 @@ def summary(args) -> None:
               f"q_inf = {f['q_inf']:.4g} ± {f['q_inf_err']:.2g}  chi2/dof = {f['chi2']:.1f}/{f['dof']}{free}")
     if args.png:
         picture(rows, fits, args.png)
+    if args.markdown:
+        Path(args.markdown).write_text(markdown(rows, fits))
+        print(f"tables -> {args.markdown}")
+
+
+def _pm(v, e, digits=3):
+    return f"{v:.{digits}g} ± {e:.2g}"
+
+
+def markdown(rows, fits) -> str:
+    """The tables of docs/accuracy.md: the runs per corner, then the fits."""
+    out = ["| corner | k_n/P (asked → got) | k_n [kT/d²] | P | τ | μ | shift of P from the limit | of τ |",
+           "|---|---|---|---|---|---|---|---|"]
+    fit_of = {(f["system"], f["phi"], f["Pe"], f["observable"]): f for f in fits}
+    for r in rows:
+        key = (r["system"], r["phi"], r["Pe"])
+        shifts = []
+        for q in ("P", "tau"):
+            f = fit_of.get(key + (q,))
+            sh = next((x for x in (f or {}).get("shifts", []) if x["kn"] == r["kn"]), None)
+            shifts.append(f"{100 * sh['rel_shift']:+.1f} ± {100 * sh['rel_shift_err']:.1f} %" if sh else "—")
+        out.append(f"| {r['system']} φ = {r['phi']}, Pe = {r['Pe']:g} | {r['kn_over_P_target']:g} → "
+                   f"{r['kn_over_P']:.3g} | {r['kn']:.3g} | {_pm(r['P'], r['P_err'], 4)} | {_pm(r['tau'], r['tau_err'], 4)} | "
+                   f"{_pm(r['mu'], r['mu_err'])} | {shifts[0]} | {shifts[1]} |")
+    out += ["", "| corner | observable | law | limit k_n → ∞ | χ²/dof (p) | free exponent a | free-law limit |",
+            "|---|---|---|---|---|---|---|"]
+    for f in fits:
+        free = (f"{f['free_exponent']:.2f} ± {f['free_exponent_err']:.2f}", _pm(f["free_q_inf"], f["free_q_inf_err"], 4)) \
+            if "free_exponent" in f else ("—", "—")
+        p = f"{f['p_value']:.2g}" if f["dof"] > 0 else "—"
+        out.append(f"| {f['system']} φ = {f['phi']}, Pe = {f['Pe']:g} | {f['observable']} | {f['law']} | "
+                   f"{_pm(f['q_inf'], f['q_inf_err'], 4)} | {f['chi2']:.1f}/{f['dof']} ({p}) | {free[0]} | {free[1]} |")
+    return "\n".join(out) + "\n"
 
 
 def picture(rows, fits, png) -> None:
@@ -257,6 +290,7 @@ def main(argv=None) -> None:
     ap.add_argument("--only", action="append")
     ap.add_argument("--until")
     ap.add_argument("--json", default=str(Path(__file__).resolve().parents[1] / "stiffness_study.json"))
+    ap.add_argument("--markdown", default=None, help="write the tables of docs/accuracy.md here")
     ap.add_argument("--png", default=str(Path(__file__).resolve().parents[1] / "img" / "stiffness_study.png"))
     args = ap.parse_args(argv)
     (run if args.what == "run" else summary)(args)

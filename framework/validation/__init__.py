@@ -25,10 +25,10 @@ study of ``rheosim converge`` (:mod:`.convergence`).
 from .cases import cases, run_stability_suite
 from .fixtures import (compressed_state, harmonic_hessian_lmax, max_relative_overlap, packing_state, pair_gaps,
                        relaxed_entropic_state, scene, squeezed_state, two_disks)
-from .judging import OUTCOMES, STABLE, STOP, UNCLEAR, WRONG, Case, Result
+from .judging import OUTCOMES, STABLE, STOP, UNCLEAR, UNRESOLVED, WRONG, Case, Result
 from .limits import bisect, dense_stability_limit, pair_overshoot_limit
 
-__all__ = ["OUTCOMES", "STABLE", "STOP", "UNCLEAR", "WRONG", "Case", "Result", "bisect", "cases",
+__all__ = ["OUTCOMES", "STABLE", "STOP", "UNCLEAR", "UNRESOLVED", "WRONG", "Case", "Result", "bisect", "cases",
            "compressed_state", "dense_stability_limit", "harmonic_hessian_lmax", "max_relative_overlap",
            "packing_state", "pair_gaps", "pair_overshoot_limit", "relaxed_entropic_state", "run_stability_suite",
            "scene", "squeezed_state", "two_disks"]

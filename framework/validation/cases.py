@@ -12,6 +12,15 @@ from .limits import bisect, dense_stability_limit, pair_overshoot_limit
 
 # ----------------------------------------------------------------------------- case runners
 
+# Short forms that the paired comparison (the error of the difference of two runs from one start)
+# finds different from their dt/4 reference; independent errors had hidden it. Whether the
+# difference is a dt bias or the transient of a 0.1-strain equilibration is open: each needs a
+# long form that resolves it (measured 2026-12-23).
+PAIRED_GAPS = {
+    "phi_0.84": "paired comparison: P 787 vs 692 at dt/4 (+14 %, 3.5 paired sigma, both blockings unconverged)",
+    "Pe_1e-04": "paired comparison: tau differs from dt/4 by 4.2 paired sigma (P 35.9 vs 31.7)",
+}
+
 def _kn_over_p(case, kn, strain):
     """Brownian harmonic disks, phi = 0.8, Pe = 1 (P ~ 90 kT/d^2), k_n set to reach k_n/P."""
     return _phi(case, 0.8, kn, strain)
@@ -161,8 +170,9 @@ def cases(quick: bool = True) -> list[Case]:
     # 2. area fraction
     for phi, kn, strain, n in ((0.5, 1e4, 2.0, 64), (0.7, 1e4, 2.0, 64), (0.83, 1e5, 0.5, 64),
                                (0.84, 1e5, 0.5, 100)):
+        gap = PAIRED_GAPS.get(f"phi_{phi:g}", "")
         add(Case(f"phi_{phi:g}", "phi", f"phi {phi:g}, k_n = {kn:.0e}, Pe 1, N {n}", STABLE, _phi,
-                 {"phi": phi, "kn": kn, "strain": strain, "n": n}))
+                 {"phi": phi, "kn": kn, "strain": strain, "n": n}, known_gap=gap))
     for phi in (0.85, 0.88):
         add(Case(f"phi_{phi:g}_refused", "phi", f"phi {phi:g} (above jamming), N 64", STOP, _phi,
                  {"phi": phi, "kn": 1e4, "strain": 1.0}, cause=r"phi|jam", remedy=r"lower (system\.)?phi"))
@@ -170,7 +180,7 @@ def cases(quick: bool = True) -> list[Case]:
     for Pe, kn, length, slow in ((1e-4, 3e4, 5.0, False), (1e-2, 3e4, 5.0, False), (1.0, 1e5, 0.5, False),
                                  (1e2, 1e7, 1.0, False), (1e4, 1e9, 1.0, False)):
         add(Case(f"Pe_{Pe:.0e}", "Pe", f"Pe {Pe:.0e}, k_n = {kn:.0e}, phi 0.8, N 64", STABLE, _pe,
-                 {"Pe": Pe, "kn": kn, "length": length}, slow=slow))
+                 {"Pe": Pe, "kn": kn, "length": length}, slow=slow, known_gap=PAIRED_GAPS.get(f"Pe_{Pe:.0e}", "")))
     add(Case("Pe_1e+04_soft_default_dt", "Pe", "Pe 1e4, k_n = 1e4, dt default", STOP, _pe,
              {"Pe": 1e4, "kn": 1e4, "length": 1.0}, cause=r"strain per step", remedy=r"lower integrator\.dt"))
     add(Case("Pe_1e+03_soft_dt_1e-6", "Pe", "Pe 1e3, k_n = 1e4, dt = 1e-6 (k_n/P ~ 0.1)", STOP, _pe,

@@ -22,7 +22,8 @@ STABLE = "stable-and-correct"
 STOP = "clear-stop"
 WRONG = "silent-wrong"
 UNCLEAR = "unclear-stop"
-OUTCOMES = (STABLE, STOP, WRONG, UNCLEAR)
+UNRESOLVED = "stable-unresolved"  # ran without a stop; the comparison cannot resolve RESOLUTION
+OUTCOMES = (STABLE, STOP, WRONG, UNCLEAR, UNRESOLVED)
 
 ZETA_08 = 3 * math.pi / (1 - 0.8)  # drag at phi = 0.8 [force time/length]
 
@@ -179,6 +180,9 @@ def _with_integrator(spec: dict, integrator: dict, every_factor: float) -> dict:
     return spec
 
 
+RESOLUTION = 0.05  # a stat_case verdict must resolve a 5 % difference at its sigmas (paired)
+
+
 def stat_case(case: Case, spec: dict, t_eq: float, t_run: float, state=None, with_z=False,
               ref_factor: float = 4.0, sigmas: float = 3.0, reference: dict | None = None,
               ref_scene: tuple[str, dict] | None = None) -> Result:
@@ -214,7 +218,13 @@ def stat_case(case: Case, spec: dict, t_eq: float, t_run: float, state=None, wit
     worst = 0.0
     for key in a:
         ea, eb = mean_with_error(a[key]), mean_with_error(b[key])
-        sig = math.hypot(ea.stderr, eb.stderr)
+        # paired: the two runs share their start (and, athermal, all their dynamics at first), so
+        # the error of the difference comes from the difference series (same sampling times)
+        m = min(a[key].size, b[key].size)
+        ed = mean_with_error(a[key][:m] - b[key][:m])
+        sig = ed.stderr
+        res.checks[key + "_independent_sigma"] = _g(math.hypot(ea.stderr, eb.stderr))
+        res.checks[key + "_paired_sigma"] = _g(sig)
         dev = abs(ea.mean - eb.mean) / sig if sig > 0 else (0.0 if ea.mean == eb.mean else math.inf)
         res.checks[key] = _g(ea.mean)
         res.checks[key + "_err"] = _g(ea.stderr)
@@ -230,6 +240,16 @@ def stat_case(case: Case, spec: dict, t_eq: float, t_run: float, state=None, wit
         res.checks["kn_over_P"] = _g(kn / res.checks["P"])
     res.checks["worst_dev_sigma"] = round(worst, 2)
     res.outcome = STABLE if worst <= sigmas else WRONG
+    # a comparison that cannot resolve a RESOLUTION difference (3 paired sigma), or whose paired
+    # error did not converge, says so instead of passing
+    blind = [k for k in a if not res.checks[k + "_ref"] or
+             sigmas * res.checks[k + "_paired_sigma"] > RESOLUTION * abs(res.checks[k + "_ref"])]
+    res.checks["resolves"] = not blind
+    if res.outcome == STABLE and blind:
+        res.outcome = UNRESOLVED
+        res.message = (f"no stop, but cannot resolve a {RESOLUTION:.0%} difference in {', '.join(blind)} at "
+                       f"{sigmas:g} paired sigma: stable, correctness not shown (lengthen the run)")
+        return res
     which = f"dt/{ref_factor:g}" if reference is None else res.checks["reference"]
     res.message = "" if res.outcome == STABLE else \
         f"no stop, but {max((k for k in a), key=lambda k: res.checks[k + '_dev_sigma'])} differs from " \
