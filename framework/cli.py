@@ -60,8 +60,11 @@ def run(scene: Optional[Path] = typer.Argument(None, help="scene TOML file (defa
     except (SpecError, ValueError) as err:
         console.print(f"[red]{escape(str(err))}[/red]")
         raise typer.Exit(2)
+    from .interrupts import Interrupted, stop_on_signals
+
     try:
-        sim.run_scene()
+        with stop_on_signals(sim):
+            sim.run_scene()
     except SimulationError as err:
         snap = unique_sibling(out.with_suffix(".last_good.npz"))
         from .specs import scene_json
@@ -69,6 +72,8 @@ def run(scene: Optional[Path] = typer.Argument(None, help="scene TOML file (defa
         err.state.save(snap, scene_json(spec))
         console.print(f"[red]{escape(str(err))}[/red]\nlast good state written to {snap}")
         raise typer.Exit(3)
+    except Interrupted as stop:
+        _save_interrupted(sim, spec, out, stop)
     ds = results_dataset(sim)
     where, problem = save_dataset(ds, out)
     table = Table(title=f"rheosim: {ds.attrs['system']} at phi = {sim.phi:.3f}, Pe = {float(ds.Pe[0]):.3g}")
@@ -90,6 +95,30 @@ def run(scene: Optional[Path] = typer.Argument(None, help="scene TOML file (defa
     if problem:
         console.print(f"[red]{escape(problem)}[/red]")
         raise typer.Exit(EXIT_SAVED_ELSEWHERE)
+
+
+def _save_interrupted(sim, spec, out: Path, stop) -> None:
+    """A run stopped by a signal: its state as a checkpoint, and what it had recorded as a partial
+    Dataset (attrs partial = 1, with the strain and steps reached); exits 128 + the signal."""
+    from .io import results_dataset, save_dataset
+    from .outputs import unique_sibling
+    from .specs import scene_json
+
+    snap = unique_sibling(out.with_suffix(".checkpoint.npz"))
+    sim.state.save(snap, scene_json(spec))
+    said = [f"{escape(str(stop))}", f"state written to {snap}"]
+    if sim.recorded_steps > 0:
+        ds = results_dataset(sim)
+        ds.attrs.update(partial=1, partial_reason=str(stop), strain_reached=float(sim.state.strain),
+                        production_steps_reached=int(sim.recorded_steps))
+        where, problem = save_dataset(ds, out)
+        said.append(f"partial Dataset (production steps {sim.recorded_steps}, attrs partial = 1) written to {where}")
+        if problem:
+            said.append(escape(problem))
+    else:
+        said.append("no production recorded yet (stopped during the equilibration): no Dataset written")
+    console.print("[yellow]" + "\n".join(said) + "[/yellow]")
+    raise typer.Exit(128 + int(stop.signum))
 
 
 @app.command()

@@ -28,7 +28,8 @@ def results_dataset(sim) -> xr.Dataset:
     gdot = sim.gamma_dot
     kT = system.kT
     pe = system.peclet if kT > 0 else math.inf
-    coords = {"phi": ("phi", [sim.phi]), "Pe": ("Pe", [pe])}
+    coords = {"phi": ("phi", [sim.phi], {"long_name": "packing fraction", "units": "1"}),
+              "Pe": ("Pe", [pe], {"long_name": "Peclet number eta_f gammadot d^3/kT", "units": "1"})}
     # each observer writes its own variables (Observer.dataset: summaries, series, coordinates)
     parts = DatasetParts()
     for obs in spec.observers:

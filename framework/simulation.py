@@ -57,6 +57,7 @@ class Simulation:
         # Python): [stiffness] sets k_n now (calibration runs, recorded in self.calibration);
         # [precision] extends the production in run_scene
         self.calibration: dict = {}
+        self.stop_request = 0  # a signal number: stop at the end of the current chunk (rheosim.interrupts)
         if self.spec.stiffness is not None:
             from .calibration import calibrated_scene
 
@@ -171,6 +172,22 @@ class Simulation:
 
     # ------------------------------------------------------------------ set-up helpers
     @property
+    def gamma_dot(self) -> float:
+        """The shear rate [1/time]. It may be changed between runs (``sim.gamma_dot = 0.5``): the next
+        chunk shears at the new rate (walls move at the new V = gamma_dot Ly / 2); the time step is
+        kept, and the Dataset's J and eta use the rate at the time it is made."""
+        return self._gamma_dot
+
+    @gamma_dot.setter
+    def gamma_dot(self, value: float) -> None:
+        value = float(value)
+        if not math.isfinite(value) or value < 0:
+            raise ValueError(f"gamma_dot must be a finite number >= 0, got {value!r}")
+        self._gamma_dot = value
+        if getattr(self, "_box", None) is not None:
+            self._box[Box.V] = value * self._box[Box.Ly] / 2
+
+    @property
     def moving_walls(self) -> bool:
         """True when the walls move in y (an imposed normal stress: pressure_walls)."""
         return bool(self.spec.boundary.moves_walls_y)
@@ -213,6 +230,10 @@ class Simulation:
                 self._check_reach()
                 done = self._run_chunk(min(chunk, remaining), record)
                 remaining -= done
+                if self.stop_request and remaining > 0:  # a signal (rheosim.interrupts): stop here
+                    from .interrupts import Interrupted
+
+                    raise Interrupted(self.stop_request, self.state.step)
                 if bar:
                     bar.update(done)
         finally:

@@ -4,6 +4,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from rheosim.simulation import Simulation
 from rheosim.state import State
@@ -139,3 +140,23 @@ def test_composition_contains_only_the_scene_components(make_scene):
     assert "noise_batch_kernel(" in src and "buf0" in src and "buf1" not in src
     assert "bnd_stress_weight" not in src  # Lees-Edwards averages over the whole cell
     assert brownian.composition.key != athermal.composition.key
+
+
+def test_changing_the_shear_rate_mid_run_moves_the_walls_at_the_new_speed(make_scene):
+    """sim.gamma_dot = ... between runs: the next run shears at the new rate, walls included."""
+    spec = make_scene(TINY, n=60, kT=1.0, shear_rate=0.2, noise=False, boundary={"kind": "walls"},
+                      integrator={"kind": "euler_maruyama", "dt": 0.002})
+    sim = Simulation(spec)
+    wall = sim.state.wall != 0
+    x0 = sim.positions[wall, 0].copy()
+    sim.run(steps=50)
+    sim.gamma_dot = 0.6
+    x1 = sim.positions[wall, 0].copy()
+    sim.run(steps=50)
+    Ly = sim.state.Ly
+    for before, after, rate in ((x0, x1, 0.2), (x1, sim.positions[wall, 0], 0.6)):
+        moved = after - before
+        moved -= sim.state.Lx * np.round(moved / sim.state.Lx)
+        np.testing.assert_allclose(np.abs(moved), rate * Ly / 2 * 50 * 0.002, rtol=1e-9)
+    with pytest.raises(ValueError, match="gamma_dot must be"):
+        sim.gamma_dot = -1.0

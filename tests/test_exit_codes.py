@@ -7,6 +7,8 @@ import subprocess
 import sys
 from types import SimpleNamespace
 
+import pytest
+
 import numpy as np
 from typer.testing import CliRunner
 
@@ -126,3 +128,32 @@ def test_default_scene_prints_no_flag(tmp_path):
     text = " ".join((res.stdout + res.stderr).split())
     assert res.returncode == 0, text
     assert "not to be trusted" not in text and "tau [E/d^2]" in text
+
+
+@pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
+def test_a_signal_stops_the_run_at_a_chunk_end_keeping_its_results(tmp_path, sig):
+    """Ctrl-C or `timeout` during `rheosim run`: exit 128 + signal, a partial Dataset marked
+    partial with the strain reached, and the state as a checkpoint."""
+    import signal
+    import time
+
+    import xarray as xr
+
+    scene = SCENE.replace("kn = 3000.0", "kn = 1.0e5").replace("strain = 0.2", "strain = 400.0") \
+        .replace("max_overlap = 0.03", "max_overlap = 0.3").replace("chunk = 50", "chunk = 2000")
+    (tmp_path / "scene.toml").write_text(scene)
+    proc = subprocess.Popen([sys.executable, "-m", "rheosim", "run", "scene.toml", "-o", "out.zarr", "--no-progress"],
+                            cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    time.sleep(12)  # import, compile, then into the production
+    proc.send_signal(getattr(signal, sig))
+    text, _ = proc.communicate(timeout=120)
+    text = " ".join(text.split())
+    assert proc.returncode == 128 + getattr(signal, sig), text
+    assert "Traceback" not in text and f"stopped by {sig}" in text and "checkpoint.npz" in text
+    snap = tmp_path / "out.checkpoint.npz"
+    state = rheosim.State.load(snap)
+    assert state.step > 0 and np.all(np.isfinite(state.positions))
+    assert "partial Dataset" in text  # the scene has no equilibration: the production runs from the start
+    ds = xr.open_zarr(tmp_path / "out.zarr", consolidated=False)
+    assert ds.attrs["partial"] == 1 and 0 < ds.attrs["strain_reached"] < 401
+    assert np.isfinite(float(ds.P.values.ravel()[0]))

@@ -22,6 +22,9 @@ from pathlib import Path
 
 import rheosim
 from rheosim import validation as stab
+import importlib
+
+stab_cases = importlib.import_module("rheosim.validation.cases")  # the scans' case runners (the module)
 from rheosim.simulation import Simulation
 
 DOCS = Path(__file__).resolve().parents[1]
@@ -35,9 +38,9 @@ def dt_scan(cs, noise, strain=SCAN_STRAIN):
     dt = 0.0125 zeta/k_n reference: outcome and the ratios P/P_ref, z/z_ref."""
     rows = []
     for c in cs:
-        case = stab.Case(f"scan_{c}", "dt", "", stab.STABLE, stab._dt_explicit,
+        case = stab.Case(f"scan_{c}", "dt", "", stab.STABLE, stab_cases._dt_explicit,
                          {"c": c, "noise": noise, "strain": strain}, cause="too large",
-                         remedy=r"largest stable dt|" + stab._EXPLICIT_DT)
+                         remedy=r"largest stable dt|" + stab_cases._EXPLICIT_DT)
         r = case()
         ck = r.checks
         rows.append({"c": c, "outcome": r.outcome, "message": r.message,
@@ -51,9 +54,9 @@ def dt_scan(cs, noise, strain=SCAN_STRAIN):
 def sheared_bisection(noise, lo, hi, tol=0.02):
     """Largest c with a stable-and-correct verdict, by bisection between lo (passes) and hi (fails)."""
     def ok(c):
-        case = stab.Case("b", "dt", "", stab.STABLE, stab._dt_explicit,
+        case = stab.Case("b", "dt", "", stab.STABLE, stab_cases._dt_explicit,
                          {"c": round(c, 4), "noise": noise, "strain": SCAN_STRAIN}, cause="x", remedy="x")
-        return case().outcome == stab.STABLE
+        return case().outcome in (stab.STABLE, stab.UNRESOLVED)  # stable: no stop, not shown wrong
     return stab.bisect(ok, lo, hi, tol=tol)
 
 
@@ -78,11 +81,11 @@ def min_gap_run(eps_c, c_dt, strain=0.2, every=100):
 def log_threshold(eps_c, lo, hi, strain=0.2, steps=6):
     """Largest c_dt (dt = c_dt zeta eps_c^2/kT) with a stable-and-correct verdict: bisection in log c."""
     def ok(c):
-        case = stab.Case("b", "eps_c", "", stab.STABLE, stab._epsc,
+        case = stab.Case("b", "eps_c", "", stab.STABLE, stab_cases._epsc,
                          {"kind": "entropic_log", "eps_c": eps_c, "c_dt": c, "strain": strain},
                          cause="x", remedy="x")
         r = case()
-        return r.outcome == stab.STABLE, r
+        return r.outcome in (stab.STABLE, stab.UNRESOLVED), r
     good, r_lo = ok(lo)
     if not good:
         return {"eps_c": eps_c, "error": f"c = {lo} already fails: {r_lo.message}"}
@@ -246,8 +249,9 @@ def main(argv=None):
     scan_b = dt_scan(cs, noise=True)
     first_bad = {}
     for name, rows in (("athermal", scan_a), ("brownian", scan_b)):
-        good = [r["c"] for r in rows if r["outcome"] == stab.STABLE]
-        bad = [r["c"] for r in rows if r["outcome"] != stab.STABLE and r["c"] > (good[0] if good else 0)]
+        ok = (stab.STABLE, stab.UNRESOLVED)
+        good = [r["c"] for r in rows if r["outcome"] in ok]
+        bad = [r["c"] for r in rows if r["outcome"] not in ok and r["c"] > (good[0] if good else 0)]
         last_good = max((c for c in good if not bad or c < min(bad)), default=None)
         first_bad[name] = (last_good, min(bad) if bad else None)
     bis = {name: sheared_bisection(name == "brownian", lo, hi) if lo is not None and hi is not None else None
@@ -288,12 +292,16 @@ def render(results, pair, wall, dense, scan_a, scan_b, first_bad, bis, logs, ada
         "long cases). The same cases run as `tests/test_stability.py` (short form; `RHEOSIM_FULL=1` for the long "
         "ones) and from Python as `rheosim.validation.run_stability_suite(quick=True)`.")
     add("")
-    add("Each case is small (N = 2 … 100, at most a few 10⁵ steps) and ends in one of four outcomes:")
+    add("Each case is small (N = 2 … 100, at most a few 10⁵ steps) and ends in one of five outcomes:")
     add("")
     add("* **stable-and-correct** — it ran, and agrees with a reference: the same scene at dt/4, or "
         "Euler–Maruyama at a small dt for the explicit-dt and adaptive cases (the mean P, τ and, for harmonic "
-        "contacts, the coordination number z within 3 combined standard errors; block averaging, see the user "
-        "guide), the same deterministic trajectory at dt/4 to 10⁻³ d, or the exact solution to 5 %;")
+        "contacts, the coordination number z within 3 *paired* standard errors: the error of the difference "
+        "of the two runs, which share their start; block averaging, see the user guide) while resolving a 5 % "
+        "difference, the same deterministic trajectory at dt/4 to 10⁻³ d, or the exact solution to 5 %;")
+    add("* **stable-unresolved** — it ran to the end without complaint and is not shown wrong, but its "
+        "comparison cannot resolve a 5 % difference at 3 paired standard errors: stable, correctness not "
+        "shown (the short form is too short for that);")
     add("* **clear-stop** — a `SpecError` before anything ran (the packing's refusal included), or a "
         "`SimulationError` keeping a good last state, whose message names the cause and a remedy (each case "
         "lists the words it looks for in `rheosim.validation.cases()`);")
@@ -302,16 +310,19 @@ def render(results, pair, wall, dense, scan_a, scan_b, first_bad, bis, logs, ada
     add("")
     add(f"Of {len(results)} cases, {as_expected} ended as expected; outcomes: "
         + ", ".join(f"{n} {o}" for o, n in counts.items()) + ". Short runs give wide error bars (many "
-        "estimates are flagged `unconverged` by the blocking analysis, so they are lower bounds): "
-        "`stable-and-correct` here means *no disagreement found at this resolution*, while the "
-        "`silent-wrong` verdicts below are many standard errors off.")
+        "estimates are flagged `unconverged` by the blocking analysis, so they are lower bounds); a "
+        "statistical verdict is `stable-and-correct` only where it resolves a 5 % difference, else "
+        "`stable-unresolved`. Before 2026-12-23 the verdicts used independent errors, which hide biases "
+        "many times smaller than themselves in runs from one start, and no resolution was required: "
+        "then 200.9 ± 40 against 179.9 ± 21 passed.")
     add("")
     add("By group (outcome of each case, in table order; `*` marks a case that did not end as expected):")
     add("")
     groups = {}
     for r in results:
         groups.setdefault(r.group, []).append(r)
-    short = {stab.STABLE: "ok", stab.STOP: "stop", stab.WRONG: "WRONG", stab.UNCLEAR: "unclear"}
+    short = {stab.STABLE: "ok", stab.STOP: "stop", stab.WRONG: "WRONG", stab.UNCLEAR: "unclear",
+             stab.UNRESOLVED: "unresolved"}
     for g, rs in groups.items():
         add(f"* **{g}**: " + ", ".join(f"`{r.name}` {short[r.outcome]}{'' if r.outcome == r.expected else '*'}"
                                        for r in rs))
