@@ -10,6 +10,7 @@ date, machine and versions are written at the top of the page.
 from __future__ import annotations
 
 import argparse
+import importlib
 import datetime
 import json
 import math
@@ -22,10 +23,10 @@ from pathlib import Path
 
 import rheosim
 from rheosim import validation as stab
-import importlib
-
-stab_cases = importlib.import_module("rheosim.validation.cases")  # the scans' case runners (the module)
 from rheosim.simulation import Simulation
+
+# the scans' case runners: the module (rheosim.validation.cases is also the name of a function)
+stab_cases = importlib.import_module("rheosim.validation.cases")
 
 DOCS = Path(__file__).resolve().parents[1]
 SCAN_STRAIN = 40.0  # the dt scans run longer than the suite's cases: they resolve smaller biases
