@@ -126,9 +126,21 @@ def validate(scene: Path = typer.Argument(..., help="scene TOML file")):
     """Validate a scene file; print the full spec with defaults, or the offending fields."""
     from .specs import scene_json
 
+    from .simulation import Simulation
+    from .specs import SpecError
+
     spec = _load(scene)
+    # every check run makes before it starts: the time step's bounds, the packing, the components'
+    # needs and the fragment names of the generated loop (the [stiffness] calibration is not run:
+    # the bounds are checked at the potentials' starting k_n)
+    try:
+        Simulation(spec.model_copy(update={"stiffness": None}))
+    except (SpecError, ValueError) as err:
+        _refuse(err)
     console.print_json(scene_json(spec))
-    console.print("[green]valid[/green]")
+    console.print("[green]valid[/green]: the spec, the time step's bounds" + (" (at the starting k_n: [stiffness] "
+                  "calibrates it when the run starts)" if spec.stiffness is not None else "") + ", the packing "
+                  "and the generated loop's fragment names were checked; the loop's compilation was not")
 
 
 @app.command()

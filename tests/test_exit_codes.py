@@ -157,3 +157,17 @@ def test_a_signal_stops_the_run_at_a_chunk_end_keeping_its_results(tmp_path, sig
     ds = xr.open_zarr(tmp_path / "out.zarr", consolidated=False)
     assert ds.attrs["partial"] == 1 and 0 < ds.attrs["strain_reached"] < 401
     assert np.isfinite(float(ds.P.values.ravel()[0]))
+
+
+def test_validate_refuses_what_run_refuses(tmp_path):
+    """A time step far past the stability bound: `validate` refuses it (exit 2) as `run` does."""
+    bad = SCENE.replace("[run]", "[integrator]\nkind = \"euler_maruyama\"\ndt = 0.5\n[run]").replace(
+        "Pe = 1.0", "Pe = 0.001")
+    (tmp_path / "bad.toml").write_text(bad)
+    for verb in ("validate", "run"):
+        res = _cli(verb, "bad.toml", *(["-o", "x.zarr"] if verb == "run" else []), cwd=tmp_path)
+        text = " ".join((res.stdout + res.stderr).split())
+        assert res.returncode == 2 and "max_dt_stiffness" in text and "Traceback" not in text, (verb, text)
+    (tmp_path / "good.toml").write_text(SCENE)
+    res = _cli("validate", "good.toml", cwd=tmp_path)
+    assert res.returncode == 0 and "compilation was not" in " ".join(res.stdout.split())
