@@ -168,8 +168,13 @@ def corner_fits(rows: list[dict]) -> list[dict]:
                    "chi2": fit.chi2, "dof": fit.dof, "p_value": fit.p_value}
             if len(use) >= 4:
                 free = fit_rigid_limit(*args, "power")
-                rec.update(free_exponent=free.exponent, free_exponent_err=free.exponent_err,
-                           free_q_inf=free.q_inf, free_q_inf_err=free.q_inf_err, free_chi2=free.chi2)
+                # the free exponent says something only where it and its coefficient are resolved
+                if free.exponent > 0 and free.exponent_err < 0.5 * free.exponent and abs(free.c) > 2 * free.c_err:
+                    rec.update(free_exponent=free.exponent, free_exponent_err=free.exponent_err,
+                               free_q_inf=free.q_inf, free_q_inf_err=free.q_inf_err, free_chi2=free.chi2)
+                else:
+                    rec["free_exponent_note"] = (f"not resolved (a = {free.exponent:.2g} ± {free.exponent_err:.2g}): "
+                                                 "the data do not constrain a law")
             rec["shifts"] = []
             for r in [r for r in rows if (r["system"], r["phi"], r["Pe"]) == (system, phi, pe)]:
                 rel, rel_e = fit.relative_shift(r["kn"])
@@ -231,7 +236,7 @@ def markdown(rows, fits) -> str:
             "|---|---|---|---|---|---|---|"]
     for f in fits:
         free = (f"{f['free_exponent']:.2f} ± {f['free_exponent_err']:.2f}", _pm(f["free_q_inf"], f["free_q_inf_err"], 4)) \
-            if "free_exponent" in f else ("—", "—")
+            if "free_exponent" in f else ("not resolved" if "free_exponent_note" in f else "—", "—")
         p = f"{f['p_value']:.2g}" if f["dof"] > 0 else "—"
         out.append(f"| {f['system']} φ = {f['phi']}, Pe = {f['Pe']:g} | {f['observable']} | {f['law']} | "
                    f"{_pm(f['q_inf'], f['q_inf_err'], 4)} | {f['chi2']:.1f}/{f['dof']} ({p}) | {free[0]} | {free[1]} |")
