@@ -30,6 +30,7 @@ FEATURES = {f.name: f for f in (
     Feature("gap_check", "the gap check"),
     Feature("particle_observer", "observers with a particle fragment"),
     Feature("device_observer", "observers other than pair-and-finish ones (stress, contacts)"),
+    Feature("pair_state", "observers whose pair fragment keeps per-disk state ({p}[i])"),
     Feature("explicit_sort", "an explicit run.sort"),
     Feature("parallel", "the parallel loop"),
 )}
@@ -54,10 +55,14 @@ REFUSES: dict[str, dict[str, str]] = {
         "moving_walls": "{who}: the parallel loop does not move walls in y",
         "gap_check": "the gap check (run.max_gap_closure) is not in the parallel loop: set it 'off'",
         "particle_observer": "{who}: the parallel loop runs observers without a particle fragment",
+        "pair_state": ("{who} keeps per-disk state in its pair fragment, indexed by the working order, which "
+                       "the parallel loop's spatial sort permutes"),
     },
     "sort": {
         "adaptive": ("{who} keeps per-disk noise between attempts that the sort does not permute; use "
                      "run.sort = 'none' (or 'auto', which leaves such scenes unsorted)"),
+        "pair_state": ("{who} keeps per-disk state in its pair fragment, indexed by the working order, which "
+                       "the sort permutes; use run.sort = 'none' (or 'auto', which leaves such scenes unsorted)"),
     },
     "cuda": {
         "explicit_sort": ("{who}: the CUDA backend orders the disks itself (one block: in id order; the large "
@@ -116,6 +121,8 @@ def features(integrator=None, boundary=None, observers=(), *, gap_check: bool = 
             out.setdefault("particle_observer", _label(obs))
         if obs.particle_code.strip() or obs.kernels or not obs.keeps_rows or obs.needs:
             out.setdefault("device_observer", _label(obs))
+        if "{p}" in obs.pair_code:
+            out.setdefault("pair_state", _label(obs))
     if gap_check:
         out["gap_check"] = "run.max_gap_closure"
     if sort not in ("auto", "none"):

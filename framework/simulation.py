@@ -17,6 +17,7 @@ from .registry import STRESS_OBSERVER, components
 from .rng import seed_key
 from .scene_rules import check_boundary_needs, choose_dt, gap_closure
 from .specs import SpecError, parse_scene, scene_json
+from .capabilities import features
 from .spatial_sort import sort_mode
 from .parallel_mode import parallel_mode
 from .start_state import initial_state
@@ -100,7 +101,9 @@ class Simulation:
         # ``ids[k]`` the permanent id of the disk stored at k); self.state stays in id order
         n = st.diameters.shape[0]
         self.parallel, self.threads = parallel_mode(spec, n, self.max_gap_closure is not None)
-        self.sort = sort_mode(spec.run, n, self.adaptive, self.parallel) if spec.run.backend == "cpu" else "none"
+        pair_state = features(observers=spec.observers).get("pair_state")
+        self.sort = (sort_mode(spec.run, n, self.adaptive, self.parallel, pair_state) if spec.run.backend == "cpu"
+                     else "none")
         # run.near_list: the near list compiled into the loop, where it pays (see compose/near.py)
         self.near_list = near_mode(spec, n, self.max_gap_closure is not None, self.parallel)
         t0 = time.perf_counter()

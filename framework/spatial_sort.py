@@ -28,17 +28,19 @@ MODES = ("cell", "hilbert")
 SORT_AUTO_MIN_N = 20_000
 
 
-def sort_mode(run, n: int, adaptive: bool, parallel: bool = False) -> str:
+def sort_mode(run, n: int, adaptive: bool, parallel: bool = False, pair_state: str | None = None) -> str:
     """run.sort resolved for a scene of ``n`` disks: "none", "cell" or "hilbert" ("auto": "cell"
     from SORT_AUTO_MIN_N disks on, and always in the parallel loop, whose force strips are then
     runs of consecutive disks, see rheosim.strips)."""
     if run.sort == "auto":
-        return "cell" if (n >= SORT_AUTO_MIN_N or parallel) and not adaptive else "none"
-    if run.sort != "none" and adaptive:
+        return "cell" if (n >= SORT_AUTO_MIN_N or parallel) and not adaptive and not pair_state else "none"
+    if run.sort != "none" and (adaptive or pair_state):
         from .specs import SpecError
 
-        why = refusal("sort", {"adaptive": "an adaptive integrator"})
-        raise SpecError(f"run.sort = {run.sort!r} needs a fixed-step integrator: {why}")
+        found = {"adaptive": "an adaptive integrator"} if adaptive else {"pair_state": pair_state}
+        why = refusal("sort", found)
+        need = "a fixed-step integrator" if adaptive else "the disks in a fixed order"
+        raise SpecError(f"run.sort = {run.sort!r} needs {need}: {why}")
     return run.sort
 
 

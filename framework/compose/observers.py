@@ -51,6 +51,9 @@ def observer_code(plan) -> ObserverCode:
             out.particle_blocks.append((k, _block(obs, "particle_code", fields, provided)))
         out.finish_blocks.append((k, _block(obs, "finish_code", fields, provided)))
     out.samp_args = [f"samp{k}" for k in range(len(plan.observers))]
+    # an observer whose pair fragment reads or writes its parameter array (per-disk state built
+    # from pairs: {p}[i] += ...) gets that array in the pair pass too
+    out.samp_args += [f"Q{k}" for k, o in enumerate(plan.observers) if "{p}" in o.pair_code]
     boundary = plan.boundary
     if boundary.stress_weight is not None and out.pair_blocks:
         weight = f"w = {plan.use(boundary.stress_weight, 'bnd_stress_weight')}(yi, yi - dy, band_half)"
