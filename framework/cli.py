@@ -185,6 +185,11 @@ def plugins():
                           highlight=False)
     if eps:
         console.print(f"entry points loaded: {', '.join(eps)}")
+    from .registry import failed_plugins
+
+    for name, why in failed_plugins().items():
+        console.print(f"[red]entry point {escape(name)} failed to load[/red] ({escape(why)}): its components are "
+                      "not registered; scenes that name them are refused", soft_wrap=True, highlight=False)
 
 
 @app.command()

@@ -38,6 +38,7 @@ _BUILTIN_MODULES = (
 _registry: dict[str, dict[str, type]] = {kind: {} for kind in KINDS}
 _origin: dict[tuple[str, str], str] = {}
 _listeners: list = []
+_failed: dict[str, str] = {}  # entry point name -> "module: the error" of a plugin that failed to load
 
 
 def on_register(callback) -> None:
@@ -73,13 +74,25 @@ def load_plugins() -> tuple[str, ...]:
         importlib.import_module(module)
     loaded = []
     for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP):
-        obj = ep.load()
-        if isinstance(obj, type):
-            register(obj)
-        elif callable(obj):
-            obj()
+        if ep.name in _failed:
+            continue
+        try:  # a plugin that fails fails alone: recorded, and named where a scene needs it
+            obj = ep.load()
+            if isinstance(obj, type):
+                register(obj)
+            elif callable(obj):
+                obj()
+        except Exception as err:  # noqa: BLE001 - any error of a third-party import
+            _failed[ep.name] = f"{ep.value}: {type(err).__name__}: {err}"
+            continue
         loaded.append(ep.name)
     return tuple(loaded)
+
+
+def failed_plugins() -> dict[str, str]:
+    """Entry points of ``rheosim.plugins`` that failed to load: name -> "module: the error"."""
+    load_plugins()
+    return dict(_failed)
 
 
 def components(kind: str) -> dict[str, type]:

@@ -183,7 +183,12 @@ def _one(err: dict, value, root, data, path) -> str:
             hint = f" ({near[0]!r}: a misspelling of 'kind'?)" if near else ""
             return f"missing; give one of {', '.join(tags)}{hint}"
         tag = value
-        return f"unknown kind {show(tag) if not isinstance(tag, str) else repr(tag)}" + closest(tag, tags)
+        from .registry import failed_plugins
+
+        broken = failed_plugins()
+        hint = ("; plugins that failed to load (they may provide it): "
+                + "; ".join(f"{n} ({w})" for n, w in broken.items())) if broken else ""
+        return f"unknown kind {show(tag) if not isinstance(tag, str) else repr(tag)}" + closest(tag, tags) + hint
     if kind == "literal_error":
         options = re.findall(r"'([^']*)'", ctx.get("expected", ""))
         hint = closest(value, options) if isinstance(value, str) and options else ""

@@ -171,3 +171,30 @@ def test_validate_refuses_what_run_refuses(tmp_path):
     (tmp_path / "good.toml").write_text(SCENE)
     res = _cli("validate", "good.toml", cwd=tmp_path)
     assert res.returncode == 0 and "compilation was not" in " ".join(res.stdout.split())
+
+
+def test_a_plugin_that_fails_to_import_fails_alone(tmp_path):
+    """An entry point whose module raises on import: `plugins` lists it with its error, the other
+    commands work, and a scene naming a kind it might provide is refused naming the plugin."""
+    site = tmp_path / "site"
+    dist = site / "broken_rheosim_plugin-0.1.dist-info"
+    dist.mkdir(parents=True)
+    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: broken-rheosim-plugin\nVersion: 0.1\n")
+    (dist / "entry_points.txt").write_text("[rheosim.plugins]\nbroken = broken_rheosim_mod\n")
+    (site / "broken_rheosim_mod.py").write_text("import numpyy  # a typo\n")
+    env = dict(__import__("os").environ, PYTHONPATH=str(site))
+    (tmp_path / "good.toml").write_text(SCENE)
+    (tmp_path / "needs.toml").write_text(SCENE.replace('kind = "harmonic"', 'kind = "toy_hertz"'))
+
+    def cli(*args):
+        res = subprocess.run([sys.executable, "-m", "rheosim", *args], cwd=tmp_path, capture_output=True,
+                             text=True, timeout=300, env=env)
+        return res.returncode, " ".join((res.stdout + res.stderr).split())
+
+    code, text = cli("plugins")
+    assert code == 0 and "entry point broken failed to load" in text and "No module named 'numpyy'" in text, text
+    assert "harmonic" in text  # the built-ins are still listed
+    code, text = cli("validate", "good.toml")
+    assert code == 0 and "Traceback" not in text, text
+    code, text = cli("validate", "needs.toml")
+    assert code == 2 and "unknown kind 'toy_hertz'" in text and "broken (broken_rheosim_mod" in text, text
