@@ -12,9 +12,11 @@ import numpy as np
 from .neighbours import build_pairs
 
 
-def reach_violation(state, boundary, potentials, params, reaches, margin: float = 1.0):
+def reach_violation(state, boundary, potentials, params, reaches, margin: float = 1.0, max_disks: int | None = None):
     """(potential index, i, j, gap, force) of the first pair beyond a potential's reach with a
-    non-zero force, or None. ``params``/``reaches``: per potential, as the loop uses them."""
+    non-zero force, or None. ``params``/``reaches``: per potential, as the loop uses them;
+    ``max_disks``: check only the pairs of the first that many disks (a sample: a reach too
+    short shows on most pairs in the gap range)."""
     pos, diam = state.positions, state.diameters
     n = diam.shape[0]
     radius = max(reaches) + margin
@@ -26,7 +28,7 @@ def reach_violation(state, boundary, potentials, params, reaches, margin: float 
             break
         nbr = np.zeros(count + 64, dtype=np.int64)
     image = type(boundary).minimum_image  # a Numba kernel, callable from Python (not bound)
-    for i in range(n):
+    for i in range(n if max_disks is None else min(n, max_disks)):
         for k in range(start[i], start[i + 1]):
             j = nbr[k]
             dx, dy = image(pos[i, 0] - pos[j, 0], pos[i, 1] - pos[j, 1], state.Lx, state.Ly, state.offset)

@@ -26,6 +26,9 @@ from .loop_interface import FATAL, Box, Stop, new_box
 from .stops import START_OVERLAP, STATUS_MESSAGES, status_details
 
 
+REACH_START_DISKS = 2000  # run.check_reach = "start": the disks whose pairs are checked (the first ones)
+
+
 class SimulationError(RuntimeError):
     """A run stopped because the state became unphysical; ``state`` is the last good state."""
 
@@ -58,6 +61,7 @@ class Simulation:
         # Python): [stiffness] sets k_n now (calibration runs, recorded in self.calibration);
         # [precision] extends the production in run_scene
         self.calibration: dict = {}
+        self._reach_checked = False  # run.check_reach = "start": done once
         self.stop_request = 0  # a signal number: stop at the end of the current chunk (rheosim.interrupts)
         if self.spec.stiffness is not None:
             from .calibration import calibrated_scene
@@ -364,12 +368,14 @@ class Simulation:
 
     def _check_reach(self) -> None:
         """run.check_reach: stop if a potential has a force beyond its declared reach (reach_check)."""
-        if not self.spec.run.check_reach:
+        mode = self.spec.run.check_reach
+        if mode is False or (mode == "start" and self._reach_checked):
             return
         from .reach_check import reach_violation
 
+        self._reach_checked = True
         hit = reach_violation(self.state, self.spec.boundary, self.spec.potentials, self.potential_params,
-                              self.reaches)
+                              self.reaches, max_disks=REACH_START_DISKS if mode == "start" else None)
         if hit is not None:
             q, i, j, gap, f = hit
             pot = self.spec.potentials[q]

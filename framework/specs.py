@@ -149,9 +149,11 @@ class RunSpec(_Frozen):
     )
     max_step: float = Field(0.5, gt=0, le=10.0, description="stop when one step moves a disk more than this relative to the flow (blow-up) [d]")
     progress: bool = Field(False, description="show a progress bar")
-    check_reach: bool = Field(
-        False, description="debug: after each chunk, evaluate every potential on the pairs out to 1 d beyond its "
-        "declared reach and stop if one has a non-zero force there (an underestimated Potential.reach)")
+    check_reach: bool | Literal["start"] = Field(
+        "start", description="the reach check: evaluate every potential on the pairs out to 1 d beyond its declared "
+        "reach and stop if one has a non-zero force there (an underestimated Potential.reach silently changes the "
+        "physics). 'start' (default): once, on the start state, over at most 2000 disks (milliseconds); true: "
+        "before every chunk, over all disks (a debug option: a Python pass over the pairs); false: never")
     max_dt_stiffness: float = Field(
         0.3, gt=0, le=2.0,
         description="refuse a fixed time step with dt k/zeta above this [-] (k: the stiffest potential). "
