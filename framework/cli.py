@@ -44,10 +44,8 @@ def run(scene: Optional[Path] = typer.Argument(None, help="scene TOML file (defa
         overwrite: bool = typer.Option(False, "--overwrite", help=OVERWRITE_HELP),
         progress: bool = typer.Option(True, help="show a progress bar")):
     """Run a scene (equilibration, then production) and write its Dataset to zarr."""
-    from .io import results_dataset, save_dataset
-    from .outputs import EXIT_SAVED_ELSEWHERE, OutputError, check_output, unique_sibling
-    from .simulation import Simulation, SimulationError
-    from .specs import SpecError
+    from .interrupts import stop_on_signals
+    from .outputs import OutputError, check_output
 
     spec = _load(scene)
     try:
@@ -55,16 +53,28 @@ def run(scene: Optional[Path] = typer.Argument(None, help="scene TOML file (defa
     except OutputError as err:
         _refuse(err)
     spec = spec.model_copy(update={"run": spec.run.model_copy(update={"progress": progress})})
+    with stop_on_signals() as flag:  # from here a signal stops the run at a chunk's end, its results kept
+        console.print(f"running {scene or 'the default scene'} -> {out} (Ctrl-C or SIGTERM: stop at the end of a chunk, "
+                      "keeping the state and the results so far)", highlight=False)
+        _run_and_save(spec, out, flag)
+
+
+def _run_and_save(spec, out: Path, flag) -> None:
+    """Build, run and save the scene (the body of ``run``); ``flag``: the signals' StopFlag."""
+    from .interrupts import Interrupted
+    from .io import results_dataset, save_dataset
+    from .outputs import EXIT_SAVED_ELSEWHERE, unique_sibling
+    from .simulation import Simulation, SimulationError
+    from .specs import SpecError
+
     try:
         sim = Simulation(spec)  # refusals (time step, packing above jamming) come before anything runs
     except (SpecError, ValueError) as err:
         console.print(f"[red]{escape(str(err))}[/red]")
         raise typer.Exit(2)
-    from .interrupts import Interrupted, stop_on_signals
-
+    sim.stop_flag = flag
     try:
-        with stop_on_signals(sim):
-            sim.run_scene()
+        sim.run_scene()
     except SimulationError as err:
         snap = unique_sibling(out.with_suffix(".last_good.npz"))
         from .specs import scene_json

@@ -20,15 +20,26 @@ class Interrupted(RuntimeError):
         self.step = step
 
 
+class StopFlag:
+    """Where a signal is recorded (``signum``, 0 until one arrives); a Simulation given it as
+    ``stop_flag`` stops at the end of its current chunk once it is set."""
+
+    def __init__(self):
+        self.signum = 0
+
+
 @contextlib.contextmanager
-def stop_on_signals(sim, signums=(signal.SIGINT, signal.SIGTERM)):
-    """While inside, SIGINT and SIGTERM ask ``sim`` to stop at the end of its current chunk."""
+def stop_on_signals(signums=(signal.SIGINT, signal.SIGTERM)):
+    """While inside, SIGINT and SIGTERM set the yielded StopFlag instead of ending the process (a
+    signal before the Simulation exists is kept: it stops the run after its first chunk)."""
+    flag = StopFlag()
+
     def ask(signum, frame):  # noqa: ARG001 - the handler's signature
-        sim.stop_request = signum
+        flag.signum = signum
 
     old = {s: signal.signal(s, ask) for s in signums}
     try:
-        yield
+        yield flag
     finally:
         for s, h in old.items():
             signal.signal(s, h)

@@ -62,7 +62,7 @@ class Simulation:
         # [precision] extends the production in run_scene
         self.calibration: dict = {}
         self._reach_checked = False  # run.check_reach = "start": done once
-        self.stop_request = 0  # a signal number: stop at the end of the current chunk (rheosim.interrupts)
+        self.stop_flag = None  # rheosim.interrupts.StopFlag: once set, stop at the end of the current chunk
         if self.spec.stiffness is not None:
             from .calibration import calibrated_scene
 
@@ -237,10 +237,11 @@ class Simulation:
                 self._check_reach()
                 done = self._run_chunk(min(chunk, remaining), record)
                 remaining -= done
-                if self.stop_request and remaining > 0:  # a signal (rheosim.interrupts): stop here
+                signum = self.stop_flag.signum if self.stop_flag is not None else 0
+                if signum and remaining > 0:  # a signal (rheosim.interrupts): stop here
                     from .interrupts import Interrupted
 
-                    raise Interrupted(self.stop_request, self.state.step)
+                    raise Interrupted(signum, self.state.step)
                 if bar:
                     bar.update(done)
         finally:

@@ -144,9 +144,12 @@ def test_a_signal_stops_the_run_at_a_chunk_end_keeping_its_results(tmp_path, sig
     (tmp_path / "scene.toml").write_text(scene)
     proc = subprocess.Popen([sys.executable, "-m", "rheosim", "run", "scene.toml", "-o", "out.zarr", "--no-progress"],
                             cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    time.sleep(12)  # import, compile, then into the production
+    first = proc.stdout.readline()  # printed once the handlers are in place
+    assert first.startswith("running scene.toml"), first
+    time.sleep(0.5)
     proc.send_signal(getattr(signal, sig))
-    text, _ = proc.communicate(timeout=120)
+    text, _ = proc.communicate(timeout=300)
+    text = first + text
     text = " ".join(text.split())
     assert proc.returncode == 128 + getattr(signal, sig), text
     assert "Traceback" not in text and f"stopped by {sig}" in text and "checkpoint.npz" in text
