@@ -90,7 +90,10 @@ def _run_and_save(spec, out: Path, flag) -> None:
     table.add_column("quantity")
     table.add_column("mean", justify="right")
     table.add_column("std. error", justify="right")
-    for name in ("tau", "P", "mu", "J", "eta", "N1", "z", "max_overlap"):
+    known = ("tau", "P", "mu", "J", "eta", "N1", "z", "max_overlap")
+    # every summary with an error bar, a plugin observer's included: the known ones first
+    others = [v for v in ds.data_vars if v not in known and f"{v}_err" in ds and ds[v].dims == ("phi", "Pe")]
+    for name in known + tuple(others):
         if name in ds:
             v = float(ds[name].values.ravel()[0])
             e = float(ds[f"{name}_err"].values.ravel()[0])

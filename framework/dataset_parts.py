@@ -27,7 +27,7 @@ def warnings_of(series: np.ndarray, n_eff: float, method: str) -> str:
     effective samples (n_eff < N_EFF_MIN), or a drift (the halves' means differ by more than
     DRIFT_SIGMAS combined errors: the production still remembers its start)."""
     out = []
-    if ":" in method:
+    if method.startswith(("blocking:", "autocorrelation:")):
         out.append(method.split(":", 1)[1])
     if np.isfinite(n_eff) and n_eff < N_EFF_MIN:
         out.append(f"too short: {n_eff:.1f} effective samples < {N_EFF_MIN:.0f}")
@@ -73,7 +73,8 @@ class DatasetParts:
             attrs["n_eff"] = n_eff
         if method is not None:
             attrs["error_method"] = method
-            if ":" in method:  # the estimator did not converge: the error bar is a rough guess
+            if method.startswith(("blocking:", "autocorrelation:")):  # the estimator's own verdict
+                # (did not converge, too few samples): the error bar is a rough guess
                 attrs["error_unconverged"] = method.split(":", 1)[1]
         self.data[name] = (("phi", "Pe"), [[value]], attrs)
         self.data[f"{name}_err"] = (("phi", "Pe"), [[err]], {"long_name": f"standard error of {name}", "units": units})

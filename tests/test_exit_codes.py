@@ -201,3 +201,32 @@ def test_a_plugin_that_fails_to_import_fails_alone(tmp_path):
     assert code == 0 and "Traceback" not in text, text
     code, text = cli("validate", "needs.toml")
     assert code == 2 and "unknown kind 'toy_hertz'" in text and "broken (broken_rheosim_mod" in text, text
+
+
+def test_run_table_shows_every_summary_without_false_flags(tmp_path):
+    """Observers beyond stress and contacts (here the Green-Kubo correlator) get their means in
+    `rheosim run`'s table; its method text ('green-kubo: ...') is not read as an unconverged flag."""
+    (tmp_path / "gk.toml").write_text("""[system]
+n = 40
+phi = 0.6
+kT = 1.0
+Pe = 0.0
+seed = 2
+[[potentials]]
+kind = "harmonic"
+kn = 1000.0
+[noise]
+kind = "brownian"
+[[observers]]
+kind = "stress_correlation"
+every = 5
+[[observers]]
+kind = "stress"
+every = 5
+[run]
+steps = 20000
+""")
+    res = _cli("run", "gk.toml", "-o", "g.zarr", "--no-progress", cwd=tmp_path)
+    rows = [line for line in res.stdout.splitlines() if "eta_gk" in line or "G_inf" in line]
+    assert res.returncode == 0 and len(rows) == 2, res.stdout
+    assert not any("not to be trusted" in r for r in rows), rows
