@@ -11,7 +11,9 @@ same command runs only what is missing), so the stress sampling interval can fol
 steps per strain: it is set from the P of the corner's previous (softer) point so that the
 softest point keeps ~20 samples per strain (the stress decorrelates within ~0.1 strain).
 ``--until`` starts no new point after that wall-clock time (the point in flight finishes).
-``summary`` reads every finished store and writes one JSON record per point.
+``summary`` reads every finished store and writes one JSON record per point. Points of the
+committed record (docs/stiffness_study.json, same N, strains and seed) count as done: on a fresh
+machine ``run`` goes on with the missing ones and ``summary`` keeps the recorded ones.
 """
 from __future__ import annotations
 
@@ -107,11 +109,26 @@ def read_point(path: Path) -> dict | None:
     return rec
 
 
+def recorded_points(json_path) -> dict:
+    """(system, phi, Pe, ratio) -> the point of a committed record made with this script's settings
+    (N, strains, seed), so that a fresh machine resumes the study instead of redoing it."""
+    path = Path(json_path)
+    if not path.exists():
+        return {}
+    data = json.loads(path.read_text())
+    meta = data.get("meta", {})
+    if (meta.get("n"), meta.get("strain"), meta.get("equilibration_strain"), meta.get("seed")) != \
+            (N, STRAIN, EQUILIBRATION_STRAIN, SEED):
+        return {}
+    return {(r["system"], r["phi"], r["Pe"], r["kn_over_P_target"]): r for r in data.get("points", [])}
+
+
 def run(args) -> None:
     from rheosim.sweep import parse_sweep
     from rheosim.sweep_runner import run_sweep
 
     out_dir = Path(args.out_dir)
+    done = recorded_points(args.json)
     until = None
     if args.until:
         h, m = (int(x) for x in args.until.split(":"))
@@ -126,7 +143,7 @@ def run(args) -> None:
                 print("stop: past --until", flush=True)
                 return
             path = point_store(out_dir, system, phi, pe, ratio)
-            rec = read_point(path)
+            rec = read_point(path) or done.get((system, phi, pe, ratio))
             if rec is None:
                 path.parent.mkdir(parents=True, exist_ok=True)
                 sw = parse_sweep({"name": f"stiff_{name}_{ratio:g}", "base": scene(system, phi, pe, ratio, p_est),
@@ -187,6 +204,7 @@ def corner_fits(rows: list[dict]) -> list[dict]:
 
 def summary(args) -> None:
     out_dir = Path(args.out_dir)
+    done = recorded_points(args.json)  # points of the committed record a fresh machine has no store of
     rows = []
     for system, phi, pe, _ in CORNERS:
         for ratio in RATIOS:
@@ -194,6 +212,8 @@ def summary(args) -> None:
             if rec is not None:
                 rows.append({"system": system, "phi": phi, "Pe": pe, "kn_over_P_target": ratio,
                              "kn_over_P": rec["kn"] / rec["P"], **rec})
+            elif (system, phi, pe, ratio) in done:
+                rows.append(done[(system, phi, pe, ratio)])
     meta = {"n": N, "equilibration_strain": EQUILIBRATION_STRAIN, "strain": STRAIN, "seed": SEED,
             "integrator": "euler_maruyama", "dt_fraction": DT_FRACTION, "eps_c": EPS_C,
             "laws": LAWS, "fit_min_ratio": FIT_MIN_RATIO, "target": TARGET,
