@@ -123,3 +123,34 @@ def sheared_pair():
         return exact, separation
 
     return make
+
+
+@pytest.fixture(scope="session")
+def toy_plugin_module():
+    """toy_plugin_module(tmp_dir, module_name, source, registered): a context manager that writes
+    ``source`` as an importable module, imports it (its @register components join the registry),
+    yields it, and afterwards removes it and the components ``registered`` lists as
+    (kind, name) pairs, so that later tests see the registry as it was."""
+    import contextlib
+    import importlib
+    import sys
+
+    from rheosim import registry
+    from rheosim.specs import scene_model
+
+    @contextlib.contextmanager
+    def make(tmp_dir, module_name: str, source: str, registered):
+        (tmp_dir / f"{module_name}.py").write_text(source)
+        sys.path.insert(0, str(tmp_dir))
+        scene_model.cache_clear()
+        try:
+            yield importlib.import_module(module_name)
+        finally:
+            sys.path.remove(str(tmp_dir))
+            for kind, name in registered:
+                registry._registry[kind].pop(name, None)
+                registry._origin.pop((kind, name), None)
+            sys.modules.pop(module_name, None)
+            scene_model.cache_clear()
+
+    return make

@@ -4,15 +4,11 @@ histogram written as a plugin observer has, sample by sample, the mean the built
 observer reports as z; loops that permute the disks refuse it, naming why."""
 from __future__ import annotations
 
-import importlib
-import sys
-
 import numpy as np
 import pytest
 
 import rheosim
-from rheosim import registry
-from rheosim.specs import SpecError, scene_model
+from rheosim.specs import SpecError
 
 TOY = '''
 from typing import Literal
@@ -58,19 +54,9 @@ for q in range(1, {p}.shape[0]):
 
 
 @pytest.fixture(scope="module")
-def toy(tmp_path_factory):
-    path = tmp_path_factory.mktemp("toy_pair_state")
-    (path / "toy_rheosim_pair_state.py").write_text(TOY)
-    sys.path.insert(0, str(path))
-    scene_model.cache_clear()
-    module = importlib.import_module("toy_rheosim_pair_state")
-    scene_model.cache_clear()
-    yield module
-    sys.path.remove(str(path))
-    registry._registry["observer"].pop("toy_contact_histogram", None)
-    registry._origin.pop(("observer", "toy_contact_histogram"), None)
-    sys.modules.pop("toy_rheosim_pair_state", None)
-    scene_model.cache_clear()
+def toy(tmp_path_factory, toy_plugin_module):
+    with toy_plugin_module(tmp_path_factory.mktemp("toy_pair_state"), "toy_rheosim_pair_state", TOY, [("observer", "toy_contact_histogram")]) as module:
+        yield module
 
 
 def _scene(**run):

@@ -3,15 +3,10 @@ reaches beyond its declared reach is caught before the first step, naming it, in
 with pairs silently missed; false turns it off."""
 from __future__ import annotations
 
-import importlib
-import sys
-
 import pytest
 
 import rheosim
-from rheosim import registry
 from rheosim.simulation import SimulationError
-from rheosim.specs import scene_model
 
 TOY = '''
 from typing import Literal
@@ -49,19 +44,9 @@ class ToyShortShoulder(Potential):
 
 
 @pytest.fixture(scope="module")
-def toy(tmp_path_factory):
-    path = tmp_path_factory.mktemp("toy_reach")
-    (path / "toy_rheosim_reach.py").write_text(TOY)
-    sys.path.insert(0, str(path))
-    scene_model.cache_clear()
-    module = importlib.import_module("toy_rheosim_reach")
-    scene_model.cache_clear()
-    yield module
-    sys.path.remove(str(path))
-    registry._registry["potential"].pop("toy_short_shoulder", None)
-    registry._origin.pop(("potential", "toy_short_shoulder"), None)
-    sys.modules.pop("toy_rheosim_reach", None)
-    scene_model.cache_clear()
+def toy(tmp_path_factory, toy_plugin_module):
+    with toy_plugin_module(tmp_path_factory.mktemp("toy_reach"), "toy_rheosim_reach", TOY, [("potential", "toy_short_shoulder")]) as module:
+        yield module
 
 
 def _scene(**run):
