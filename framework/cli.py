@@ -137,10 +137,8 @@ def _save_interrupted(sim, spec, out: Path, stop) -> None:
 @app.command()
 def validate(scene: Path = typer.Argument(..., help="scene TOML file")):
     """Validate a scene file; print the full spec with defaults, or the offending fields."""
-    from .specs import scene_json
-
     from .simulation import Simulation
-    from .specs import SpecError
+    from .specs import SpecError, scene_json
 
     spec = _load(scene)
     # every check run makes before it starts: the time step's bounds, the packing, the components'

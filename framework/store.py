@@ -47,6 +47,7 @@ HEARTBEAT_S = 30.0
 
 FINAL_STATE = ".final_state.npz"  # states/<key> + this: a done point's final state (where a continued one starts)
 
+
 class StoreError(RuntimeError):
     """The store cannot be used for this sweep (another sweep's store, or damaged)."""
 

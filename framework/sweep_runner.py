@@ -201,13 +201,14 @@ def run_sweep(sweep: SweepSpec, out: str | Path, *, workers: int | None = None, 
     todo = store.todo(retry_failed)
     total = len(store.points)
     todo_keys = {p.key for p in todo}
-    earlier = [st for st in store.statuses() if st.key not in todo_keys]
+    statuses = store.statuses()
+    earlier = [st for st in statuses if st.key not in todo_keys]
     report = SweepReport(total=total, done_before=sum(st.state == "done" for st in earlier),
                          failed_before=[(st.key, st.message) for st in earlier if st.state == "failed"])
     path = str(Path(out).resolve())
     preds = sweep.predecessors(store.points)
     after = {p.key: preds.get(p.key) for p in todo}
-    held = {st.key for st in store.statuses() if st.state == "running"}
+    held = {st.key for st in statuses if st.state == "running"}
     if sweep.continuation is not None and todo and parse_scene(todo[0].scene).run.backend == "cuda":
         raise StoreError("continuation runs points one after another along its axis; the cuda backend's batched "
                          "sweep does not: drop [continuation] or run on the cpu backend")
@@ -258,10 +259,7 @@ def run_sweep(sweep: SweepSpec, out: str | Path, *, workers: int | None = None, 
             _run_chains(path, todo, after, keys, workers, record)
         else:
             n = min(workers or os.cpu_count() or 1, len(todo))
-            cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-            share = max(1, cores // n)  # threads per worker for run.loop = 'auto'
-            with ProcessPoolExecutor(max_workers=n, mp_context=get_context("spawn"),
-                                     initializer=_worker_init, initargs=(os.getpid(), share)) as pool:
+            with _pool(n) as pool:
                 futures = {pool.submit(run_point, path, p) for p in todo}
                 while futures:
                     finished, futures = wait(futures, return_when=FIRST_COMPLETED)
