@@ -60,9 +60,9 @@ class FragmentError(ValueError):
     """A component's fragment uses a name it may not read, or is not valid Python."""
 
 
-def own_names(code: str) -> set[str]:
-    """The names ``code`` assigns (its own variables)."""
-    tree = ast.parse(code)
+def own_names(code: str | ast.AST) -> set[str]:
+    """The names ``code`` (source or a parsed tree) assigns: its own variables."""
+    tree = ast.parse(code) if isinstance(code, str) else code
     return {n.id for n in ast.walk(tree) if isinstance(n, ast.Name) and isinstance(n.ctx, ast.Store)}
 
 
@@ -74,7 +74,7 @@ def check_fragment(code: str, component, slot: str, extra: set[str] = frozenset(
     except SyntaxError as err:
         raise FragmentError(f"{label(component)}: its {slot} fragment is not valid Python "
                             f"(line {err.lineno}: {err.msg}):\n{code}") from None
-    assigned = {n.id for n in ast.walk(tree) if isinstance(n, ast.Name) and isinstance(n.ctx, ast.Store)}
+    assigned = own_names(tree)
     clobbered = sorted((assigned & PROTECTED) - SLOT_WRITES.get(slot, set()))
     if clobbered:
         may = sorted(SLOT_WRITES.get(slot, set()))
