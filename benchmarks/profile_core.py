@@ -175,7 +175,7 @@ def parts(sim: Simulation, states: np.ndarray) -> dict:
     st = sim.state
     pos, diam = states[0], st.diameters
     n = diam.size
-    Lx, Ly, off = st.Lx, st.Ly, float(sim._box[2])
+    Lx, Ly, off = st.Lx, st.Ly, float(sim.loop_box[2])
     start = np.zeros(n + 1, dtype=np.int64)
     nbr = np.zeros(sim._nbr.size * 2, dtype=np.int64)
     owner = np.empty(nbr.size, dtype=np.int64)
@@ -190,7 +190,7 @@ def parts(sim: Simulation, states: np.ndarray) -> dict:
     out["forces_fast"] = _time(lambda k: _rep_fast(mod.forces_fast, k, states, diam, owner, nbr, npairs, sel,
                                                      scratch, force, Lx, Ly, off, sim.reach, p0))
     out["forces"] = _time(lambda k: _rep_full(mod.forces, k, states, diam, start, nbr, force, Lx, Ly, off,
-                                              float(sim._box[4]), sim.reach, p0))
+                                              float(sim.loop_box[4]), sim.reach, p0))
     out["build"] = _time(lambda k: _rep_build(k, states, diam, Lx, Ly, off, extra, start, nbr, owner))
     if hasattr(mod, "forces_near"):
         cap = nbr.size

@@ -12,6 +12,7 @@ import json
 import math
 
 from .registry import STRESS_OBSERVER
+from .simulation import Simulation
 from .specs import parse_scene
 
 
@@ -25,7 +26,6 @@ def with_kn(spec, kn: float):
 def measure_pressure(spec, kn: float, state=None) -> tuple[float, float]:
     """Mean P [E/d^2] (and its standard error) of a short run at stiffness ``kn``."""
     from .analysis.errors import mean_with_error
-    from .simulation import Simulation
 
     rule = spec.stiffness
     stress = [o for o in spec.observers if o.kind == STRESS_OBSERVER]
@@ -86,4 +86,16 @@ def calibrated_scene(spec, state=None):
     return with_kn(spec, kn), record
 
 
-__all__ = ["calibrated_scene", "measure_pressure", "with_kn"]
+def calibrated_simulation(spec, state=None) -> Simulation:
+    """The Simulation of a scene, its [stiffness] rule applied first: the calibration runs (from
+    ``state``, default the scene's own packing) set k_n, and the Simulation is built at that k_n with
+    the record (``sim.calibration``) and the scene as given (``sim.scene_json``, a resume matches it).
+    Without a rule, ``Simulation(spec, state)``."""
+    given = parse_scene(spec)
+    if given.stiffness is None:
+        return Simulation(given, state=state)
+    calibrated, record = calibrated_scene(given, state=state)
+    return Simulation(calibrated, state=state, calibration=record, given=given)
+
+
+__all__ = ["calibrated_scene", "calibrated_simulation", "measure_pressure", "with_kn"]

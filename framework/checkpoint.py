@@ -31,7 +31,7 @@ def save_checkpoint(sim, path: str | Path, scene_steps_done: int) -> Path:
     completed, equilibration included)."""
     path = Path(path)
     st = sim.state
-    sim._collect()  # the samples so far, one array per observer (as a run's end makes them)
+    sim.collect_samples()  # the samples so far, one array per observer (as a run's end makes them)
     samples = {}
     for k, obs in enumerate(sim.spec.observers):
         samples[f"samples_{k}_values"] = sim.samples[obs.kind].values
@@ -45,7 +45,7 @@ def save_checkpoint(sim, path: str | Path, scene_steps_done: int) -> Path:
     tmp = path.with_name(f".{path.name}.tmp.npz")
     np.savez(tmp, positions=st.positions, diameters=st.diameters, wall=st.wall,
              box=np.array([st.Lx, st.Ly, st.strain, st.offset, np.nan if st.area is None else st.area]),
-             loop_box=sim._box, ids=sim._ids, meta=np.array(json.dumps(meta)), **samples)
+             loop_box=sim.loop_box, ids=sim.stored_ids, meta=np.array(json.dumps(meta)), **samples)
     tmp.replace(path)
     return path
 

@@ -109,6 +109,7 @@ def _run_and_save(spec, out: Path, flag, resume: Optional[Path] = None, checkpoi
     from .io import results_dataset, save_dataset
     from .outputs import EXIT_SAVED_ELSEWHERE, unique_sibling
     from .compose.errors import CompileError, short_message
+    from .calibration import calibrated_simulation
     from .simulation import Simulation, SimulationError
     from .specs import SpecError
 
@@ -118,7 +119,7 @@ def _run_and_save(spec, out: Path, flag, resume: Optional[Path] = None, checkpoi
             sim.spec = sim.spec.model_copy(update={"run": sim.spec.run.model_copy(update={"progress": spec.run.progress})})
             console.print(f"resuming from {resume} at step {sim.state.step}", highlight=False)
         else:
-            sim = Simulation(spec)  # refusals (time step, packing above jamming) come before anything runs
+            sim = calibrated_simulation(spec)  # refusals (time step, packing above jamming) come before anything runs
     except (SpecError, ValueError) as err:
         console.print(f"[red]{escape(str(err))}[/red]")
         raise typer.Exit(2)

@@ -242,7 +242,11 @@ class Integrator(Component):
     integrator instance must then define the fields ``tolerance`` [d], ``dt_min`` and
     ``dt_initial`` (None: defaults) and the class variables ``safety``, ``factor_min``,
     ``factor_max`` and ``error_exponent`` of the controller
-    h_new = h * clip(safety * E^-error_exponent, factor_min, factor_max), E = error/tolerance.
+    h_new = h * clip(safety * E^-error_exponent, factor_min, factor_max), E = error/tolerance,
+    and ``error_code``: the local error of disk i, ``e2`` [d^2], from the corrector's move
+    ``ddx, ddy`` and the predictor's ``px, py`` (rheosim.compose.substep_loop.DIFFERENCE_ERROR:
+    their squared difference). The loop itself, and its state between chunks
+    (rheosim.substep_state), are the framework's (rheosim.compose.substep_loop).
     """
 
     component: ClassVar[str] = "integrator"
@@ -255,7 +259,7 @@ class Integrator(Component):
     weak_order: ClassVar[int] = 1  # the weak order of convergence (rheosim converge fits dt^weak_order)
     adaptive: ClassVar[bool] = False
     loop_args: ClassVar[tuple[str, ...]] = ()  # run_chunk arguments of its own (bound by loop_state)
-    chunk_template: ClassVar[Callable | None] = None  # builds its own run_chunk (adaptive_heun)
+    error_code: ClassVar[str] = ""  # adaptive: the local error estimate e2 [d^2] of one disk (see above)
     dt: float | None = Field(None, gt=0, description="time step [time]; default dt_fraction * zeta/k")
     dt_fraction: float = Field(
         0.05, gt=0, le=1.0, description="dt as a fraction of zeta/k (k: the stiffest potential) [-]"
@@ -265,8 +269,8 @@ class Integrator(Component):
         """State kept between compiled chunks (None: none). An object with ``values()`` (the
         ``loop_args`` by name), ``snapshot()``/``restore(s)`` (a stop keeps the last good one),
         ``returned(extra)`` (what run_chunk returns after status and done), ``saved()`` (kept in
-        State.integrator), ``stats(steps)``, ``inside_step()`` and ``stop_details()``; see
-        plugins/integrators/adaptive_state.py."""
+        State.integrator), ``stats(steps)``, ``inside_step()`` and ``stop_details()``; an adaptive
+        integrator's is the framework's (rheosim.substep_state.SubstepState)."""
         return None
 
 

@@ -100,7 +100,7 @@ STOPS: dict[Stop, StopInfo] = {
         "a step moved a disk by more than run.max_step = {max_step} d relative to the flow (or produced NaN): "
         "the time step is too large for the forces; {lower_dt}{or_kn}"),
     Stop.OVERLAP: StopInfo(
-        "framework: the force pass; integrator: adaptive_heun's attempts", "an overlap beyond run.max_overlap",
+        "framework: the force pass, and each attempt of the sub-stepping loop", "an overlap beyond run.max_overlap",
         "an overlap (d_ij - r)/d_ij exceeded run.max_overlap = {max_overlap}: the contacts are too soft "
         "for this pressure (raise k_n) or the time step too large ({lower_dt})"),
     Stop.ESCAPE: StopInfo(
@@ -117,7 +117,7 @@ STOPS: dict[Stop, StopInfo] = {
         "{dt_ok:.3g} (now dt = {dt:.3g}; {scaling}): lower integrator.dt (or dt_fraction), or use the "
         "adaptive_heun integrator, which retries such a step smaller"),
     Stop.ADAPTIVE_MIN_DT: StopInfo(
-        "integrator: adaptive_heun", "an adaptive step was rejected at integrator.dt_min",
+        "framework: the sub-stepping loop (adaptive integrators)", "an adaptive step was rejected at integrator.dt_min",
         "an adaptive step was rejected at its smallest size integrator.dt_min = {dt_min:.3g} (error estimate "
         "{err:.3g} d against integrator.tolerance = {tol:.3g} d): the forces are too stiff or singular there "
         "(an overlap under a potential unbounded at contact?); lower integrator.dt_min or raise the tolerance"),

@@ -22,8 +22,10 @@ from .capabilities import features
 from .checkpoint import load_checkpoint, save_checkpoint
 from .spatial_sort import sort_mode
 from .parallel_mode import parallel_mode
+from .gpu.backend import check_available, make_loop, unsupported
 from .start_state import initial_state
 from .state import State
+from .substep_state import SubstepState
 from .loop_interface import FATAL, Box, Stop, new_box
 from .pair_lists import build_list, check_cell_images
 from .stops import START_OVERLAP, STATUS_MESSAGES, status_details
@@ -69,51 +71,66 @@ class Simulation:
     >>> sim.samples["stress"].values       # sampled S_xx, S_xy, S_yy
     """
 
-    def __init__(self, spec, state: State | None = None):
+    def __init__(self, spec, state: State | None = None, *, calibration: dict | None = None, given=None):
+        """``spec``: a scene without a [stiffness] rule still to apply (a scene with one is built by
+        :func:`rheosim.calibration.calibrated_simulation`, which runs the calibration first and passes
+        its ``calibration`` record and the scene as ``given``); ``state``: the start (default: the
+        scene's own packing)."""
         self.spec = parse_scene(spec)
+        if self.spec.stiffness is not None:
+            raise SpecError("stiffness: this scene's k_n is set by calibration runs, which come before the "
+                            "Simulation is built: use rheosim.calibrated_simulation(spec) (rheosim run, sweeps "
+                            "and recipes do)")
         check_walls_declared(self.spec.boundary)
-        self.scene_json = scene_json(self.spec)  # the scene as given (before any calibration): a resume matches it
+        given = parse_scene(given) if given is not None else self.spec
+        self.scene_json = scene_json(given)  # the scene as given (before any calibration): a resume matches it
+        self.stiffness_rule = given.stiffness  # None unless built by calibrated_simulation
+        self.calibration: dict = dict(calibration or {})  # [stiffness]: the calibrated k_n and its runs
         self.checkpoint_to = None  # run.checkpoint_every: where run_scene writes its checkpoints (rheosim.checkpoint)
         self.scene_steps_done = 0  # steps of run_scene done (a resumed run goes on from there)
-        self._in_scene = False
-        # the scene's rules apply here, for every caller (rheosim run, sweeps, recipes, converge,
-        # Python): [stiffness] sets k_n now (calibration runs, recorded in self.calibration);
-        # [precision] extends the production in run_scene
-        self.calibration: dict = {}
+        self._in_scene = False  # [precision] extends the production in run_scene
         self._reach_checked = False  # run.check_reach = "start": done once
         self.stop_flag = None  # rheosim.interrupts.StopFlag: once set, stop at the end of the current chunk
-        if self.spec.stiffness is not None:
-            from .calibration import calibrated_scene
-
-            self.stiffness_rule = self.spec.stiffness
-            self.spec, self.calibration = calibrated_scene(self.spec, state=state)
-        spec = self.spec
-        self.state = (state or initial_state(spec)).copy()
-        st = self.state
-        n_mobile = st.n_mobile
-        if n_mobile != spec.system.n and state is None:
-            raise SpecError(f"system.n = {spec.system.n} but the packing has {n_mobile} mobile disks")
-        self.phi = st.phi
-        images = check_cell_images(spec.boundary, st.Lx, st.Ly, st.offset)
+        self.state = (state or initial_state(self.spec)).copy()
+        if self.state.n_mobile != self.spec.system.n and state is None:
+            raise SpecError(f"system.n = {self.spec.system.n} but the packing has {self.state.n_mobile} mobile disks")
+        self.phi = self.state.phi
+        images = check_cell_images(self.spec.boundary, self.state.Lx, self.state.Ly, self.state.offset)
         if images:
             raise SpecError(images)
-        system = spec.system
+        zeta_i = self._set_physics()
+        self._set_modes()
+        self._set_arrays(zeta_i)
+        self._set_box()
+        self._set_records()
+        # state kept between chunks: an adaptive integrator's controller and noise stack (the
+        # framework's sub-stepping loop), or an integrator's own
+        integ = self.spec.integrator
+        self.loop_state = SubstepState(integ, self) if integ.adaptive else integ.loop_state(self)
+        if self.spec.run.backend == "cuda":  # one block per system, or many for one large system
+            self.gpu_loop = make_loop(self)
+        self.precision = None  # a PrecisionOutcome after run_scene with a precision rule
+        if self.spec.run.checkpoint_every is not None and self.spec.run.backend != "cpu":
+            raise SpecError("run.checkpoint_every: checkpoints are written by the CPU loops; remove it or use "
+                            "run.backend = 'cpu'")
+
+    # ------------------------------------------------------------------ set-up steps (in this order)
+    def _set_physics(self) -> np.ndarray:
+        """The drag, the Context, the time step and the components' parameters; returns each disk's drag."""
+        spec, st, system = self.spec, self.state, self.spec.system
         zeta_ref = system.zeta_mean() if not isinstance(system.drag, str) else 3 * math.pi / (1 - self.phi)
-        if system.drag == "per_size":
-            zeta_i = zeta_ref * st.diameters
-        else:
-            zeta_i = np.full(st.diameters.shape, zeta_ref)
+        zeta_i = zeta_ref * st.diameters if system.drag == "per_size" else np.full(st.diameters.shape, zeta_ref)
         self.zeta = zeta_ref
         self.gamma_dot = system.gamma_dot
         ctx = Context(kT=system.kT, shear_rate=self.gamma_dot, phi=self.phi, zeta=zeta_ref,
-                      dt=math.nan, Lx=st.Lx, Ly=st.Ly, n_mobile=n_mobile,
+                      dt=math.nan, Lx=st.Lx, Ly=st.Ly, n_mobile=st.n_mobile,
                       d_min=float(st.diameters.min()), d_max=float(st.diameters.max()))
         self.adaptive = bool(spec.integrator.adaptive)
         check_boundary_needs(self)
-        self.dt = choose_dt(self, ctx, float(zeta_i[:n_mobile].min()))
+        self.dt = choose_dt(self, ctx, float(zeta_i[:st.n_mobile].min()))
         ctx = Context(**{**ctx.__dict__, "dt": self.dt})
         self.context = ctx
-        self.max_gap_closure = gap_closure(self.spec, ctx)
+        self.max_gap_closure = gap_closure(spec, ctx)
         self.potential_params = [p.parameters(ctx) for p in spec.potentials]
         self.observer_params = [o.parameters(ctx) for o in spec.observers]
         self.observer_columns = [o.values(ctx) for o in spec.observers]
@@ -123,46 +140,58 @@ class Simulation:
         noise_ctx = Context(**{**ctx.__dict__, "dt": 1.0}) if self.adaptive else ctx
         self.noise_amp = spec.noise.amplitude(noise_ctx) if spec.noise is not None else 0.0
         self.noise_key = np.uint64(seed_key(system.seed))
+        return zeta_i
+
+    def _set_modes(self) -> None:
+        """The loop variant (parallel, sort, near list, backend) and its composition."""
+        spec = self.spec
+        n = self.state.diameters.shape[0]
+        gap = self.max_gap_closure is not None
+        self.parallel, self.threads = parallel_mode(spec, n, gap)
         # run.sort: the loop reorders the disks in space at list rebuilds (its own working arrays,
         # ``ids[k]`` the permanent id of the disk stored at k); self.state stays in id order
-        n = st.diameters.shape[0]
-        self.parallel, self.threads = parallel_mode(spec, n, self.max_gap_closure is not None)
         found = features(boundary=spec.boundary, observers=spec.observers)
         keep_order = {k: found[k] for k in ("pair_state", "foreign_images") if k in found}
         self.sort = (sort_mode(spec.run, n, self.adaptive, self.parallel, keep_order) if spec.run.backend == "cpu"
                      else "none")
         # run.near_list: the near list compiled into the loop, where it pays (see compose/near.py)
-        self.near_list = near_mode(spec, n, self.max_gap_closure is not None, self.parallel)
+        self.near_list = near_mode(spec, n, gap, self.parallel)
         t0 = time.perf_counter()
         self.composition: Composition = compose(list(spec.potentials), spec.noise, spec.boundary,
-                                                spec.integrator, list(spec.observers),
-                                                gap_check=self.max_gap_closure is not None, sort=self.sort,
-                                                parallel=self.parallel, near=self.near_list)
+                                                spec.integrator, list(spec.observers), gap_check=gap,
+                                                sort=self.sort, parallel=self.parallel, near=self.near_list)
         self.compose_seconds = time.perf_counter() - t0
-        self._gpu = None
+        self.gpu_loop = None
         if spec.run.backend == "cuda":  # the same run_chunk contract, generated for the GPU
-            from .gpu.backend import check_available, make_loop, unsupported
-
-            why = unsupported(spec, self.max_gap_closure is not None)
+            why = unsupported(spec, gap)
             if why:
                 raise SpecError(f'run.backend = "cuda": {why}')
             check_available()
-        # run-time arrays (per disk: in id order; a sorted loop gets them gathered, see _chunk_values)
-        self._ids = np.arange(n, dtype=np.int64)
+
+    def _set_arrays(self, zeta_i: np.ndarray) -> None:
+        """The loop's per-disk arrays (in id order; a sorted loop gets them gathered, see _chunk_values)
+        and the neighbour list's."""
+        st = self.state
+        n = st.diameters.shape[0]
+        self.stored_ids = np.arange(n, dtype=np.int64)
         self._iz = 1.0 / zeta_i
         self._wall_sign = st.wall.astype(np.float64)
-        self._sz = np.sqrt(zeta_ref / zeta_i)
+        self._sz = np.sqrt(self.zeta / zeta_i)
         self._force = np.zeros((n, 2))
         self._start = np.zeros(n + 1, dtype=np.int64)
-        density = n_mobile / (st.Lx * st.Ly)
-        r_list = float(st.diameters.max()) + self.reach + spec.run.skin
-        self._r_list = r_list
-        self._nbr = np.zeros(int(n * density * math.pi * r_list**2) + 64, dtype=np.int64)
+        density = st.n_mobile / (st.Lx * st.Ly)
+        self.r_list = float(st.diameters.max()) + self.reach + self.spec.run.skin
+        self._nbr = np.zeros(int(n * density * math.pi * self.r_list**2) + 64, dtype=np.int64)
         self._delta = np.zeros((n, 2))
         self._ref_y = np.zeros(n)
         self._nl = np.array([1, 0, 0], dtype=np.int64)  # [rebuild needed, needed capacity, builds]
-        # box: [Lx, Ly, offset, strain, band half-width, wall speed V, strain at the list build,
-        # imposed wall stress P and wall drag zeta_w (walls that move in y; else 0)]
+        self.gap_diagnostics = np.zeros(5)  # the worst closure of a stop: fraction, gap before, after, i, j
+        self._r2hist = np.zeros(self._nbr.size)  # each listed pair's r^2 at the previous step (gap check)
+
+    def _set_box(self) -> None:
+        """The loop's box (rheosim.loop_interface.Box), with the imposed wall stress and the walls' drag
+        of walls that move in y (refused when that drag is too light for dt)."""
+        spec, st, ctx = self.spec, self.state, self.context
         p_wall = zeta_wall = 0.0
         if self.moving_walls:
             p_wall = float(spec.boundary.pressure)
@@ -176,9 +205,13 @@ class Simulation:
                 raise SpecError(f"boundary.wall_drag = {zeta_wall:.3g} is too light for dt = {self.dt:.3g}: "
                                 f"dt k Lx / zeta_w = {ratio:.2g} > 1 (k = {k:.3g}, Lx = {st.Lx:.3g}); "
                                 f"raise it to at least {self.dt * k * st.Lx:.3g} or lower the time step")
-        self._box = new_box(Lx=st.Lx, Ly=st.Ly, off=st.offset, strain=st.strain,
+        self.loop_box = new_box(Lx=st.Lx, Ly=st.Ly, off=st.offset, strain=st.strain,
                             band_half=spec.boundary.band_half_width(st.Ly), V=self.gamma_dot * st.Ly / 2,
                             strain_build=st.strain, p_wall=p_wall, zeta_wall=zeta_wall)
+
+    def _set_records(self) -> None:
+        """The observers' sample buffers and the run's clocks and counters."""
+        spec = self.spec
         self._every = np.array([o.every for o in spec.observers], dtype=np.int64)
         self.samples: dict[str, Samples] = {}
         self._sample_lists = [[] for _ in spec.observers]
@@ -189,20 +222,9 @@ class Simulation:
         self.recorded_steps = 0
         self.steps_run = 0
         self._probe: Composition | None = None
-        self._gap_diag = np.zeros(5)  # the worst closure of a stop: fraction, gap before, after, i, j
-        self._r2hist = np.zeros(self._nbr.size)  # each listed pair's r^2 at the previous step (gap check)
         # observers sampled as the average over an adaptive macro step (Observer.time_average)
         self._averaged = [bool(self.adaptive and obs.n_accumulators and obs.time_average)
                           for obs in spec.observers]
-        # an integrator with state of its own between chunks (adaptive_heun: its controller and noise stack)
-        self.loop_state = spec.integrator.loop_state(self)
-        if spec.run.backend == "cuda":  # one block per system, or many for one large system
-            self._gpu = make_loop(self)
-        self.precision = None  # a PrecisionOutcome after run_scene with a precision rule
-        if spec.run.checkpoint_every is not None:
-            if spec.run.backend != "cpu":
-                raise SpecError("run.checkpoint_every: checkpoints are written by the CPU loops; remove it or use "
-                                "run.backend = 'cpu'")
 
     @classmethod
     def resume(cls, path) -> "Simulation":
@@ -214,13 +236,13 @@ class Simulation:
         sim.calibration = meta["calibration"]
         if meta["stiffness_rule"] is not None:
             sim.stiffness_rule = StiffnessSpec(**meta["stiffness_rule"])
-        sim._box[:] = arrays["loop_box"]
-        sim._ids[:] = arrays["ids"]
+        sim.loop_box[:] = arrays["loop_box"]
+        sim.stored_ids[:] = arrays["ids"]
         sim.gamma_dot = meta["gamma_dot"]
         for k in range(len(sim.spec.observers)):
             sim._sample_lists[k] = [arrays[f"samples_{k}_values"]]
             sim._sample_steps[k] = [arrays[f"samples_{k}_steps"]]
-        sim._collect()
+        sim.collect_samples()
         sim.steps_run, sim.recorded_steps = meta["steps_run"], meta["recorded_steps"]
         sim.wall_seconds, sim.production_seconds = meta["wall_seconds"], meta["production_seconds"]
         sim.scene_steps_done = meta["scene_steps_done"]
@@ -240,8 +262,8 @@ class Simulation:
         if not math.isfinite(value) or value < 0:
             raise ValueError(f"gamma_dot must be a finite number >= 0, got {value!r}")
         self._gamma_dot = value
-        if getattr(self, "_box", None) is not None:
-            self._box[Box.V] = value * self._box[Box.Ly] / 2
+        if getattr(self, "loop_box", None) is not None:
+            self.loop_box[Box.V] = value * self.loop_box[Box.Ly] / 2
 
     @property
     def moving_walls(self) -> bool:
@@ -288,7 +310,7 @@ class Simulation:
                 self._check_reach()
                 # run.checkpoint_every: chunks end at its multiples, where the list is rebuilt (rheosim.checkpoint)
                 size = min(chunk, remaining, every - self.state.step % every) if every else min(chunk, remaining)
-                done = self._run_chunk(size, record)
+                done = self.advance_chunk(size, record)
                 remaining -= done
                 if self._in_scene:
                     self.scene_steps_done += done
@@ -312,7 +334,7 @@ class Simulation:
             self.wall_seconds += time.perf_counter() - t_start
             if record:
                 self.production_seconds += time.perf_counter() - t_start
-            self._collect()  # samples of the good chunks survive a blow-up
+            self.collect_samples()  # samples of the good chunks survive a blow-up
         return self
 
     def _check_wall_estimate(self, steps: int, done: int, bar) -> None:
@@ -336,7 +358,7 @@ class Simulation:
         no state; returns the seconds it took (``compile_seconds``, reported apart from run times)."""
         if math.isnan(self.compile_seconds):
             t0 = time.perf_counter()
-            self._run_chunk(0, False)
+            self.advance_chunk(0, False)
             self.compile_seconds = time.perf_counter() - t0
         return self.compile_seconds
 
@@ -366,21 +388,21 @@ class Simulation:
             self._in_scene = False
         return self
 
-    def _run_chunk(self, nsteps: int, record: bool) -> int:
-        chunk = self._chunk_begin(nsteps, record)
+    def advance_chunk(self, nsteps: int, record: bool) -> int:
+        chunk = self.chunk_begin(nsteps, record)
         t0 = time.perf_counter()
         if self.parallel:
             numba.set_num_threads(self.threads)
         try:
-            out = (self._gpu or self.composition).call(chunk["values"])
+            out = (self.gpu_loop or self.composition).call(chunk["values"])
         except numba.core.errors.NumbaError as err:  # a plugin fragment that does not compile
             spec = self.spec
             parts = [*spec.potentials, spec.noise, spec.boundary, spec.integrator, *spec.observers]
             raise CompileError(describe_compile_error(err, self.composition, [c for c in parts if c is not None])) from None
         self.last_chunk_seconds = time.perf_counter() - t0
-        return self._chunk_end(chunk, out)
+        return self.chunk_end(chunk, out)
 
-    def _chunk_begin(self, nsteps: int, record: bool) -> dict:
+    def chunk_begin(self, nsteps: int, record: bool) -> dict:
         """The arguments of one chunk (``values``) with its sample buffers and the last good state."""
         st = self.state
         step0 = st.step
@@ -395,14 +417,14 @@ class Simulation:
             nsamp = max(0, (step0 + nsteps - 1 - first) // every + 1) if record else 0
             bufs.append(np.zeros((nsamp, len(cols))))
         rows = np.zeros(len(bufs), dtype=np.int64)
-        good = (st.positions.copy(), self._box.copy(), self._delta.copy(), self._ref_y.copy(),
-                self._nl.copy(), self._ids.copy())
+        good = (st.positions.copy(), self.loop_box.copy(), self._delta.copy(), self._ref_y.copy(),
+                self._nl.copy(), self.stored_ids.copy())
         good_loop = self.loop_state.snapshot() if self.loop_state is not None else None
         values = self._chunk_values(nsteps, step0, record, bufs, rows)
         return {"step0": step0, "record": record, "resumed": resumed, "bufs": bufs, "rows": rows, "good": good,
                 "good_loop": good_loop, "values": values}
 
-    def _chunk_end(self, chunk: dict, out) -> int:
+    def chunk_end(self, chunk: dict, out) -> int:
         """Book a chunk's result: samples, step count, state; a stop restores the last good state
         and raises SimulationError; returns the steps done."""
         st, spec = self.state, self.spec
@@ -416,7 +438,7 @@ class Simulation:
             if status == Stop.GAP:  # seen at the force pass that follows the step (or the chunk's last)
                 bad_step -= 1
             details = status_details(self, status)
-            st.positions[:], self._box[:], self._delta[:], self._ref_y[:], self._nl[:], self._ids[:] = good
+            st.positions[:], self.loop_box[:], self._delta[:], self._ref_y[:], self._nl[:], self.stored_ids[:] = good
             # the list and the gap history belong to the failed step: rebuild both on a rerun
             self._nl[0] = 1
             self._r2hist[:] = 0.0
@@ -436,7 +458,7 @@ class Simulation:
             raise SimulationError(f"stopped at step {bad_step}: {msg}. The state is kept at step "
                                   f"{st.step} (the last good one).", st.copy(), bad_step)
         if self.sort != "none":  # the working order back to id order
-            st.positions[self._ids] = chunk["values"]["pos"]
+            st.positions[self.stored_ids] = chunk["values"]["pos"]
         st.step = step0 + done
         self.steps_run += done
         if record:
@@ -482,19 +504,19 @@ class Simulation:
         values = {
             "nsteps": nsteps, "step0": step0, "record": record, "pos": st.positions, "diam": st.diameters,
             "n_mobile": st.n_mobile, "wall_sign": self._wall_sign, "iz_all": self._iz, "sz": self._sz,
-            "ids": self._ids, "sort_every": spec.run.sort_every,
+            "ids": self.stored_ids, "sort_every": spec.run.sort_every,
             "force": self._force, "start": self._start, "nbr": self._nbr, "delta": self._delta,
-            "ref_y": self._ref_y, "box": self._box, "nl": self._nl, "gdot": self.gamma_dot, "dt": self.dt,
-            "skin": spec.run.skin, "reach": self.reach, "r_list": self._r_list, "max_step": spec.run.max_step,
+            "ref_y": self._ref_y, "box": self.loop_box, "nl": self._nl, "gdot": self.gamma_dot, "dt": self.dt,
+            "skin": spec.run.skin, "reach": self.reach, "r_list": self.r_list, "max_step": spec.run.max_step,
             "min_ratio": 1.0 - spec.run.max_overlap,
             "wall_layer": spec.boundary.wall_layer if isinstance(spec.boundary, WalledBoundary) else 0.0,
             "noise_key": self.noise_key, "noise_amp": self.noise_amp, "every": self._every, "rows": rows,
-            "max_closure": self.max_gap_closure, "gap_diag": self._gap_diag, "r2hist": self._r2hist,
+            "max_closure": self.max_gap_closure, "gap_diag": self.gap_diagnostics, "r2hist": self._r2hist,
         }
         if self.sort != "none":
             # the loop permutes its own copies, gathered here in its working order from the id-order
-            # state (which the user may have changed between runs); _run_chunk scatters them back
-            ids = self._ids
+            # state (which the user may have changed between runs); advance_chunk scatters them back
+            ids = self.stored_ids
             values.update(pos=st.positions[ids], diam=st.diameters[ids], wall_sign=self._wall_sign[ids],
                           iz_all=self._iz[ids], sz=self._sz[ids])
         if self.loop_state is not None:
@@ -505,17 +527,17 @@ class Simulation:
         return values
 
     def _sync_state(self) -> None:
-        self.state.offset = float(self._box[Box.off])
-        self.state.strain = float(self._box[Box.strain])
+        self.state.offset = float(self.loop_box[Box.off])
+        self.state.strain = float(self.loop_box[Box.strain])
         if self.moving_walls:  # the gap, and the free area between the wall planes with it
-            gap = float(self._box[Box.Ly])
+            gap = float(self.loop_box[Box.Ly])
             if self.state.area is not None:
                 self.state.area += self.state.Lx * (gap - self.state.Ly)
             self.state.Ly = gap
         if self.loop_state is not None:
             self.state.integrator = self.loop_state.saved()
 
-    def _collect(self) -> None:
+    def collect_samples(self) -> None:
         for k, obs in enumerate(self.spec.observers):
             if self._sample_lists[k]:
                 values = np.concatenate(self._sample_lists[k])
@@ -530,7 +552,7 @@ class Simulation:
     # ------------------------------------------------------------------ reading the state
     def disk_id(self, k: int) -> int:
         """The permanent id (the index in ``state``) of the disk the loop stores at ``k``."""
-        return int(self._ids[k]) if 0 <= k < self._ids.size else k
+        return int(self.stored_ids[k]) if 0 <= k < self.stored_ids.size else k
 
     @property
     def positions(self) -> np.ndarray:
@@ -558,8 +580,8 @@ class Simulation:
             nbr = np.zeros(count + 64, dtype=np.int64)
         force = np.zeros((n, 2))
         res = self._probe.forces(st.positions, st.diameters, start, nbr, force, st.Lx, st.Ly,
-                                 st.offset, self._box[Box.band_half], self.reach, *self.potential_params, True)
-        area = st.Lx * 2 * self._box[Box.band_half]
+                                 st.offset, self.loop_box[Box.band_half], self.reach, *self.potential_params, True)
+        area = st.Lx * 2 * self.loop_box[Box.band_half]
         s = np.array([[res[1], res[2]], [res[2], res[3]]]) / area
         return force, s
 

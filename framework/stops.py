@@ -20,7 +20,7 @@ def status_details(sim, status: int) -> dict:
     out = {"lower_dt": f"lower integrator.{'dt' if explicit else 'dt_fraction'} (now dt = {sim.dt:.3g})",
            "or_kn": " or raise k_n consistently" if any(p.stiffness_field for p in sim.spec.potentials) else ""}
     if status == Stop.GAP:
-        c, g, g2, i, j = (float(v) for v in sim._gap_diag)
+        c, g, g2, i, j = (float(v) for v in sim.gap_diagnostics)
         f = sim.max_gap_closure
         noisy = sim.spec.noise is not None
         # the change |g2 - g|/g grows ~ dt under a drift, ~ sqrt(dt) under the noise (then the

@@ -40,7 +40,8 @@ import xarray as xr
 import zarr
 
 from .specs import SpecError
-from .store_template import BOOKKEEPING, STATUS_CODES, summary_variables, template  # noqa: F401 (re-exported)
+from .store_template import summary_variables, template  # noqa: F401 (re-exported)
+from .sweep import BOOKKEEPING, STATUS_CODES  # noqa: F401 (re-exported)
 from .sweep import Point, SweepSpec, expand, parse_sweep
 
 STALE_AFTER_S = 600.0  # a claim whose heartbeat is older than this is abandoned

@@ -13,18 +13,9 @@ from .accessor import COORD_ATTRS
 from .analysis.stiffness_systematics import OBSERVABLES as SYSTEMATIC
 from .spec_errors import model_at
 from .specs import parse_scene, scene_model
-from .sweep import Point, SweepSpec
+from .sweep import BOOKKEEPING, Point, SweepSpec
 from .version import __version__
 
-STATUS_CODES = {"pending": 0, "done": 1, "failed": 2}
-BOOKKEEPING = {
-    "wall_time_s": ("wall-clock time of the point", "s"),
-    "steps_per_second": ("steps per second of the point", "1/s"),
-    "steps": ("steps run (equilibration included)", "1"),
-    "dt": ("time step", "eta_f d^3/E"),
-    "phi_actual": ("area fraction of the packing", "1"),
-    "kn": ("contact stiffness used (after calibration, if any)", "E/d^2"),
-}
 
 def summary_variables(scene) -> list[tuple[str, str, str]]:
     """(name, units, long_name) of the scalar summaries a scene's run produces (without the _err

@@ -39,6 +39,18 @@ from pydantic import BaseModel, Field, field_validator, model_validator
 from .spec_errors import path_text, show
 from .specs import STRICT, SpecError, parse_scene, read_toml, validate
 
+# the point status codes and the bookkeeping variables every sweep store keeps beside the
+# summaries (long name, units): an axis may not take one of these names
+STATUS_CODES = {"pending": 0, "done": 1, "failed": 2}
+BOOKKEEPING = {
+    "wall_time_s": ("wall-clock time of the point", "s"),
+    "steps_per_second": ("steps per second of the point", "1/s"),
+    "steps": ("steps run (equilibration included)", "1"),
+    "dt": ("time step", "eta_f d^3/E"),
+    "phi_actual": ("area fraction of the packing", "1"),
+    "kn": ("contact stiffness used (after calibration, if any)", "E/d^2"),
+}
+
 
 class _Frozen(BaseModel):
     model_config = STRICT
@@ -120,8 +132,6 @@ class SweepSpec(_Frozen):
 
     @model_validator(mode="after")
     def _names(self):
-        from .store_template import BOOKKEEPING  # (imports this module)
-
         dims = [self.axis_name(p) for p in self.grid]
         if len(set(dims)) != len(dims) or "system" in dims:
             raise ValueError(f"grid: axis names {dims} collide (or use 'system'); rename them with names = {{path = name}}")

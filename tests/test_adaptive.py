@@ -64,6 +64,24 @@ class ToyAdQuartic(Potential):
 
     def stiffness(self, ctx):
         return 3.0 * float(self.k) * float(self.cutoff) ** 2
+
+
+from rheosim.plugins.integrators.adaptive_heun import AdaptiveHeun
+
+
+@register
+class ToyAdScaledHeun(AdaptiveHeun):
+    """A third-party adaptive integrator: only its algorithm (here an error estimate four times
+    Heun-Euler's); the sub-stepping loop is the framework's."""
+
+    kind: Literal["toy_ad_scaled_heun"] = "toy_ad_scaled_heun"
+    error_code = "ex = ddx - px\\ney = ddy - py\\ne2 = 4.0 * (ex * ex + ey * ey)"
+
+
+@register
+class ToyAdNoError(AdaptiveHeun):
+    kind: Literal["toy_ad_no_error"] = "toy_ad_no_error"
+    error_code = "err = abs(ddx - px)"
 '''  # the nonlinear spring is conftest's spring_plugin, appended by the fixture
 
 AD = "adaptive_heun"
@@ -77,9 +95,10 @@ def toy(tmp_path_factory, spring_plugin):
     module = importlib.import_module("toy_rheosim_adaptive")
     yield module
     sys.path.remove(str(path))
-    for name in ("toy_ad_quartic", "toy_ad_spring"):
-        registry._registry["potential"].pop(name, None)
-        registry._origin.pop(("potential", name), None)
+    for kind, name in (("potential", "toy_ad_quartic"), ("potential", "toy_ad_spring"),
+                       ("integrator", "toy_ad_scaled_heun"), ("integrator", "toy_ad_no_error")):
+        registry._registry[kind].pop(name, None)
+        registry._origin.pop((kind, name), None)
     sys.modules.pop("toy_rheosim_adaptive", None)
     scene_model.cache_clear()
 
@@ -149,15 +168,15 @@ def test_stiff_well_samples_boltzmann_despite_rejections(toy, make_scene, make_s
 def test_forgetting_the_rejected_noise_would_bias_the_same_run(toy, make_scene, make_snapshot, monkeypatch):
     """The control: a loop that redraws a rejected attempt's noise (its stack emptied on every
     rejection) samples a much narrower distribution (rejections select against the large kicks)."""
-    import rheosim.plugins.integrators.adaptive_loop as adaptive_loop
+    import rheosim.compose.substep_loop as substep_loop
 
-    keep = adaptive_loop.adaptive_noise
+    keep = substep_loop.adaptive_noise
 
     def redraw(draw_into):
         take, _ = keep(draw_into)
         return take, "\ndepth = 0\n"
 
-    monkeypatch.setattr(adaptive_loop, "adaptive_noise", redraw)
+    monkeypatch.setattr(substep_loop, "adaptive_noise", redraw)
     sim = _quartic_pair(make_scene, make_snapshot)
     assert "depth = 0" in sim.composition.source
     chi2, dof, ks, m2_ratio, _ = _statistics(_distances(sim))
@@ -213,13 +232,13 @@ def test_a_tolerance_that_never_binds_is_heun_bitwise(toy, make_scene, make_snap
 
 
 # --------------------------------------------------------------------------- chunking, shear, schedule
-def _dense(make_scene, chunk, noise=True, steps=300):
+def _dense(make_scene, chunk, noise=True, steps=300, kind=AD, tolerance=1e-3):
     """The dense Brownian scene of the fixed-step tests at dt = zeta/k_n (Euler's limit), so that the
     controller works below dt: rejections, sub-steps, list rebuilds inside macro steps."""
     spec = make_scene([{"kind": "harmonic", "kn": 1e4}], n=120, phi=0.8, Pe=0.5, noise=noise, steps=steps,
                       observers=[{"kind": "stress", "every": 3}, {"kind": "contacts", "every": 11},
                                  {"kind": "trajectory", "every": 7}], chunk=chunk,
-                      integrator={"kind": AD, "dt_fraction": 1.0, "tolerance": 1e-3})
+                      integrator={"kind": kind, "dt_fraction": 1.0, "tolerance": tolerance})
     return Simulation(spec)
 
 
@@ -241,19 +260,39 @@ def test_adaptive_run_is_bitwise_independent_of_chunk_size(make_scene):
     # neighbour lists that overflow inside macro steps: the chunk returns there and resumes
     tight = _dense(make_scene, 1000)
     resumed = []
-    run_chunk = tight._run_chunk
+    run_chunk = tight.advance_chunk
 
     def spy(nsteps, record):
         resumed.append(tight.loop_state.inside_step())  # a chunk that starts inside a macro step
         return run_chunk(nsteps, record)
 
-    tight._run_chunk = spy
+    tight.advance_chunk = spy
     for _ in range(300):
         count = int(tight._start[-1])
         tight._nbr = np.concatenate([tight._nbr[:count], [0]])  # the current list, room for one pair more
         tight.run(steps=1)
     assert tight._nl[2] > runs[0]._nl[2] + 3 and any(resumed)  # overflows, some inside a macro step
     _assert_same(runs[0], tight)
+
+
+def test_a_plugins_error_estimate_runs_in_the_frameworks_loop(toy, make_scene):
+    """The plugin brings only its error estimate: four times Heun-Euler's at twice the tolerance is
+    adaptive_heun at the tolerance, bit for bit (the same err^2 / tol^2 in every attempt), with the
+    same rejections; at the same tolerance it rejects more. A fragment that sets no e2 is refused."""
+    from rheosim.compose import FragmentError
+
+    ref = _dense(make_scene, 1000).run(steps=150)
+    scaled = _dense(make_scene, 1000, kind="toy_ad_scaled_heun", tolerance=2e-3)
+    assert "e2 = 4.0 * (ex * ex + ey * ey)" in scaled.composition.source
+    scaled.run(steps=150)
+    _assert_same(ref, scaled)
+    assert scaled.integrator_stats == ref.integrator_stats and ref.integrator_stats["rejected"] > 20
+    strict = _dense(make_scene, 1000, kind="toy_ad_scaled_heun").run(steps=150)
+    assert strict.integrator_stats["rejected"] > ref.integrator_stats["rejected"]
+    bad = make_scene([{"kind": "harmonic", "kn": 1e4}], n=20, phi=0.5, noise=True, observers=[],
+                     integrator={"kind": "toy_ad_no_error"})
+    with pytest.raises(FragmentError, match="must set e2"):
+        Simulation(bad)
 
 
 def test_strain_advances_by_the_accepted_sub_steps_and_samples_sit_on_the_macro_grid(make_scene):

@@ -180,7 +180,7 @@ def _listed_pairs(sim) -> set:
     """The pairs of the list the loop built at its first step, as permanent ids (a sorted loop's
     list indexes its working order, ids[k] the id stored at k)."""
     start, nbr = sim._start, sim._nbr
-    ids = getattr(sim, "_ids", None)
+    ids = getattr(sim, "stored_ids", None)
     ids = np.arange(N) if ids is None or len(ids) != N else ids
     out = []
     for k in range(N):

@@ -73,3 +73,19 @@ def test_sweep_points_record_the_calibrated_stiffness(tmp_path):
         assert run.attrs["kn_calibrated"] == pytest.approx(1e4 * run.attrs["calibration_P"])
         assert json.loads(run.attrs["spec"])["potentials"][0]["kn"] == pytest.approx(run.attrs["kn_calibrated"])
     assert np.all(ds.kn.values > 1000)
+
+
+def test_the_calibration_comes_before_the_simulation_is_built():
+    """Simulation(spec) refuses a rule not yet applied (naming the way to apply it); calibrated_simulation
+    runs the calibration, builds the run at the calibrated k_n and keeps the scene as given."""
+    import rheosim
+    from rheosim.specs import SpecError, scene_json
+
+    given = parse_scene({**SCENE, "stiffness": {**SCENE["stiffness"], "max_iterations": 1}})
+    with pytest.raises(SpecError, match="calibrated_simulation"):
+        Simulation(given)
+    sim = rheosim.calibrated_simulation(given)
+    spec, rec = calibrated_scene(given)  # the same deterministic calibration runs
+    assert sim.calibration == rec and sim.spec.potentials[0].kn == rec["kn_calibrated"]
+    assert sim.scene_json == scene_json(given) and sim.stiffness_rule == given.stiffness
+    assert sim.dt == pytest.approx(0.05 * sim.zeta / rec["kn_calibrated"])

@@ -120,7 +120,7 @@ def fingerprint(case: dict) -> dict:
     except SimulationError as err:  # a case that trips a stop pins the stop and the state kept
         return {"stop_message": str(err), "stop_step": repr(err.step), "kept_step": repr(err.state.step),
                 "positions": _digest(err.state.positions), "sim_positions": _digest(sim.state.positions)}
-    out = {"positions": _digest(sim.state.positions), "box": _digest(sim._box)}
+    out = {"positions": _digest(sim.state.positions), "box": _digest(sim.loop_box)}
     stats = sim.integrator_stats
     if stats:
         out["attempts"] = f"accepted={stats['accepted']},rejected={stats['rejected']}"

@@ -74,7 +74,7 @@ def test_near_pass_equals_the_verlet_pass():
     st = sim.state
     pos, diam = st.positions, st.diameters
     n = diam.size
-    Lx, Ly, off = st.Lx, st.Ly, float(sim._box[2])
+    Lx, Ly, off = st.Lx, st.Ly, float(sim.loop_box[2])
     start = np.zeros(n + 1, dtype=np.int64)
     nbr = np.zeros(40 * n, dtype=np.int64)
     npairs = build_pairs(pos, diam, Lx, Ly, off, True, sim.reach + sim.spec.run.skin, start, nbr)

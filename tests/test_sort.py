@@ -68,7 +68,7 @@ def test_sorted_is_unsorted_to_rounding_and_chunk_independent(name):
     plain, start = _run(_scene("none", boundary=boundary, integrator=integ, observers=obs))
     srt, start_s = _run(_scene(sort, boundary=boundary, integrator=integ, observers=obs, every=every))
     assert srt.sort == sort and plain.sort == "none"
-    assert not np.array_equal(srt._ids, np.arange(srt._ids.size))  # the loop did reorder the disks
+    assert not np.array_equal(srt.stored_ids, np.arange(srt.stored_ids.size))  # the loop did reorder the disks
     # the state is in id order: the diameters and wall flags as given, the positions the unsorted run's
     np.testing.assert_array_equal(srt.state.diameters, start_s.diameters)
     np.testing.assert_array_equal(srt.state.wall, start_s.wall)
@@ -81,7 +81,7 @@ def test_sorted_is_unsorted_to_rounding_and_chunk_independent(name):
     # the chunking changes nothing, bit for bit (the working order, ids and kicks carried over)
     chunked, _ = _run(_scene(sort, boundary=boundary, integrator=integ, observers=obs, every=every, chunk=23))
     np.testing.assert_array_equal(chunked.state.positions, srt.state.positions)
-    np.testing.assert_array_equal(chunked._box, srt._box)
+    np.testing.assert_array_equal(chunked.loop_box, srt.loop_box)
     for kind, s in srt.samples.items():
         np.testing.assert_array_equal(chunked.samples[kind].values, s.values)
 
@@ -104,7 +104,7 @@ def test_noise_follows_the_disk_id():
     start = sim.state.copy()
     free = np.all(sim.forces() == 0.0, axis=1)
     sim.run(steps=1)
-    moved = np.flatnonzero(sim._ids != np.arange(sim._ids.size))
+    moved = np.flatnonzero(sim.stored_ids != np.arange(sim.stored_ids.size))
     assert moved.size > 150
     key = seed_key(5)
     want = np.array([normal_pair(key, 0, j) for j in range(200)]) * sim.noise_amp
@@ -117,7 +117,7 @@ def test_scrambled_storage_gives_the_same_trajectory():
     """Start the loop from a random storage order (as a permuted ids array): the same physical run."""
     plain, _ = _run(_scene("cell"))
     sim = rheosim.Simulation(_scene("cell"))
-    sim._ids[:] = np.random.default_rng(0).permutation(sim._ids.size)
+    sim.stored_ids[:] = np.random.default_rng(0).permutation(sim.stored_ids.size)
     sim.run(steps=STEPS)
     assert np.abs(_image_diff(sim.state.positions, plain.state.positions, plain.state.Lx)).max() <= 1e-10
 

@@ -26,7 +26,7 @@ def _rigid_point(ratio: float, n: int = 100, strain: float = 16.0, seed: int = 3
             "stiffness": {"kn_over_P": ratio, "tolerance": 0.05, "max_iterations": 6, "strain": 0.5,
                           "equilibration_strain": 0.3},
             "run": {"equilibration_strain": 1.0, "strain": strain, "chunk": 200_000}}
-    sim = rheosim.Simulation(spec)
+    sim = rheosim.calibrated_simulation(spec)
     sim.run_scene()
     ds = rheosim.results_dataset(sim)
     return (sim.calibration["kn_calibrated"], float(ds.P.values.ravel()[0]), float(ds.P_err.values.ravel()[0]),

@@ -27,7 +27,7 @@ from scipy import stats
 from rheosim.analysis.errors import mean_with_error
 from rheosim.io import results_dataset
 from rheosim.recipes import shared
-from rheosim.simulation import Simulation
+from rheosim.calibration import calibrated_simulation
 from rheosim.specs import parse_scene
 
 HERE = Path(__file__).resolve().parent
@@ -83,7 +83,7 @@ def _v(ds, name):
 def run_point(system: str, eps_c, phi: float, pe: float, **kw) -> dict:
     """One point: P, eta (and tau, mu) with their errors, the error warnings, k_n, steps, wall seconds."""
     t0 = time.perf_counter()
-    sim = Simulation(parse_scene(scene(system, eps_c, phi, pe, **kw)))
+    sim = calibrated_simulation(parse_scene(scene(system, eps_c, phi, pe, **kw)))
     sim.run_scene()
     wall = time.perf_counter() - t0
     ds = results_dataset(sim)

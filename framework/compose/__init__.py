@@ -11,7 +11,8 @@ of ``run_chunk`` are declared by the components and features that need them
 (:attr:`Composition.args`), and the Simulation binds them by name.
 
 Modules: :mod:`.plan` (components, imports, declared arguments), :mod:`.forces` (pair passes),
-:mod:`.noise`, :mod:`.observers`, :mod:`.boundaries`, :mod:`.gap_check`, :mod:`.sort` (spatial sorting), :mod:`.fixed_loop` (an adaptive integrator brings its own, ``Integrator.chunk_template``),
+:mod:`.noise`, :mod:`.observers`, :mod:`.boundaries`, :mod:`.gap_check`, :mod:`.sort` (spatial sorting),
+:mod:`.fixed_loop`, :mod:`.substep_loop` (an adaptive integrator's, with :mod:`.path_noise`),
 :mod:`.generate` (assembly), :mod:`.cache` (files, hashing, import).
 """
 from .cache import Composition, cache_dir, compose

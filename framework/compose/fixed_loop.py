@@ -6,7 +6,7 @@ from ..loop_interface import Stop, box_stores, set_status
 from ..loop_pieces import MOVE_IN_BOUNDS, advected_x, record_displacement, skin_covers, skin_spent
 from .forces import forces_source
 from .near import NEAR_MOVE
-from .text import CHUNK_HEAD, DISK_STATE, indent
+from .text import CHUNK_HEAD, DISK_STATE, chunk_scratch, indent
 
 
 def move_code(part_obs: str, wrap: str, near: bool = False) -> tuple[str, str]:
@@ -191,17 +191,7 @@ def fixed_chunk(*, chunk_args, wall_init, scratch_cols, batch_alloc, keep_init, 
 @njit({flags})
 def run_chunk({chunk_args}):
 {CHUNK_HEAD}{wall_init}
-    status = 0
-    done = 0
-    # per-pair scratch of the fast force path: owner (the i of each listed pair), the pairs in
-    # range and their dx, dy, d_ij, r^2
-    npairs = start[n]
-    cap = max(npairs, 64)
-    owner = np.empty(cap, dtype=np.int64)
-    sel = np.empty(cap, dtype=np.int64)
-    scratch = np.empty((cap, {scratch_cols}))
-    if nl[0] == 0:
-        pair_owners(start, n, owner){_after(near_alloc, 1)}
+{chunk_scratch(scratch_cols)}{_after(near_alloc, 1)}
 {indent(batch_alloc, 1)}{keep_init}
 {indent(stage_alloc, 1)}
     for s in range(nsteps):

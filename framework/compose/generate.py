@@ -1,5 +1,6 @@
 """``generate_source``: the loop module of one combination of components, assembled from the
-feature modules (forces, noise, observers, boundaries, gap check, fixed and adaptive loops)."""
+feature modules (forces, noise, observers, boundaries, gap check, the fixed-step and the
+sub-stepping loops)."""
 from __future__ import annotations
 
 from ..components import Boundary, Integrator, Noise, Observer, Potential
@@ -16,6 +17,7 @@ from .observers import declare_observer_args, observer_code, sampling
 from .parallel import MOVE_ALLOC, check_parallel, parallel_forces_source, parallel_move
 from .plan import Plan, label
 from .sort import check_sort, sort_code
+from .substep_loop import SUBSTEP_ARGS, error_fragment, substep_chunk
 from .text import fill, indent
 
 def check_integrator(integrator: Integrator) -> None:
@@ -35,7 +37,7 @@ def check_integrator(integrator: Integrator) -> None:
             raise ValueError(f"{name}: an adaptive integrator needs force_evaluations == 2 (the embedded "
                              "pair: displacement the lower order, corrector the higher) and noise_steps == 1")
         missing = [a for a in ("tolerance", "dt_min", "dt_initial", "safety", "factor_min", "factor_max",
-                               "error_exponent") if not hasattr(integrator, a)]
+                               "error_exponent", "error_code") if not hasattr(integrator, a)]
         if missing:
             raise ValueError(f"{name}: an adaptive integrator needs {', '.join(missing)}")
 
@@ -156,6 +158,9 @@ def build(potentials: list[Potential], noise: Noise | None, boundary: Boundary, 
         plan.declare("gap_diag", "framework: gap check")
     if gap_mode == "history":
         plan.declare("r2hist", "framework: gap check")
+    if plan.adaptive:
+        for a in SUBSTEP_ARGS:
+            plan.declare(a, "framework: sub-stepping loop")
     for a in integrator.loop_args:
         plan.declare(a, label(integrator))
     for k, p in enumerate(plan.potentials):
@@ -220,10 +225,8 @@ def build(potentials: list[Potential], noise: Noise | None, boundary: Boundary, 
             m2 = f"\n    m2 = res2[{1 + len(obs.all_accs)}]" if gap_mode == "forward" else ""
             fast2_avg = (f"if {' or '.join(f'samp{k}' for k in obs.averaged)}:\n    res2 = forces({call_forces2})\n"
                          f"    rmin2 = res2[0]{m2}\nelse:\n    {fast2_avg}")
-        if integrator.chunk_template is None:
-            raise ValueError(f"{label(integrator)}: an adaptive integrator brings its own loop (chunk_template)")
-        chunk_src = integrator.chunk_template(
-            chunk_args=chunk_args, rebuild=rebuild, force_call=force_call, samp_set=obs.samp_set,
+        chunk_src = substep_chunk(
+            chunk_args=chunk_args, error_code=error_fragment(integrator), rebuild=rebuild, force_call=force_call, samp_set=obs.samp_set,
             n_obs=len(observers), off_next=bnd.off_next, predictor=predictor, corrector=corrector,
             move_tail=move_tail, fast2=fast2_avg, walls_code=bnd.walls_code, box_code=bnd.box_code,
             finish_code=obs.finish_code, wrap=plan.wrap, noisy=noise is not None, draw_into=nz.draw_into,

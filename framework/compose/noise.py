@@ -8,7 +8,7 @@ steps (``noise_steps``) gets m batches ``kicks0..``: the first m - 1 are drawn a
 start, then one per step (at step + m - 1), and they rotate at the end of each step (the noise of
 a step is a pure function of (seed, step, disk), so reusing a batch is exact and the chunking
 cannot matter). The adaptive loop assembles each attempt's noise in kicks0 (see
-rheosim.plugins.integrators.adaptive_loop): fresh draws and Brownian-bridge splits, keyed by the persisted draw
+rheosim.compose.path_noise): fresh draws and Brownian-bridge splits, keyed by the persisted draw
 counter ``cnt``.
 """
 from __future__ import annotations

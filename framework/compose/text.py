@@ -46,3 +46,18 @@ CHUNK_HEAD = textwrap.indent("\n".join([
     "n = pos.shape[0]", box_loads("Lx", "Ly", "off", "strain", "band_half"),
     "inv_area = 1.0 / (Lx * 2.0 * band_half)", box_loads("V", "strain_build")]), "    ")
 
+
+
+def chunk_scratch(cols) -> str:
+    """The start of every run_chunk after its head: the status and step count, and the per-pair
+    scratch of the fast force path: owner (the i of each listed pair), the pairs in range and their
+    dx, dy, d_ij, r^2 (``cols`` columns), the owners filled when the list is current."""
+    return textwrap.indent(f"""status = 0
+done = 0
+npairs = start[n]
+cap = max(npairs, 64)
+owner = np.empty(cap, dtype=np.int64)
+sel = np.empty(cap, dtype=np.int64)
+scratch = np.empty((cap, {cols}))
+if nl[0] == 0:
+    pair_owners(start, n, owner)""", "    ")

@@ -15,58 +15,23 @@ One system of ``LARGE_MIN_N`` disks or more runs on the large path instead (:fun
 from __future__ import annotations
 
 import math
-import os
-import textwrap
 import warnings
 
 import numpy as np
 
 from ..capabilities import features, refusal
 from ..compose.plan import Plan
-from ..compose.text import fill
-from ..neighbours import sigma_min
 from ..specs import SpecError
-from .device import device_function
+from .kernel_parts import device_namespace, observer_fragments, simulated
 from .source import kernel_source
 
 _KERNELS: dict[str, object] = {}
-
-
-def simulated() -> bool:
-    """True under the CUDA simulator (NUMBA_ENABLE_CUDASIM=1)."""
-    return os.environ.get("NUMBA_ENABLE_CUDASIM", "0") == "1"
 
 
 def unsupported(spec, gap_check: bool) -> str | None:
     """Why the CUDA backend cannot run this scene (None if it can)."""
     return refusal("cuda", features(spec.integrator, spec.boundary, spec.observers, gap_check=gap_check,
                                     sort=spec.run.sort))
-
-
-def observer_fragments(spec, index: str = "") -> list[tuple[list[str], str, str]]:
-    """Per observer k: its accumulator names ``o{k}_a{m}``, its pair fragment and its finish fragment
-    with their fields filled (buffer ``b{k}``, row ``row{k}``, parameters ``Q{k}{index}``)."""
-    out = []
-    for k, obs in enumerate(spec.observers):
-        names = [f"o{k}_a{m}" for m in range(obs.n_accumulators)]
-        fields = {f"acc{m}": a for m, a in enumerate(names)} | {"buf": f"b{k}", "row": f"row{k}", "p": f"Q{k}{index}"}
-        out.append((names, fill(textwrap.dedent(obs.pair_code), fields), fill(textwrap.dedent(obs.finish_code), fields)))
-    return out
-
-
-def device_namespace(spec) -> dict:
-    """The globals of a generated kernel: cuda, math, np and the scene's kernels compiled for the
-    device (``bnd_minimum_image``, ``bnd_wrap``, ``pot{k}``, ``noise_kernel``, ``sigma_min``)."""
-    from numba import cuda
-
-    ns = {"cuda": cuda, "math": math, "np": np, "sigma_min": device_function(sigma_min),
-          "bnd_minimum_image": device_function(spec.boundary.minimum_image),
-          "bnd_wrap": device_function(spec.boundary.wrap)}
-    for k, pot in enumerate(spec.potentials):
-        ns[f"pot{k}"] = device_function(pot.kernel)
-    if spec.noise is not None:
-        ns["noise_kernel"] = device_function(spec.noise.kernel)
-    return ns
 
 
 # One system of this many disks or more runs on the large path (rheosim.gpu.large: many blocks,
@@ -129,7 +94,7 @@ class GpuLoop:
         n = self.n
         self.threads = _threads(n)
         density = n / (sim.state.Lx * sim.state.Ly)
-        self.maxnb = int(2.0 * density * math.pi * sim._r_list ** 2) + 16
+        self.maxnb = int(2.0 * density * math.pi * sim.r_list ** 2) + 16
         self._nbr = cuda.device_array((1, n, self.maxnb), dtype=np.int32)
         self._nnb = cuda.device_array((1, n), dtype=np.int32)
 

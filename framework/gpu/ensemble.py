@@ -8,12 +8,12 @@ from ..simulation import SimulationError
 
 
 def _check(sims: list) -> None:
-    loop = sims[0]._gpu
-    if any(getattr(sim._gpu, "large", False) for sim in sims):
+    loop = sims[0].gpu_loop
+    if any(getattr(sim.gpu_loop, "large", False) for sim in sims):
         raise ValueError("a system on the CUDA backend's large path (rheosim.gpu.backend.LARGE_MIN_N disks or more) "
                          "fills the GPU alone: run it with Simulation.run, not in an ensemble")
     for sim in sims:
-        if sim._gpu is None or sim._gpu.key != loop.key or sim._gpu.n != loop.n:
+        if sim.gpu_loop is None or sim.gpu_loop.key != loop.key or sim.gpu_loop.n != loop.n:
             raise ValueError('an ensemble needs Simulations of one scene on run.backend = "cuda" '
                              "(the same components and number of disks)")
 
@@ -36,10 +36,10 @@ def run_ensemble(sims: list, steps, record: bool = True) -> list[SimulationError
         sim.compile()
     errors: list[SimulationError | None] = [None] * len(sims)
     live = [q for q in range(len(sims)) if left[q] > 0]
-    loop = sims[0]._gpu
+    loop = sims[0].gpu_loop
     while live:
         size = {q: min(sims[q].spec.run.chunk, left[q]) for q in live}
-        chunks = {q: sims[q]._chunk_begin(size[q], record) for q in live}
+        chunks = {q: sims[q].chunk_begin(size[q], record) for q in live}
         t0 = time.perf_counter()
         outs = loop.call_many([chunks[q]["values"] for q in live])
         elapsed = time.perf_counter() - t0
@@ -50,9 +50,9 @@ def run_ensemble(sims: list, steps, record: bool = True) -> list[SimulationError
             if record:
                 sim.production_seconds += elapsed
             try:
-                done = sim._chunk_end(chunks[q], out)
+                done = sim.chunk_end(chunks[q], out)
                 if done < size[q]:  # a list overflow: the list is larger now, the system goes on
-                    done += sim._run_chunk(size[q] - done, record) if out[0] == 1 else 0
+                    done += sim.advance_chunk(size[q] - done, record) if out[0] == 1 else 0
                 left[q] -= done
                 if left[q] > 0:
                     still.append(q)
@@ -60,7 +60,7 @@ def run_ensemble(sims: list, steps, record: bool = True) -> list[SimulationError
                 errors[q] = err
         live = still
     for sim in sims:
-        sim._collect()
+        sim.collect_samples()
     return errors
 
 

@@ -24,7 +24,7 @@ import numpy as np
 from ..capabilities import features, refusal
 from ..compose.plan import Plan
 from ..specs import SpecError
-from .backend import device_namespace, observer_fragments
+from .kernel_parts import device_namespace, observer_fragments, simulated
 from .cells import cell_namespace, grid_of
 from .large_source import MAX_THREADS, SAMPLE_CHUNK, combine_rules, large_source
 
@@ -51,8 +51,6 @@ class LargeLoop:
 
     def __init__(self, sim, threads: int | None = None, window: int | None = None, max_blocks: int | None = None):
         from numba import cuda
-
-        from .backend import simulated
 
         spec = sim.spec
         self.spec = spec
@@ -91,7 +89,7 @@ class LargeLoop:
                             f"{self.ncx} x {self.ncy}: fewer disks run on the one-block path")
         nc = self.ncx * self.ncy
         density = n / (st.Lx * st.Ly)
-        self.maxnb = int(2.0 * density * math.pi * sim._r_list ** 2) + 16
+        self.maxnb = int(2.0 * density * math.pi * sim.r_list ** 2) + 16
         dev = cuda.device_array
         self.d_cell = dev(n, dtype=np.int64)
         self.d_cell2 = dev(n, dtype=np.int64)  # (the cells in the sorted order)

@@ -67,7 +67,7 @@ def _combine(acc: str, value: str, rule: str) -> str:
 def large_source(plan, obs_fragments, rules: list[list[str]], n_pot: int) -> str:
     """Source of step_kernel, decide_kernel and (with observers) sample_pairs, sample_reduce and
     sample_finish. ``obs_fragments``: per observer (accumulators, pair fragment, finish fragment),
-    fields filled (:func:`~rheosim.gpu.backend.observer_fragments`); ``rules``: per observer, each
+    fields filled (:func:`~rheosim.gpu.kernel_parts.observer_fragments`); ``rules``: per observer, each
     accumulator's combine rule (:func:`combine_rules`)."""
     pots = "".join(f", P{k}" for k in range(n_pot))
     force_expr = force_expression(n_pot)

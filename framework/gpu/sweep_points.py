@@ -6,10 +6,11 @@ from __future__ import annotations
 import time
 from contextlib import ExitStack
 
-from ..simulation import Simulation, SimulationError
+from ..calibration import calibrated_simulation
+from ..simulation import SimulationError
 from ..specs import parse_scene
 from ..store import SweepStore
-from ..sweep_runner import commit_done, commit_error, commit_stopped, run_point
+from ..sweep_point import commit_done, commit_error, commit_stopped, run_point
 from .ensemble import run_scenes
 
 
@@ -24,16 +25,16 @@ def run_points_on_gpu(store_path: str, points: list, record) -> None:
             record({"key": point.key, "state": "skipped", "wall_time_s": 0.0, "message": "held by another process"}, 0)
             continue
         try:
-            sim = Simulation(parse_scene(point.scene))
+            sim = calibrated_simulation(parse_scene(point.scene))
         except Exception as err:  # bad parameters: recorded, the others go on
             record(commit_error(store, point, err, t0), 0)
             store.release(point.key)
             continue
-        if sim._gpu is None or sim.spec.precision is not None or getattr(sim._gpu, "large", False):  # alone
+        if sim.gpu_loop is None or sim.spec.precision is not None or getattr(sim.gpu_loop, "large", False):  # alone
             store.release(point.key)
             record(run_point(store_path, point), 0)
             continue
-        groups.setdefault((sim._gpu.key, sim._gpu.n), []).append((point, sim))
+        groups.setdefault((sim.gpu_loop.key, sim.gpu_loop.n), []).append((point, sim))
     for members in groups.values():
         with ExitStack() as stack:
             for point, _ in members:

@@ -40,10 +40,9 @@ from typing import ClassVar, Literal
 from pydantic import Field
 
 from rheosim.components import Integrator
+from rheosim.compose.substep_loop import DIFFERENCE_ERROR
 from rheosim.registry import register
 
-from .adaptive_loop import adaptive_chunk
-from .adaptive_state import AdaptiveState
 from .heun import Heun
 
 
@@ -57,8 +56,7 @@ class AdaptiveHeun(Integrator):
              "estimate; 2 force evaluations per attempt (1 per rejected retry), rejections retried smaller")
     force_evaluations = 2
     adaptive = True
-    loop_args = ("ad_par", "ad_f", "ad_i", "st_t", "st_w")
-    chunk_template = staticmethod(adaptive_chunk)  # its own loop: sub-steps inside macro steps (adaptive_loop.py)
+    error_code = DIFFERENCE_ERROR  # |r_heun - r_euler|^2 per disk (the framework's sub-stepping loop runs it)
     safety: ClassVar[float] = 0.9
     factor_min: ClassVar[float] = 0.2
     factor_max: ClassVar[float] = 2.0
@@ -82,6 +80,3 @@ class AdaptiveHeun(Integrator):
     dt_initial: float | None = Field(
         None, gt=0, description="first sub-step attempted [time]; default dt (the controller adapts it)"
     )
-
-    def loop_state(self, sim) -> AdaptiveState:
-        return AdaptiveState(self, sim)

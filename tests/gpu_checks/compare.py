@@ -64,11 +64,11 @@ def compare(steps, threads=None, **kw):
     a = rheosim.Simulation(scene("cpu", steps=steps, **kw)).run(steps=steps)
     b = rheosim.Simulation(scene("cuda", steps=steps, **kw))
     if threads:
-        b._gpu.threads = threads
+        b.gpu_loop.threads = threads
     b.run(steps=steps)
     scale = float(np.abs(a.state.positions).max())
     out = {"pos": float(np.abs(a.state.positions - b.state.positions).max() / scale),
-           "offset": abs(float(a._box[2] - b._box[2])), "step": [a.state.step, b.state.step]}
+           "offset": abs(float(a.loop_box[2] - b.loop_box[2])), "step": [a.state.step, b.state.step]}
     for name in ("stress", "contacts"):
         va, vb = a.samples[name].values, b.samples[name].values
         out[name] = float(np.abs(va - vb).max() / np.abs(va).max()) if va.shape == vb.shape else -1.0
@@ -88,7 +88,7 @@ def main():
         runs = []
         for threads in (3, 8):
             sim = rheosim.Simulation(scene("cuda", steps=k))
-            sim._gpu.threads = threads
+            sim.gpu_loop.threads = threads
             runs.append(sim.run(steps=k))
         return bool(np.array_equal(runs[0].state.positions, runs[1].state.positions)
                     and np.array_equal(runs[0].samples["stress"].values, runs[1].samples["stress"].values))

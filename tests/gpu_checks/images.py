@@ -40,11 +40,11 @@ def large_list():
     try:
         st = T._state(toys, "toy_tilted")
         sim = rheosim.Simulation(scene("toy_tilted", "cuda", 1), state=st)
-        box = sim._box.copy()
-        got, _ = sim._gpu.build_at({"pos": st.positions, "diam": st.diameters, "iz_all": sim._iz, "sz": sim._sz,
+        box = sim.loop_box.copy()
+        got, _ = sim.gpu_loop.build_at({"pos": st.positions, "diam": st.diameters, "iz_all": sim._iz, "sz": sim._sz,
                                     "box": box})
         want = T._reference(IMAGE["toy_tilted"], st, T.SKIN)
-        return {"large": type(sim._gpu).__name__, "same": got == want, "pairs": [len(got), len(want)]}
+        return {"large": type(sim.gpu_loop).__name__, "same": got == want, "pairs": [len(got), len(want)]}
     finally:
         backend.LARGE_MIN_N = 4096
 
@@ -66,7 +66,7 @@ def one_block(kind, steps=20):
     cpu.run(steps=steps, record=False)
     moved = float(np.abs(cpu.state.positions - st.positions).max())
     gap = np.hypot(*IMAGE[kind](*(cpu.state.positions[2] - cpu.state.positions[3]), L, L, 0.0))
-    return {"path": type(gpu._gpu).__name__, "pos": float(np.abs(gpu.state.positions - cpu.state.positions).max()),
+    return {"path": type(gpu.gpu_loop).__name__, "pos": float(np.abs(gpu.state.positions - cpu.state.positions).max()),
             "moved": moved, "pair_opened": [float(gap0), float(gap)]}
 
 

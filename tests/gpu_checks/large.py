@@ -32,9 +32,9 @@ def scene(device, *, n=64, steps=200, chunk=70, pe=5.0, integ="euler_maruyama", 
 
 def device_pairs(sim, pos, offset):
     """The pairs (i < j) and rows (by permanent id) of the device list built from ``pos`` at this offset."""
-    box = sim._box.copy()
+    box = sim.loop_box.copy()
     box[2] = offset
-    return sim._gpu.build_at({"pos": pos, "diam": sim.state.diameters, "iz_all": sim._iz, "sz": sim._sz, "box": box})
+    return sim.gpu_loop.build_at({"pos": pos, "diam": sim.state.diameters, "iz_all": sim._iz, "sz": sim._sz, "box": box})
 
 
 def cpu_pairs(sim, pos, offset):
@@ -49,25 +49,25 @@ def lists():
     """(i) The device cell list against the CPU build on sheared states (offsets on both sides)."""
     cpu = rheosim.Simulation(scene("cpu", n=150, steps=120))
     sim = rheosim.Simulation(scene("cuda", n=150, steps=120))
-    out = {"cells": [sim._gpu.ncx, sim._gpu.ncy], "same": [], "pairs": [], "rows_equal": None}
+    out = {"cells": [sim.gpu_loop.ncx, sim.gpu_loop.ncy], "same": [], "pairs": [], "rows_equal": None}
     rows = []
     for steps in (0, 60, 60):
         cpu.run(steps=steps, record=False)
-        pos, off = cpu.state.positions.copy(), float(cpu._box[2])
+        pos, off = cpu.state.positions.copy(), float(cpu.loop_box[2])
         want, count = cpu_pairs(cpu, pos, off)
         got, row = device_pairs(sim, pos, off)
         out["same"].append(got == want)
         out["pairs"].append([len(got), count, round(off, 3)])
         rows.append(row)
-    sim._gpu.threads, sim._gpu.max_blocks = 3, 7  # another grid: the same rows, in the same order
+    sim.gpu_loop.threads, sim.gpu_loop.max_blocks = 3, 7  # another grid: the same rows, in the same order
     out["rows_equal"] = device_pairs(sim, pos, off)[1] == rows[-1]
     from numba import cuda
 
-    out["sorted"] = sim._gpu.sort
-    sim._gpu.maxnb = 2  # rows too narrow for the list: widened and built again
-    sim._gpu.d_nbr = cuda.device_array((2, sim._gpu.n), dtype=np.int32)
+    out["sorted"] = sim.gpu_loop.sort
+    sim.gpu_loop.maxnb = 2  # rows too narrow for the list: widened and built again
+    sim.gpu_loop.d_nbr = cuda.device_array((2, sim.gpu_loop.n), dtype=np.int32)
     got, row = device_pairs(sim, pos, off)
-    out["grown"] = [sim._gpu.maxnb, max(len(r) for r in row), got == want and row == rows[-1]]
+    out["grown"] = [sim.gpu_loop.maxnb, max(len(r) for r in row), got == want and row == rows[-1]]
     out["rows_without_repeats"] = all(len(r) == len(set(r)) for r in rows[-1])
     return out
 
@@ -77,19 +77,19 @@ def agreement(steps, sort=True, **kw):
     not) against the CPU serial loop."""
     a = rheosim.Simulation(scene("cpu", steps=steps, **kw)).run(steps=steps)
     b = rheosim.Simulation(scene("cuda", steps=steps, **kw))
-    b._gpu.sort = sort
+    b.gpu_loop.sort = sort
     offsets = []
     for part in (steps // 2, steps - steps // 2):  # the offset at half-way, to see it wrap
         b.run(steps=part)
-        offsets.append(float(b._box[2]))
+        offsets.append(float(b.loop_box[2]))
     scale = float(np.abs(a.state.positions).max())
     out = {"pos": float(np.abs(a.state.positions - b.state.positions).max() / scale),
-           "offset": abs(float(a._box[2] - b._box[2])), "step": [a.state.step, b.state.step],
-           "builds": [int(a._nl[2]), int(b._nl[2])], "strain": float(b._box[3]), "offsets": offsets,
-           "Lx": float(b.state.Lx), "Ly": float(b.state.Ly), "cells": [b._gpu.ncx, b._gpu.ncy],
+           "offset": abs(float(a.loop_box[2] - b.loop_box[2])), "step": [a.state.step, b.state.step],
+           "builds": [int(a._nl[2]), int(b._nl[2])], "strain": float(b.loop_box[3]), "offsets": offsets,
+           "Lx": float(b.state.Lx), "Ly": float(b.state.Ly), "cells": [b.gpu_loop.ncx, b.gpu_loop.ncy],
            # the device's order of the disks: a permutation, other than the ids' own when sorted
-           "order": [sorted(b._gpu.ids.tolist()) == list(range(b._gpu.n)),
-                     bool((b._gpu.ids != np.arange(b._gpu.n)).any())]}
+           "order": [sorted(b.gpu_loop.ids.tolist()) == list(range(b.gpu_loop.n)),
+                     bool((b.gpu_loop.ids != np.arange(b.gpu_loop.n)).any())]}
     for name in a.samples:
         va, vb = a.samples[name].values, b.samples[name].values
         out[name] = float(np.abs(va - vb).max() / np.abs(va).max()) if va.shape == vb.shape else -1.0
@@ -102,7 +102,7 @@ def grids(steps):
     runs = []
     for threads, blocks, window in ((8, 1, 1), (3, 3, 3)):
         sim = rheosim.Simulation(scene("cuda", steps=steps, chunk=steps // 2 + 1))
-        sim._gpu.threads, sim._gpu.max_blocks, sim._gpu.reduce_threads, sim._gpu.window = threads, blocks, threads, window
+        sim.gpu_loop.threads, sim.gpu_loop.max_blocks, sim.gpu_loop.reduce_threads, sim.gpu_loop.window = threads, blocks, threads, window
         runs.append(sim.run(steps=steps))
     a, b = runs
     return {"equal": bool(np.array_equal(a.state.positions, b.state.positions)

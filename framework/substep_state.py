@@ -1,16 +1,17 @@
-"""The run-time state of ``adaptive_heun`` between compiled chunks: the controller's parameters,
-the persisted sub-step bookkeeping and the noise stack (see adaptive_loop.py), bound to the loop's
-arguments by name, saved with the State and restored on a stop."""
+"""The run-time state of an adaptive integrator's sub-stepping loop between compiled chunks
+(rheosim.compose.substep_loop): the controller's parameters, the persisted sub-step bookkeeping
+and the noise stack, bound to the loop's arguments (SUBSTEP_ARGS) by name, saved with the State
+and restored on a stop."""
 from __future__ import annotations
 
 import math
 
 import numpy as np
 
-from rheosim.specs import SpecError
+from .specs import SpecError
 
 
-class AdaptiveState:
+class SubstepState:
     """``ad_par`` = [tolerance, dt_min, safety, factor_min, factor_max, error_exponent];
     ``ad_f`` = [proposed h, time into the macro step, smallest and largest accepted h, error at a
     failure, sum of the accepted h, then the running sums of the time-averaged observers];
@@ -37,7 +38,7 @@ class AdaptiveState:
         self.dt = dt
 
     def values(self) -> dict:
-        """The loop arguments this integrator declared (AdaptiveHeun.loop_args), by name."""
+        """The sub-stepping loop's own arguments (rheosim.compose.substep_loop.SUBSTEP_ARGS), by name."""
         return {"ad_par": self.ad_par, "ad_f": self.ad_f, "ad_i": self.ad_i, "st_t": self.st_t, "st_w": self.st_w}
 
     def inside_step(self) -> bool:

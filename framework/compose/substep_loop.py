@@ -1,122 +1,52 @@
-"""The loop of an adaptive integrator (``Integrator.adaptive``): sub-steps of controlled size
-inside macro steps, rejections, and the noise of each attempt from a Brownian path kept on a stack
-(rejection sampling with memory)."""
+"""The sub-stepping loop of an adaptive integrator (``Integrator.adaptive``): attempts of
+controlled size inside macro steps, accepted or rejected, with the noise of each attempt from one
+Brownian path (:mod:`.path_noise`). The framework owns the loop (the macro-step clock, the list,
+the forces, the noise stack, the observers' sampling and averaging, the walls, the gap check, the
+bookkeeping); the integrator brings only its algorithm, through the declared interface:
+
+* ``displacement`` (the lower-order predictor r*) and ``corrector`` (the higher-order step), the
+  fragments of every two-stage integrator;
+* ``error_code``: the local error estimate of one disk, ``e2`` [d^2], from the corrector's
+  move ``ddx, ddy`` and the predictor's ``px, py`` (Heun-Euler: their squared difference);
+* the controller's constants ``safety``, ``factor_min``, ``factor_max``, ``error_exponent`` and
+  the fields ``tolerance``, ``dt_min``, ``dt_initial``
+  (h_new = h clip(safety E^-error_exponent, factor_min, factor_max), E^2 = max_i e2 / tolerance^2).
+
+The persisted state between chunks is :class:`rheosim.substep_state.SubstepState`."""
 from __future__ import annotations
 
-from rheosim.compose.gap_check import gap_check_code
-from rheosim.compose.text import CHUNK_HEAD, DISK_STATE, indent
-from rheosim.loop_interface import Stop, box_stores, set_status
-from rheosim.loop_pieces import MOVE_IN_BOUNDS, skin_covers, skin_spent
+import textwrap
+
+from ..loop_interface import Stop, box_stores, set_status
+from ..loop_pieces import MOVE_IN_BOUNDS, skin_covers, skin_spent
+from .gap_check import gap_check_code
+from .names import FragmentError, check_fragment, own_names
+from .path_noise import adaptive_noise
+from .plan import label
+from .text import CHUNK_HEAD, DISK_STATE, chunk_scratch, indent
+
+# the loop arguments of the sub-stepping loop, bound by SubstepState.values()
+SUBSTEP_ARGS = ("ad_par", "ad_f", "ad_i", "st_t", "st_w")
+
+# Heun-Euler's local error of one disk: the squared distance between the two moves [d^2]
+DIFFERENCE_ERROR = "ex = ddx - px\ney = ddy - py\ne2 = ex * ex + ey * ey"
 
 
-def adaptive_noise(draw_into) -> tuple[str, str]:
-    """(take, restore): the noise of an attempt over [t, t + dt] into kicks0, and its undoing.
-
-    The future of each disk's Brownian path is a stack of pieces (st_t: their durations, shared
-    by all disks; st_w: the increments, per disk), the earliest on top (index depth - 1). An
-    attempt takes whole pieces from the top while they fit, splits the next one at the
-    attempt's end with a Brownian bridge (W(a) | W(L) ~ N(a W(L)/L, a (L - a)/L); the rest stays
-    on the stack), or, once the stack is empty, draws a fresh increment (counter ``cnt``). A
-    rejection puts every piece back, the bridged or fresh one included, so the path's values at
-    every point already drawn are kept: the accepted increments are those of one Wiener process,
-    whatever was rejected (rejection sampling with memory).
-    """
-    take = f"""
-need = dt
-ntaken = 0
-pkind = 0
-pfast = False
-if depth == 0:
-    cnt = ad_i[0]
-    ad_i[0] = cnt + 1
-    amp_d = noise_amp * math.sqrt(need)
-{indent(draw_into("amp_d", "kicks0"), 1)}
-    pkind = 2
-    pfast = True
-    piece_t = need
-else:
-    for i in range(n_mobile):
-        kicks0[i, 0] = 0.0
-        kicks0[i, 1] = 0.0
-    eps_t = 1e-12 * dt
-    while depth > 0 and need > eps_t:
-        pl = st_t[depth - 1]
-        if pl <= need + eps_t:
-            for i in range(n_mobile):
-                kicks0[i, 0] += st_w[depth - 1, i, 0]
-                kicks0[i, 1] += st_w[depth - 1, i, 1]
-            need -= pl
-            depth -= 1
-            ntaken += 1
-        else:
-            cnt = ad_i[0]
-            ad_i[0] = cnt + 1
-            amp_d = noise_amp * math.sqrt(need * (pl - need) / pl)
-{indent(draw_into("amp_d", "tmpk"), 3)}
-            wb = need / pl
-            for i in range(n_mobile):
-                bx = wb * st_w[depth - 1, i, 0] + tmpk[i, 0]
-                by = wb * st_w[depth - 1, i, 1] + tmpk[i, 1]
-                tmpk[i, 0] = bx
-                tmpk[i, 1] = by
-                st_w[depth - 1, i, 0] -= bx
-                st_w[depth - 1, i, 1] -= by
-                kicks0[i, 0] += bx
-                kicks0[i, 1] += by
-            st_t[depth - 1] = pl - need
-            piece_t = need
-            pkind = 1
-            need = 0.0
-    if need > eps_t:
-        cnt = ad_i[0]
-        ad_i[0] = cnt + 1
-        amp_d = noise_amp * math.sqrt(need)
-{indent(draw_into("amp_d", "tmpk"), 2)}
-        for i in range(n_mobile):
-            kicks0[i, 0] += tmpk[i, 0]
-            kicks0[i, 1] += tmpk[i, 1]
-        piece_t = need
-        pkind = 2
-"""
-    restore = """
-if pkind == 0:
-    depth += ntaken
-else:
-    # the taken pieces lie untouched at [depth, depth + ntaken): shift them up by one and put
-    # the bridged (or fresh) piece under them, above the bridged piece's remainder
-    top = depth + ntaken
-    if top + 1 > st_t.shape[0]:
-        ncap = 2 * st_t.shape[0] + 8
-        nst_t = np.empty(ncap)
-        nst_w = np.empty((ncap, n_mobile, 2))
-        nst_t[:top] = st_t[:top]
-        nst_w[:top] = st_w[:top]
-        st_t = nst_t
-        st_w = nst_w
-    for q in range(top - 1, depth - 1, -1):
-        st_t[q + 1] = st_t[q]
-        for i in range(n_mobile):
-            st_w[q + 1, i, 0] = st_w[q, i, 0]
-            st_w[q + 1, i, 1] = st_w[q, i, 1]
-    st_t[depth] = piece_t
-    if pfast:
-        for i in range(n_mobile):
-            st_w[depth, i, 0] = kicks0[i, 0]
-            st_w[depth, i, 1] = kicks0[i, 1]
-    else:
-        for i in range(n_mobile):
-            st_w[depth, i, 0] = tmpk[i, 0]
-            st_w[depth, i, 1] = tmpk[i, 1]
-    depth = top + 1
-"""
-    return take, restore
+def error_fragment(integrator) -> str:
+    """The integrator's ``error_code``, checked: it reads only its slot's names and sets ``e2``."""
+    code = textwrap.dedent(integrator.error_code).strip("\n")
+    check_fragment(code, integrator, "error_code")
+    if "e2" not in own_names(code):
+        raise FragmentError(f"{label(integrator)}: its error_code fragment must set e2, the squared local error "
+                            "estimate of disk i [d^2] (see rheosim.compose.substep_loop)")
+    return f"# {label(integrator)}: error_code\n{code}"
 
 
-
-def adaptive_chunk(*, chunk_args, rebuild, force_call, samp_set, n_obs, off_next, predictor, corrector, move_tail,
-                    fast2, walls_code, box_code, finish_code, wrap, noisy, draw_into, gap_check,
+def substep_chunk(*, chunk_args, error_code, rebuild, force_call, samp_set, n_obs, off_next, predictor, corrector,
+                  move_tail, fast2, walls_code, box_code, finish_code, wrap, noisy, draw_into, gap_check,
                     walls, second_list, averaging) -> str:
-    """run_chunk of an adaptive integrator (``Integrator.adaptive``): sub-steps within macro steps.
+    """run_chunk of an adaptive integrator (``Integrator.adaptive``): sub-steps within macro steps;
+    ``error_code`` the integrator's per-disk error estimate e2.
 
     The macro step (the ``dt`` argument, ``dt_macro`` here) is the clock: step s covers
     [s dt_macro, (s + 1) dt_macro] and no sub-step crosses its end, so the chunking cannot
@@ -205,9 +135,7 @@ while True:  # one attempt per pass
 {indent(corrector, 3)}
             cdisp[i, 0] = ddx
             cdisp[i, 1] = ddy
-            ex = ddx - px
-            ey = ddy - py
-            e2 = ex * ex + ey * ey
+{indent(error_code, 3)}
             if not (e2 <= err2):  # NaN sticks
                 err2 = e2
             if not ({MOVE_IN_BOUNDS}):
@@ -296,15 +224,7 @@ done += 1
 @njit(cache=True)
 def run_chunk({chunk_args}):
 {CHUNK_HEAD}
-    status = 0
-    done = 0
-    npairs = start[n]
-    cap = max(npairs, 64)
-    owner = np.empty(cap, dtype=np.int64)
-    sel = np.empty(cap, dtype=np.int64)
-    scratch = np.empty((cap, 4))
-    if nl[0] == 0:
-        pair_owners(start, n, owner)
+{chunk_scratch(4)}
     dt_macro = dt
     inv_tol2 = 1.0 / (ad_par[0] * ad_par[0])
     dt_min = ad_par[1]
