@@ -4,7 +4,7 @@ A scene's features come from what its components declare (an adaptive integrator
 evaluations per step, walls, walls that move in y, a boundary not periodic in y, observers with
 a particle fragment or kernels of their own) and from the run (the gap check); no branch names a
 component. Each mode (the near list, the parallel loop, the spatial sort, the CUDA backend and
-its large path, and the adaptive integrators' loop) lists the features it refuses, with the reason.
+its large path, the adaptive integrators' loop and the hard-core integrators' collision step) lists the features it refuses, with the reason.
 The refusals (``refusal``) and the RunSpec descriptions (``refused_text``) are generated from
 :data:`REFUSES`.
 """
@@ -24,6 +24,7 @@ class Feature:
 FEATURES = {f.name: f for f in (
     Feature("adaptive", "adaptive integrators"),
     Feature("two_stage", "two-stage integrators"),
+    Feature("collisions", "hard-core integrators (a collision step)"),
     Feature("walls", "walls"),
     Feature("moving_walls", "walls that move in y"),
     Feature("aperiodic_y", "boundaries not periodic in y"),
@@ -41,6 +42,10 @@ REFUSES: dict[str, dict[str, str]] = {
     "adaptive_loop": {
         "moving_walls": "{who} moves its walls in y, which needs a fixed-step integrator",
     },
+    "collision_step": {
+        "moving_walls": ("{who} moves its walls in y under the load of the force pass, which does not see the "
+                         "collisions: a hard core under an imposed pressure is not built"),
+    },
     "near": {
         "adaptive": "{who} is adaptive (its own loop retries steps; the near list serves fixed-step loops)",
         "two_stage": ("{who} takes two force passes a step (the second at the predicted positions, which the "
@@ -49,6 +54,7 @@ REFUSES: dict[str, dict[str, str]] = {
                          "changing gap)"),
         "gap_check": "the gap check (run.max_gap_closure) is on: its pass reads every listed pair at each step",
         "parallel": "the parallel loop (run.loop) has a pass of its own",
+        "collisions": "{who} moves disks in its collision step, which the near list's displacement bound does not cover",
     },
     "parallel": {
         "adaptive": "{who}: the parallel loop runs one-stage fixed-step integrators (euler_maruyama, leimkuhler_matthews)",
@@ -60,6 +66,7 @@ REFUSES: dict[str, dict[str, str]] = {
                        "the parallel loop's spatial sort permutes"),
         "foreign_images": ("{who} has images the cell lists do not follow (cell_images = False): its pairs are "
                            "found by testing all of them, which the threaded builds do not"),
+        "collisions": "{who}: its collision step sweeps the pairs in order, which the parallel loop does not",
     },
     "sort": {
         "adaptive": ("{who} keeps per-disk noise between attempts that the sort does not permute; use "
@@ -73,6 +80,7 @@ REFUSES: dict[str, dict[str, str]] = {
         "explicit_sort": ("{who}: the CUDA backend orders the disks itself (one block: in id order; the large "
                           "path: by cell at each list rebuild); use 'auto' or 'none'"),
         "adaptive": "{who}: the CUDA backend runs one-stage fixed-step integrators only",
+        "collisions": "{who}: the CUDA backend has no collision step",
         "two_stage": "{who}: the CUDA backend runs one-stage fixed-step integrators only",
         "walls": "{who}: the CUDA backend runs boundaries without walls (lees_edwards)",
         "gap_check": ("the gap check (run.max_gap_closure) is not on the CUDA backend: set it 'off' or use an "
@@ -116,6 +124,8 @@ def features(integrator=None, boundary=None, observers=(), *, gap_check: bool = 
             out["adaptive"] = _label(integrator)
         elif integrator.force_evaluations == 2:
             out["two_stage"] = _label(integrator)
+        if integrator.collisions:
+            out["collisions"] = _label(integrator)
     if boundary is not None:
         if boundary.walls():
             out["walls"] = _label(boundary)

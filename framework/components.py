@@ -70,6 +70,7 @@ class Potential(Component):
     kernel: ClassVar[Callable]
     family: ClassVar[str] = "rigid"  # "analogue": an entropic stand-in for Brownian contacts (the system label)
     stiffness_field: ClassVar[str | None] = None  # the field that is its contact stiffness k_n ([stiffness] sets it)
+    needs_collisions: ClassVar[bool] = False  # a hard core: only an integrator with collisions keeps it
 
     def parameters(self, ctx: Context) -> tuple[float, ...]:
         """Kernel parameters (a tuple of floats, passed as ``p``)."""
@@ -247,6 +248,15 @@ class Integrator(Component):
     ``ddx, ddy`` and the predictor's ``px, py`` (rheosim.compose.substep_loop.DIFFERENCE_ERROR:
     their squared difference). The loop itself, and its state between chunks
     (rheosim.substep_state), are the framework's (rheosim.compose.substep_loop).
+
+    ``collisions`` (default False): a hard core. After each step's move the framework's collision
+    step (rheosim.compose.collisions) parts every overlapping listed pair along its line of
+    centres, in sweeps, until none overlaps by more than ``tolerance`` d_ij (the instance's field;
+    ``max_sweeps`` sweeps at most, else the run stops); ``resolve_code`` is the rule of one pair:
+    from ``ov`` = d_ij - r, ``izi``, ``izj`` (1/zeta, 0 for a wall disk), ``dx, dy, r, dij, i, j``
+    it sets ``si`` and ``sj``, the moves of i and j apart [d]. The separations made are the
+    collisional forces F = (si + sj)/((izi + izj) dt) the observers' pair fragments see. One-stage
+    integrators only; the counts are in ``Simulation.integrator_stats`` and the Dataset.
     """
 
     component: ClassVar[str] = "integrator"
@@ -260,6 +270,8 @@ class Integrator(Component):
     adaptive: ClassVar[bool] = False
     loop_args: ClassVar[tuple[str, ...]] = ()  # run_chunk arguments of its own (bound by loop_state)
     error_code: ClassVar[str] = ""  # adaptive: the local error estimate e2 [d^2] of one disk (see above)
+    collisions: ClassVar[bool] = False  # a hard core kept by the framework's collision step (see above)
+    resolve_code: ClassVar[str] = ""  # collisions: the moves si, sj [d] that part one overlapping pair
     dt: float | None = Field(None, gt=0, description="time step [time]; default dt_fraction * zeta/k")
     dt_fraction: float = Field(
         0.05, gt=0, le=1.0, description="dt as a fraction of zeta/k (k: the stiffest potential) [-]"

@@ -63,6 +63,9 @@ def results_dataset(sim) -> xr.Dataset:
         "units_note": ENERGY_NOTE,
         "Conventions": "CF-1.10",
     }
+    for name, value in sim.integrator_stats.items():  # an adaptive or a hard-core integrator's counts
+        if math.isfinite(value):
+            attrs[f"integrator_{name}"] = value
     if getattr(sim, "precision", None) is not None:
         attrs.update(sim.precision.attrs())
     if sim.calibration:  # [stiffness]: the rule, the calibrated k_n and each calibration run

@@ -82,6 +82,7 @@ class Stop(IntEnum):
     PREDICTOR_SKIN = 5    # a predictor moved a disk by half the skin: one list cannot serve both stages
     GAP = 6               # the gap check (run.max_gap_closure)
     ADAPTIVE_MIN_DT = 7   # an adaptive step rejected at its smallest size
+    COLLISIONS = 8        # the collision step of a hard-core integrator left an overlap
 
 
 @dataclass(frozen=True)
@@ -121,6 +122,11 @@ STOPS: dict[Stop, StopInfo] = {
         "an adaptive step was rejected at its smallest size integrator.dt_min = {dt_min:.3g} (error estimate "
         "{err:.3g} d against integrator.tolerance = {tol:.3g} d): the forces are too stiff or singular there "
         "(an overlap under a potential unbounded at contact?); lower integrator.dt_min or raise the tolerance"),
+    Stop.COLLISIONS: StopInfo(
+        "framework: the collision step (hard-core integrators)",
+        "the collision step left an overlap after integrator.max_sweeps sweeps",
+        "the collision step {what} (tolerance {tol:.3g} d_ij): one step crowds the disks more than the sweeps "
+        "undo; {lower_dt}, or raise integrator.max_sweeps (or run.skin)"),
 }
 
 FATAL = tuple(int(s) for s in Stop if s not in (Stop.OK, Stop.LIST_FULL))

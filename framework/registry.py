@@ -19,6 +19,7 @@ ENTRY_POINT_GROUP = "rheosim.plugins"
 _BUILTIN_MODULES = (
     "rheosim.plugins.potentials.harmonic",
     "rheosim.plugins.potentials.entropic",
+    "rheosim.plugins.potentials.hard_core",
     "rheosim.plugins.noise.brownian",
     "rheosim.plugins.boundaries.lees_edwards",
     "rheosim.plugins.boundaries.walls",
@@ -27,6 +28,7 @@ _BUILTIN_MODULES = (
     "rheosim.plugins.integrators.leimkuhler_matthews",
     "rheosim.plugins.integrators.heun",
     "rheosim.plugins.integrators.adaptive_heun",
+    "rheosim.plugins.integrators.heyes_melrose",
     "rheosim.plugins.observers.stress",
     "rheosim.plugins.observers.velocity_profile",
     "rheosim.plugins.observers.contacts",

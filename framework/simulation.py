@@ -25,6 +25,7 @@ from .parallel_mode import parallel_mode
 from .gpu.backend import check_available, make_loop, unsupported
 from .start_state import initial_state
 from .state import State
+from .collision_state import CollisionState
 from .substep_state import SubstepState
 from .loop_interface import FATAL, Box, Stop, new_box
 from .pair_lists import build_list, check_cell_images
@@ -106,7 +107,8 @@ class Simulation:
         # state kept between chunks: an adaptive integrator's controller and noise stack (the
         # framework's sub-stepping loop), or an integrator's own
         integ = self.spec.integrator
-        self.loop_state = SubstepState(integ, self) if integ.adaptive else integ.loop_state(self)
+        self.loop_state = (SubstepState(integ, self) if integ.adaptive else CollisionState(integ, self)
+                           if integ.collisions else integ.loop_state(self))
         if self.spec.run.backend == "cuda":  # one block per system, or many for one large system
             self.gpu_loop = make_loop(self)
         self.precision = None  # a PrecisionOutcome after run_scene with a precision rule
@@ -150,8 +152,8 @@ class Simulation:
         self.parallel, self.threads = parallel_mode(spec, n, gap)
         # run.sort: the loop reorders the disks in space at list rebuilds (its own working arrays,
         # ``ids[k]`` the permanent id of the disk stored at k); self.state stays in id order
-        found = features(boundary=spec.boundary, observers=spec.observers)
-        keep_order = {k: found[k] for k in ("pair_state", "foreign_images") if k in found}
+        found = features(spec.integrator, boundary=spec.boundary, observers=spec.observers)
+        keep_order = {k: found[k] for k in ("pair_state", "foreign_images", "collisions") if k in found}
         self.sort = (sort_mode(spec.run, n, self.adaptive, self.parallel, keep_order) if spec.run.backend == "cpu"
                      else "none")
         # run.near_list: the near list compiled into the loop, where it pays (see compose/near.py)
@@ -264,6 +266,11 @@ class Simulation:
         self._gamma_dot = value
         if getattr(self, "loop_box", None) is not None:
             self.loop_box[Box.V] = value * self.loop_box[Box.Ly] / 2
+
+    @property
+    def list_capacity(self) -> int:
+        """How many pairs the neighbour list holds now (it grows when a build overflows it)."""
+        return int(self._nbr.size)
 
     @property
     def moving_walls(self) -> bool:

@@ -35,6 +35,6 @@ def status_details(sim, status: int) -> dict:
         out.update(c=c, g=g, g2=g2, i=sim.disk_id(int(i)), j=sim.disk_id(int(j)), f=f, dt_ok=dt_ok, scaling=scaling,
                    change="opened the gap" if opened else "closed the gap",
                    which="the new gap" if opened else "it")
-    if status == Stop.ADAPTIVE_MIN_DT:
+    if status in (Stop.ADAPTIVE_MIN_DT, Stop.COLLISIONS):
         out.update(sim.loop_state.stop_details())
     return out

@@ -25,6 +25,8 @@ class BoundaryCode:
 def boundary_code(plan) -> BoundaryCode:
     b = plan.boundary
     why = refusal("adaptive_loop", features(boundary=b)) if plan.adaptive else None
+    if plan.collisions and not why:
+        why = refusal("collision_step", features(boundary=b))
     if why:
         raise ValueError(why)
 

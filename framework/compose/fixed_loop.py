@@ -183,9 +183,11 @@ def _after(code: str, level: int) -> str:
 
 def fixed_chunk(*, chunk_args, wall_init, scratch_cols, batch_alloc, keep_init, stage_alloc, step_src,
                 batch_rotate, walls_code, box_code, finish_code, wall_update, gap_end, wall_end,
-                parallel: bool = False, near_alloc: str = "", near_walls: str = "", near_check: str = "") -> str:
+                parallel: bool = False, near_alloc: str = "", near_walls: str = "", near_check: str = "",
+                collide_code: str = "") -> str:
     """run_chunk of the fixed-step integrators (``parallel``: compiled with Numba's prange; the
-    ``near_*`` pieces: the near list's, see near.py)."""
+    ``near_*`` pieces: the near list's, see near.py; ``collide_code``: a hard-core integrator's
+    collision step after the move, see collisions.py)."""
     flags = "cache=True, parallel=True" if parallel else "cache=True"
     chunk_src = f"""
 @njit({flags})
@@ -198,7 +200,7 @@ def run_chunk({chunk_args}):
         step = step0 + s
 {indent(step_src, 2)}
 {indent(batch_rotate, 2)}
-{indent(walls_code, 2)}{_after(near_walls, 2)}
+{indent(walls_code, 2)}{_after(collide_code, 2)}{_after(near_walls, 2)}
         strain += gdot * dt
 {indent(box_code, 2)}
 {indent(finish_code, 2)}

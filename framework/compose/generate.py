@@ -7,6 +7,7 @@ from ..components import Boundary, Integrator, Noise, Observer, Potential
 from ..loop_interface import Stop, set_status
 from ..pair_lists import ALL_PAIRS_SOURCE
 from .boundaries import boundary_code
+from .collisions import COLLISION_ARGS, MAX_STEP_REBUILDS, collision_call, collision_source, resolve_fragment
 from .fixed_loop import fixed_chunk, move_code, one_stage_step, two_stage_pieces
 from .forces import GAP_ARGS_OF, fast_source, forces_source
 from .gap_check import GAP_SCAN_ARGS, gap_history_scan
@@ -40,6 +41,12 @@ def check_integrator(integrator: Integrator) -> None:
                                "error_exponent", "error_code") if not hasattr(integrator, a)]
         if missing:
             raise ValueError(f"{name}: an adaptive integrator needs {', '.join(missing)}")
+    if integrator.collisions:
+        if integrator.force_evaluations != 1 or integrator.adaptive:
+            raise ValueError(f"{name}: a collision step follows a one-stage fixed step (force_evaluations == 1)")
+        missing = [a for a in ("tolerance", "max_sweeps") if not hasattr(integrator, a)]
+        if missing:
+            raise ValueError(f"{name}: an integrator with collisions needs {', '.join(missing)}")
 
 
 # the strips of the parallel loop's force pass, from the list and the heights at its build
@@ -91,9 +98,9 @@ def builder_name(plan) -> str:
     return ("build_pairs_half" if plan.sorted else "build_pairs") + ("_par" if plan.parallel else "")
 
 
-def builder_call(plan) -> str:
+def builder_call(plan, off: str = "off") -> str:
     """The rebuild's call: the cell lists take the image shift from the boundary (image_shift)."""
-    shift = f"{plan.image_shift}(Lx, Ly, off)" if plan.boundary.cell_images else "off"
+    shift = f"{plan.image_shift}(Lx, Ly, {off})" if plan.boundary.cell_images else off
     return f"{builder_name(plan)}(pos, diam, Lx, Ly, {shift}, {plan.boundary.periodic_y}, reach + skin, start, nbr)"
 
 
@@ -103,7 +110,7 @@ def _rebuild(plan, second_list: bool) -> str:
 if nl[0] != 0:{{prescan}}{{sort}}
     count = {builder_call(plan)}
     nl[2] += 1
-    if count > nbr.size:
+    if count > nbr.size{{headroom}}:
         nl[1] = count
         {set_status(Stop.LIST_FULL)}
         break
@@ -123,6 +130,8 @@ if nl[0] != 0:{{prescan}}{{sort}}
 """
     history = plan.gap_mode == "history"
     return fill(rebuild, {
+        # a collision step may rebuild the list inside a step, where it cannot grow: keep 1/8 free
+        "headroom": " - nbr.size // 8" if plan.collisions else "",
         # the forward gap check's second pass keeps its own list of the pairs in range
         "grow2": ("\n        sel2 = np.empty(cap, dtype=np.int64)\n        scratch2 = np.empty((cap, 4))"
                   if second_list else "")
@@ -147,6 +156,10 @@ def build(potentials: list[Potential], noise: Noise | None, boundary: Boundary, 
     """(source, plan): the loop module's text and the plan with its declared arguments (``near``:
     with the near list, see near.py)."""
     check_integrator(integrator)
+    hard = [label(p) for p in potentials if p.needs_collisions]
+    if hard and not integrator.collisions:
+        raise ValueError(f"{hard[0]} is a hard core, which only an integrator with a collision step keeps "
+                         f"(Integrator.collisions); {label(integrator)} has none")
     plan = Plan(list(potentials), noise, boundary, integrator, list(observers), gap_check=gap_check, sort=sort,
                 parallel=parallel)
     check_sort(plan)
@@ -161,6 +174,9 @@ def build(potentials: list[Potential], noise: Noise | None, boundary: Boundary, 
     if plan.adaptive:
         for a in SUBSTEP_ARGS:
             plan.declare(a, "framework: sub-stepping loop")
+    if plan.collisions:
+        for a in COLLISION_ARGS:
+            plan.declare(a, "framework: collision step")
     for a in integrator.loop_args:
         plan.declare(a, label(integrator))
     for k, p in enumerate(plan.potentials):
@@ -180,6 +196,11 @@ def build(potentials: list[Potential], noise: Noise | None, boundary: Boundary, 
         fast_src += "\n" + near_refresh_source(plan) + "\n" + near_forces_source(plan)
     nz = noise_code(plan)
     sampling(plan, obs)
+    collide_code = ""
+    if plan.collisions:
+        fast_src += "\n" + collision_source(plan, obs, resolve_fragment(integrator))
+        collide_code = collision_call(plan, obs, builder_call(plan, "off_next"))
+        fast_src += f"\n\nMAX_STEP_REBUILDS = {MAX_STEP_REBUILDS}\n"
     bnd = boundary_code(plan)
     def forces_call(pos, force, off, pairs) -> str:  # the arguments of forces() at a stage
         return ", ".join([pos, "diam", "start", "nbr", force, "Lx", "Ly", off, "band_half", "reach"]
@@ -242,7 +263,7 @@ def build(potentials: list[Potential], noise: Noise | None, boundary: Boundary, 
             batch_rotate=nz.batch_rotate, walls_code=bnd.walls_code, box_code=bnd.box_code,
             finish_code=obs.finish_code, wall_update=bnd.wall_update, gap_end=gap_end, wall_end=bnd.wall_end,
             parallel=parallel, near_alloc=NEAR_ALLOC if near else "", near_walls=near_walls(plan) if near else "",
-            near_check=NEAR_CHECK if near else "")
+            near_check=NEAR_CHECK if near else "", collide_code=collide_code)
 
     header = ["import math", "", "import numpy as np", "from numba import njit" + (", prange" if parallel else ""), "",
               "from rheosim.neighbours import build_pairs, pair_owners, sigma_min"]

@@ -25,6 +25,7 @@ SLOT_NAMES: dict[str, set[str]] = {
     "displacement": _STATE | {"ddx", "ddy"},
     "corrector": _STATE | {"ddx", "ddy", "px", "py", "fx2", "fy2"},
     "error_code": {"i", "ddx", "ddy", "px", "py"},  # adaptive: sets e2 (rheosim.compose.substep_loop)
+    "resolve_code": {"i", "j", "dx", "dy", "r", "dij", "ov", "izi", "izj"},  # sets si, sj (compose.collisions)
     "noise_update": {"ddx", "ddy"} | {f"{c}{k}" for c in "nxy" for k in range(8)} | {f"n{c}{k}" for c in "xy"
                                                                                         for k in range(8)},
 }

@@ -109,7 +109,9 @@ def sampling(plan, obs: ObserverCode) -> None:
             unpack = "".join(f"\n    {a} = ad_f[{q}] / dt_macro" for q, a in zip(slots, accs))
             avg_finish.append(f"if samp{k}:{unpack}\n{indent(code, 1)}{count(k)}")
             continue
-        unpack = "".join(f"\n    {a} = res[{1 + all_accs.index(a)}]" for a in accs)
+        # with a collision step, its forces' part (collide's return, after worst, sweeps, maxd2)
+        extra = (lambda a: f" + cres[{3 + all_accs.index(a)}]") if plan.collisions else (lambda a: "")
+        unpack = "".join(f"\n    {a} = res[{1 + all_accs.index(a)}]{extra(a)}" for a in accs)
         finish.append(f"if samp{k}:{unpack}\n{indent(code, 1)}{count(k)}")
     obs.finish_code = "\n".join(finish)
     obs.averaging = {"snapshot": [k for k in range(len(observers)) if k not in obs.averaged],

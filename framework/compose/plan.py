@@ -64,6 +64,7 @@ class Plan:
     def __post_init__(self):
         self.adaptive = bool(self.integrator.adaptive)
         self.two_stage = self.integrator.force_evaluations == 2
+        self.collisions = bool(self.integrator.collisions)  # the collision step (see collisions.py)
         # the gap check: an adaptive integrator tests each attempt before accepting it ("forward"),
         # the fixed-step ones compare each listed pair's distance with the one it had at the
         # previous step ("history"); see gap_check.py

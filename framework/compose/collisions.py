@@ -1,0 +1,197 @@
+"""The collision step of a hard-core integrator (``Integrator.collisions``): after every step's
+move, the overlaps the move made are removed, and the displacements that removed them are the
+collisional forces the observers see.
+
+The framework owns the pass (declared interface, see :class:`rheosim.components.Integrator`):
+Gauss-Seidel sweeps over the listed pairs, in list order, each overlapping pair (r < d_ij) moved
+apart along its line of centres by the integrator's ``resolve_code``, until a sweep finds no
+overlap beyond ``tolerance`` d_ij (then each pair is within that of contact) or ``max_sweeps``
+have run (then the step stops: status :attr:`Stop.COLLISIONS`). Wall disks do not move in it.
+The integrator brings only the rule of one pair: from the overlap ``ov`` = d_ij - r and the
+mobilities ``izi``, ``izj`` (1/zeta; 0 for a wall disk) it sets ``si`` and ``sj``, the moves of
+i and of j apart [d].
+
+The stress: a pair separated by s = si + sj in a step of length dt has felt the force
+F = s / ((izi + izj) dt) along its line of centres (the constant force that makes that
+separation in dt, shared by the two mobilities), so on sample steps the observers' pair
+fragments run for each pair that collided with ``f`` = F, at the pair's separation after the
+step: the particle-borne stress of the hard core (Heyes & Melrose, J. Non-Newt. Fluid Mech. 46,
+1 (1993); Foss & Brady, J. Rheol. 44, 629 (2000)). Counted in ``col_i``: the pairs pushed, the
+sweeps, the largest number of sweeps one step took, the steps.
+"""
+from __future__ import annotations
+
+import textwrap
+
+from ..loop_interface import Stop, set_status
+from ..loop_pieces import skin_covers
+from .names import FragmentError, check_fragment, own_names
+from .plan import label
+from .text import indent
+
+# the collision step's loop arguments: col_par = [tolerance, max_sweeps, the overlap left by a
+# step that stopped], col_i = [pairs pushed, sweeps, most sweeps in a step, steps, list rebuilds
+# inside a step],
+# imp = each listed pair's separation made in the step [d] (bound by rheosim.collision_state)
+COLLISION_ARGS = ("col_par", "col_i", "imp")
+# list rebuilds inside one step before the step stops (the pushes outrun the skin: raise run.skin)
+MAX_STEP_REBUILDS = 8
+
+
+def resolve_fragment(integrator) -> str:
+    """The integrator's ``resolve_code``, checked: it reads only its slot's names and sets si and sj."""
+    code = textwrap.dedent(integrator.resolve_code).strip("\n")
+    check_fragment(code, integrator, "resolve_code")
+    missing = {"si", "sj"} - own_names(code)
+    if missing:
+        raise FragmentError(f"{label(integrator)}: its resolve_code fragment must set {' and '.join(sorted(missing))}, "
+                            "the moves of disks i and j apart along their line of centres [d] "
+                            "(see rheosim.compose.collisions)")
+    return f"# {label(integrator)}: resolve_code\n{code}"
+
+
+def collision_source(plan, obs, resolve: str) -> str:
+    """The loop module's ``collide``: the sweeps, the wrap and list bookkeeping of the moved disks,
+    and the observers' pair fragments for the pairs that collided (on sample steps)."""
+    accs = obs.all_accs
+    acc_init = "\n".join(f"{a} = 0.0" for a in accs)
+    ret = ", ".join(["worst", "sweeps", "maxd2"] + accs)
+    args = ", ".join(["pos", "diam", "start", "nbr", "iz_all", "n_mobile", "Lx", "Ly", "off", "delta", "maxd2",
+                      "dt", "band_half", "reach", "col_par", "col_i", "imp"] + obs.samp_args)
+    sampled = [f"samp{k}" for k, _ in obs.pair_blocks]
+    stress = ""
+    if sampled:
+        stress = f"""
+if {' or '.join(sampled)}:
+    for i in range(n):
+        yi = pos[i, 1]
+        izi = iz_all[i] if i < n_mobile else 0.0
+        for k in range(start[i], start[i + 1]):
+            if imp[k] > 0.0:
+                j = nbr[k]
+                dx, dy = {plan.mi}(pos[i, 0] - pos[j, 0], yi - pos[j, 1], Lx, Ly, off)
+                dij = 0.5 * (diam[i] + diam[j])
+                r = math.sqrt(dx * dx + dy * dy)
+                izj = iz_all[j] if j < n_mobile else 0.0
+                f = imp[k] / ((izi + izj) * dt)
+                fx = f * dx / r
+                fy = f * dy / r
+{indent(obs.pair_obs, 4)}
+"""
+    return f"""
+@njit(cache=True)
+def collide({args}):
+    n = pos.shape[0]
+    for k in range(start[n]):
+        imp[k] = 0.0
+    tol = col_par[0]
+    max_sweeps = int(col_par[1])
+    sweeps = 0
+    pushes = 0
+    worst = math.inf
+    while sweeps < max_sweeps:
+        worst = 0.0
+        for i in range(n):
+            izi = iz_all[i] if i < n_mobile else 0.0
+            for k in range(start[i], start[i + 1]):
+                j = nbr[k]
+                dx, dy = {plan.mi}(pos[i, 0] - pos[j, 0], pos[i, 1] - pos[j, 1], Lx, Ly, off)
+                dij = 0.5 * (diam[i] + diam[j])
+                r2 = dx * dx + dy * dy
+                if r2 < dij * dij:
+                    izj = iz_all[j] if j < n_mobile else 0.0
+                    if izi + izj > 0.0:
+                        r = math.sqrt(r2)
+                        ov = dij - r
+                        if ov > worst * dij:
+                            worst = ov / dij
+{indent(resolve, 6)}
+                        ex = dx / r
+                        ey = dy / r
+                        pos[i, 0] += si * ex
+                        pos[i, 1] += si * ey
+                        delta[i, 0] += si * ex
+                        delta[i, 1] += si * ey
+                        pos[j, 0] -= sj * ex
+                        pos[j, 1] -= sj * ey
+                        delta[j, 0] -= sj * ex
+                        delta[j, 1] -= sj * ey
+                        imp[k] += si + sj
+                        pushes += 1
+        sweeps += 1
+        if worst <= tol:
+            break
+    col_i[0] += pushes
+    col_i[1] += sweeps
+    if sweeps > col_i[2]:
+        col_i[2] = sweeps
+    # the moved disks back in the cell (at the offset of t + dt), and the list's largest displacement
+    for i in range(n_mobile):
+        x, y = {plan.wrap}(pos[i, 0], pos[i, 1], Lx, Ly, off)
+        pos[i, 0] = x
+        pos[i, 1] = y
+        d2 = delta[i, 0] * delta[i, 0] + delta[i, 1] * delta[i, 1]
+        if d2 > maxd2:
+            maxd2 = d2
+{indent(acc_init, 1)}
+{indent(stress, 1)}
+    return ({ret},)
+"""
+
+
+def collision_call(plan, obs, builder: str) -> str:
+    """The step loop's collision step, after the move (and the walls'). If the moves and pushes
+    could have brought a pair the list does not hold into contact (the skin criterion at t + dt),
+    the list is rebuilt there and the sweeps run again (their forces added to the first's). A step
+    it cannot resolve stops (status 8: col_par[2] the overlap left; -1: the list was full; -2: the
+    list was rebuilt MAX_STEP_REBUILDS times in the step and still did not cover the pushes)."""
+    args = ", ".join(["pos", "diam", "start", "nbr", "iz_all", "n_mobile", "Lx", "Ly", "off_next", "delta", "maxd2",
+                      "dt", "band_half", "reach", "col_par", "col_i", "imp"] + obs.samp_args)
+    summed = ", ".join(["cres2[0]", "cres2[1]", "cres2[2]"]
+                       + [f"cres[{3 + q}] + cres2[{3 + q}]" for q in range(len(obs.all_accs))])
+    return f"""
+cres = collide({args})
+col_i[3] += 1
+maxd2 = cres[2]
+if not (cres[0] <= col_par[0]):
+    col_par[2] = cres[0]
+    {set_status(Stop.COLLISIONS)}
+    break
+rebuilt = 0
+while not ({skin_covers("maxd2", "strain + gdot * dt")}):
+    # an unlisted pair may touch: the list rebuilt at t + dt, the sweeps again (until it covers)
+    if rebuilt == MAX_STEP_REBUILDS:
+        col_par[2] = -2.0
+        {set_status(Stop.COLLISIONS)}
+        break
+    rebuilt += 1
+    count = {builder}
+    nl[2] += 1
+    col_i[4] += 1
+    if count > nbr.size:
+        col_par[2] = -1.0
+        {set_status(Stop.COLLISIONS)}
+        break
+    if count > owner.size:
+        cap = count + count // 4 + 64
+        owner = np.empty(cap, dtype=np.int64)
+        sel = np.empty(cap, dtype=np.int64)
+        scratch = np.empty((cap, {plan.scratch_cols}))
+    pair_owners(start, n, owner)
+    npairs = count
+    strain_build = strain + gdot * dt
+    for i in range(n):
+        delta[i, 0] = 0.0
+        delta[i, 1] = 0.0
+        ref_y[i] = pos[i, 1]
+    maxd2 = 0.0
+    cres2 = collide({args})
+    if not (cres2[0] <= col_par[0]):
+        col_par[2] = cres2[0]
+        {set_status(Stop.COLLISIONS)}
+        break
+    cres = ({summed},)
+    maxd2 = cres[2]
+if status != 0:
+    break
+"""
