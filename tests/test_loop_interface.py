@@ -41,7 +41,7 @@ def test_box_text_round_trips_through_the_loop_locals():
 
 def test_every_stop_has_a_message_and_a_raiser():
     assert set(STOPS) == set(Stop) - {Stop.OK}
-    assert set(STATUS_MESSAGES) == set(FATAL) == set(range(2, 8))
+    assert set(STATUS_MESSAGES) == set(FATAL) == set(range(2, 9))
     assert all(info.raised_by and info.summary for info in STOPS.values())
 
 
