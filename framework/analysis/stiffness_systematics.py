@@ -124,6 +124,9 @@ def point_systematics(spec, values: dict[str, float], kn: float) -> dict[str, tu
     """name -> (systematic error, note) for each name of :data:`OBSERVABLES` in ``values``, at the
     point's stiffness ``kn`` and its measured P (``values["P"]``)."""
     names = [n for n in OBSERVABLES if n in values]
+    if not any(pot.stiffness_field for pot in spec.potentials):  # a hard core (or no k_n): no soft contact
+        return {n: (math.nan, "no contact stiffness k_n in the scene (a hard core): no stiffness bias")
+                for n in names}
     system, why = scene_system(spec)
     p = values.get("P", math.nan)
     if system is not None and not (kn > 0 and p > 0):

@@ -3,7 +3,9 @@ move, the overlaps the move made are removed, and the displacements that removed
 collisional forces the observers see.
 
 The framework owns the pass (declared interface, see :class:`rheosim.components.Integrator`):
-Gauss-Seidel sweeps over the listed pairs, in list order, each overlapping pair (r < d_ij) moved
+Gauss-Seidel sweeps over the listed pairs, in list order (after the first, only the pairs with a
+disk moved since the sweep before: the same pushes as full sweeps, at a fraction of the cost), each
+overlapping pair (r < d_ij) moved
 apart along its line of centres by the integrator's ``resolve_code``, until a sweep finds no
 overlap beyond ``tolerance`` d_ij (then each pair is within that of contact) or ``max_sweeps``
 have run (then the step stops: status :attr:`Stop.COLLISIONS`). Wall disks do not move in it.
@@ -89,12 +91,20 @@ def collide({args}):
     sweeps = 0
     pushes = 0
     worst = math.inf
+    # moved[i]: the last sweep that moved disk i. A pair neither of whose disks has moved since
+    # the sweep before this one was found apart at its last check and still is: skipped, which
+    # leaves the sweeps' pushes exactly those of full sweeps
+    moved = np.zeros(n, dtype=np.int64)
     while sweeps < max_sweeps:
         worst = 0.0
+        sweeps += 1
+        recent = sweeps - 1
         for i in range(n):
             izi = iz_all[i] if i < n_mobile else 0.0
             for k in range(start[i], start[i + 1]):
                 j = nbr[k]
+                if moved[i] < recent and moved[j] < recent:
+                    continue
                 dx, dy = {plan.mi}(pos[i, 0] - pos[j, 0], pos[i, 1] - pos[j, 1], Lx, Ly, off)
                 dij = 0.5 * (diam[i] + diam[j])
                 r2 = dx * dx + dy * dy
@@ -118,7 +128,8 @@ def collide({args}):
                         delta[j, 1] -= sj * ey
                         imp[k] += si + sj
                         pushes += 1
-        sweeps += 1
+                        moved[i] = sweeps
+                        moved[j] = sweeps
         if worst <= tol:
             break
     col_i[0] += pushes

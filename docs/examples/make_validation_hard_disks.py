@@ -1,0 +1,170 @@
+"""Brownian hard disks (heyes_melrose + hard_core) against exact and independent numbers: the record
+docs/validation_hard_disks.json behind the hard-disk section of docs/validation.md.
+
+* ``two``: two disks (d = 1, drag 1, kT = 1) in a periodic L x L box, whose contact pressure is
+  exact: P_c A/kT = A/(A - pi d^2) - 1.
+* ``eos``: N polydisperse disks at rest, Z = 1 + P_c A/(N kT) against the SHY mixture
+  (rheosim.analysis.equation_of_state), at phi = 0.3, 0.5, 0.6 (where SHY is accurate) and
+  0.7, 0.75 (where it only approximates the metastable fluid: given beside, not a verdict).
+* ``shear``: the corners of the stiffness study (Brownian, phi = 0.73 and 0.82, Pe = 1 and 0.1,
+  N = 200, the study's seed and strains) against its soft contacts extrapolated to k_n -> inf
+  (docs/stiffness_study.json).
+
+Every number is measured at several dt and extrapolated to dt -> 0 with the stated law
+value = a + b dt^(1/2) (the collision step resolves a step's contacts at its end), its chi^2
+reported, so that the law is checked, not assumed. Seeds differ from the CI tests' (they use 7).
+
+    python docs/examples/make_validation_hard_disks.py two eos shear   # all (about 1 h of one core)
+    python docs/examples/make_validation_hard_disks.py eos --phi 0.3 0.5
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+import rheosim
+from rheosim.analysis.equation_of_state import z_mixture
+from rheosim.analysis.errors import mean_with_error
+
+RECORD = Path(__file__).resolve().parents[1] / "validation_hard_disks.json"
+STUDY = Path(__file__).resolve().parents[1] / "stiffness_study.json"
+SEED = 11
+
+
+def sqrt_dt_limit(dts, values, errors) -> dict:
+    """The weighted fit value = a + b dt^1/2: a (the dt -> 0 limit), its error, b, chi^2, dof."""
+    x = np.sqrt(np.asarray(dts, float))
+    y, s = np.asarray(values, float), np.asarray(errors, float)
+    w = 1.0 / s**2
+    design = np.stack([np.ones_like(x), x], axis=1)
+    cov = np.linalg.inv(design.T @ (design * w[:, None]))
+    coef = cov @ (design.T @ (w * y))
+    chi2 = float(np.sum(w * (y - design @ coef) ** 2))
+    return {"limit": float(coef[0]), "limit_err": float(math.sqrt(cov[0, 0])), "slope": float(coef[1]),
+            "slope_err": float(math.sqrt(cov[1, 1])), "chi2": chi2, "dof": len(dts) - 2}
+
+
+def run_two(L: float = 3.0, dts=(1e-3, 2.5e-4, 6.25e-5), t_run: float = 20_000.0) -> dict:
+    exact = L * L / (L * L - math.pi) - 1.0
+    rows = []
+    for dt in dts:
+        spec = {"system": {"n": 2, "phi": 0.1, "kT": 1.0, "Pe": 0.0, "seed": SEED, "drag": 1.0},
+                "potentials": [{"kind": "hard_core"}], "noise": {"kind": "brownian"},
+                "integrator": {"kind": "heyes_melrose", "dt": dt},
+                "observers": [{"kind": "stress", "every": 1}], "run": {"steps": 1, "chunk": 2_000_000, "progress": False}}
+        state = rheosim.State(positions=np.array([[0.0, 0.0], [1.5, 0.0]]), diameters=np.ones(2), Lx=L, Ly=L)
+        sim = rheosim.Simulation(spec, state=state)
+        t0 = time.perf_counter()
+        sim.run(steps=int(t_run / dt))
+        s = sim.samples["stress"].values
+        est = mean_with_error(0.5 * (s[:, 0] + s[:, 2]) * L * L)
+        rows.append({"dt": dt, "PcA_over_kT": est.mean, "err": est.stderr, "core_seconds": time.perf_counter() - t0})
+        print(f"two disks dt = {dt:g}: {est.mean:.4f} ± {est.stderr:.4f} (exact {exact:.4f})", flush=True)
+    fit = sqrt_dt_limit([r["dt"] for r in rows], [r["PcA_over_kT"] for r in rows], [r["err"] for r in rows])
+    return {"L": L, "exact": exact, "runs": rows, "fit": fit,
+            "deviation_sigma": (fit["limit"] - exact) / fit["limit_err"]}
+
+
+def run_eos(phi: float, n: int = 400, dts=(4e-4, 1e-4, 2.5e-5), t_eq: float = 5.0, t_run: float = 100.0) -> dict:
+    rows = []
+    for dt in dts:
+        spec = {"system": {"n": n, "phi": phi, "kT": 1.0, "Pe": 0.0, "seed": SEED, "drag": 1.0},
+                "potentials": [{"kind": "hard_core"}], "noise": {"kind": "brownian"},
+                "integrator": {"kind": "heyes_melrose", "dt": dt},
+                "observers": [{"kind": "stress", "every": 20}], "run": {"steps": 1, "chunk": 200_000, "progress": False}}
+        sim = rheosim.Simulation(spec)
+        t0 = time.perf_counter()
+        sim.run(steps=int(t_eq / dt), record=False)
+        sim.run(steps=int(t_run / dt))
+        st = sim.state
+        s = sim.samples["stress"].values
+        est = mean_with_error(1.0 + 0.5 * (s[:, 0] + s[:, 2]) * st.Lx * st.Ly / st.n_mobile)
+        rows.append({"dt": dt, "Z": est.mean, "err": est.stderr, "core_seconds": time.perf_counter() - t0,
+                     **{k: v for k, v in sim.integrator_stats.items() if k.endswith("per_step")}})
+        print(f"eos phi = {phi} dt = {dt:g}: Z = {est.mean:.4f} ± {est.stderr:.4f} "
+              f"({time.perf_counter() - t0:.0f} s)", flush=True)
+    d = st.diameters
+    eta = math.pi * float(np.sum(d**2)) / (4 * st.Lx * st.Ly)
+    shy = float(z_mixture(eta, float(d.mean()), float(np.mean(d**2))))
+    fit = sqrt_dt_limit([r["dt"] for r in rows], [r["Z"] for r in rows], [r["err"] for r in rows])
+    return {"phi": phi, "eta": eta, "n": n, "shy": shy, "runs": rows, "fit": fit,
+            "deviation_sigma": (fit["limit"] - shy) / fit["limit_err"]}
+
+
+def soft_limit(phi: float, pe: float, observable: str) -> dict | None:
+    for f in json.loads(STUDY.read_text())["fits"]:
+        if (f["system"], f["phi"], f["Pe"], f["observable"]) == ("brownian", phi, pe, observable):
+            return {"q_inf": f["q_inf"], "q_inf_err": f["q_inf_err"], "law": f["law"], "p_value": f["p_value"],
+                    **({"free_q_inf": f["free_q_inf"], "free_q_inf_err": f["free_q_inf_err"]} if "free_q_inf" in f else {})}
+    return None
+
+
+def run_shear(phi: float, pe: float, dts, n: int = 200, strain: float = 16.0, eq: float = 1.0) -> dict:
+    rows = []
+    for dt in dts:
+        steps_per_strain = 1.0 / (pe * dt)
+        every = max(5, int(steps_per_strain / 200))
+        spec = {"system": {"n": n, "phi": phi, "kT": 1.0, "Pe": pe, "seed": 1},
+                "potentials": [{"kind": "hard_core"}], "noise": {"kind": "brownian"},
+                "integrator": {"kind": "heyes_melrose", "dt": dt},
+                "observers": [{"kind": "stress", "every": every}],
+                "run": {"equilibration_strain": eq, "strain": strain, "chunk": 200_000, "progress": False}}
+        sim = rheosim.Simulation(spec)
+        t0 = time.perf_counter()
+        sim.run_scene()
+        ds = rheosim.results_dataset(sim)
+        row = {"dt": dt, "core_seconds": time.perf_counter() - t0, "steps": int(sim.steps_run),
+               **{k: v for k, v in sim.integrator_stats.items() if k.endswith(("per_step", "max_sweeps"))}}
+        for name in ("P", "tau", "mu", "eta"):
+            row[name] = float(ds[name].values.ravel()[0])
+            row[f"{name}_err"] = float(ds[f"{name}_err"].values.ravel()[0])
+        rows.append(row)
+        print(f"shear phi = {phi} Pe = {pe} dt = {dt:g}: P = {row['P']:.4g} ± {row['P_err']:.2g}, "
+              f"mu = {row['mu']:.4f} ± {row['mu_err']:.4f} ({row['core_seconds']:.0f} s, {row['steps']} steps)", flush=True)
+    out = {"phi": phi, "Pe": pe, "n": n, "strain": strain, "runs": rows}
+    for name in ("P", "tau", "mu", "eta"):
+        fit = sqrt_dt_limit([r["dt"] for r in rows], [r[name] for r in rows], [r[f"{name}_err"] for r in rows])
+        soft = soft_limit(phi, pe, name)
+        out[name] = {"fit": fit, "soft_limit": soft,
+                     "deviation_sigma": ((fit["limit"] - soft["q_inf"]) / math.hypot(fit["limit_err"], soft["q_inf_err"])
+                                         if soft else None)}
+    return out
+
+
+SHEAR_DTS = {0.73: (2e-3, 5e-4, 1.25e-4), 0.82: (1e-3, 2.5e-4, 6.25e-5)}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("parts", nargs="+", choices=["two", "eos", "shear"])
+    ap.add_argument("--phi", nargs="*", type=float, default=None)
+    ap.add_argument("--pe", nargs="*", type=float, default=[1.0, 0.1])
+    args = ap.parse_args(argv)
+    record = json.loads(RECORD.read_text()) if RECORD.exists() else {}
+    record.setdefault("meta", {})
+    record["meta"].update({"rheosim_version": rheosim.__version__, "seed": SEED,
+                           "law": "value = a + b dt^(1/2), weighted least squares; a is the dt -> 0 limit"})
+    if "two" in args.parts:
+        record["two_disks"] = run_two()
+        RECORD.write_text(json.dumps(record, indent=1))
+    if "eos" in args.parts:
+        eos = record.setdefault("eos", {})
+        for phi in args.phi or (0.3, 0.5, 0.6, 0.7, 0.75):
+            eos[f"{phi:g}"] = run_eos(phi)
+            RECORD.write_text(json.dumps(record, indent=1))
+    if "shear" in args.parts:
+        shear = record.setdefault("shear", {})
+        for phi in args.phi or (0.73, 0.82):
+            for pe in args.pe:
+                shear[f"{phi:g}_Pe{pe:g}"] = run_shear(phi, pe, SHEAR_DTS[phi])
+                RECORD.write_text(json.dumps(record, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
