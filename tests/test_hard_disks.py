@@ -54,14 +54,15 @@ def test_without_contacts_the_step_is_euler_maruyamas(make_scene, make_snapshot)
     assert runs[0].integrator_stats["collision_pushes"] == 0
 
 
-def _pairs_overlap(state) -> float:
-    """The largest (d_ij - r)/d_ij over all pairs, by brute force with the Lees-Edwards images."""
+def _pairs_overlap(state, periodic_y: bool = True) -> float:
+    """The largest (d_ij - r)/d_ij over all pairs (two wall disks excepted), by brute force with the
+    Lees-Edwards images (``periodic_y`` False: the walls' cell, periodic in x only)."""
     p, d = state.positions, state.diameters
     worst = -math.inf
     for i in range(len(d)):
         dx = p[i, 0] - p[:, 0]
         dy = p[i, 1] - p[:, 1]
-        k = np.round(dy / state.Ly)
+        k = np.round(dy / state.Ly) if periodic_y else 0.0
         dx = dx - k * state.offset
         dy = dy - k * state.Ly
         dx -= state.Lx * np.round(dx / state.Lx)
@@ -69,6 +70,8 @@ def _pairs_overlap(state) -> float:
         dij = 0.5 * (d[i] + d)
         ov = (dij - r) / dij
         ov[i] = -math.inf
+        if state.wall[i] != 0:
+            ov[state.wall != 0] = -math.inf  # the glued wall disks touch each other
         worst = max(worst, float(ov.max()))
     return worst
 
@@ -117,6 +120,19 @@ def test_no_overlap_passes_a_step_even_when_the_list_is_rebuilt_inside_it(make_s
     assert max(worst) <= 1e-9 * (1 + 1e-6), max(worst)
     assert sim.integrator_stats["collision_list_rebuilds"] > 100, sim.integrator_stats
     assert sim.integrator_stats["collision_steps"] == 151
+
+
+def test_between_the_rough_walls_no_disk_enters_a_wall_disk(make_scene):
+    """The wall disks do not move in the collision step (mobility 0): a mobile disk is parted from
+    them alone, and none overlaps a wall disk after the run; the band's pressure is positive."""
+    spec = make_scene(HARD, n=100, phi=0.7, noise=True, Pe=1.0, boundary={"kind": "walls"}, integrator=hm(5e-4),
+                      observers=[{"kind": "stress", "every": 10}], steps=2000)
+    sim = Simulation(spec)
+    walls = sim.state.positions[sim.state.wall != 0].copy()
+    sim.run(steps=2000)
+    assert _pairs_overlap(sim.state, periodic_y=False) <= 1e-9 * (1 + 1e-6)
+    np.testing.assert_array_equal(sim.state.positions[sim.state.wall != 0][:, 1], walls[:, 1])  # walls move in x only
+    assert float(rheosim.results_dataset(sim).P.values.ravel()[0]) > 0
 
 
 def test_two_disks_contact_pressure_is_exact_at_dt_zero(make_scene, make_snapshot):

@@ -49,6 +49,22 @@ def sqrt_dt_limit(dts, values, errors) -> dict:
             "slope_err": float(math.sqrt(cov[1, 1])), "chi2": chi2, "dof": len(dts) - 2}
 
 
+def reduced_run(spec: dict, state, steps: int, piece: int, block: int, series) -> tuple[np.ndarray, float, object]:
+    """Run ``steps`` in pieces of ``piece`` steps (a new Simulation from the last state each, so the
+    samples never pile up), keeping of each piece the means of ``series(samples, state)`` over
+    blocks of ``block`` samples. Returns (block means, core seconds, the last Simulation)."""
+    means, t0, left, sim = [], time.perf_counter(), steps, None
+    while left > 0:
+        sim = rheosim.Simulation(spec, state=state)
+        k = min(piece, left)
+        sim.run(steps=k)
+        x = series(sim.samples["stress"].values, sim.state)
+        m = x.size // block
+        means.append(x[: m * block].reshape(m, block).mean(axis=1))
+        state, left = sim.state, left - k
+    return np.concatenate(means), time.perf_counter() - t0, sim
+
+
 def run_two(L: float = 3.0, dts=(1e-3, 2.5e-4, 6.25e-5), t_run: float = 20_000.0) -> dict:
     exact = L * L / (L * L - math.pi) - 1.0
     rows = []
@@ -58,13 +74,12 @@ def run_two(L: float = 3.0, dts=(1e-3, 2.5e-4, 6.25e-5), t_run: float = 20_000.0
                 "integrator": {"kind": "heyes_melrose", "dt": dt},
                 "observers": [{"kind": "stress", "every": 1}], "run": {"steps": 1, "chunk": 2_000_000, "progress": False}}
         state = rheosim.State(positions=np.array([[0.0, 0.0], [1.5, 0.0]]), diameters=np.ones(2), Lx=L, Ly=L)
-        sim = rheosim.Simulation(spec, state=state)
-        t0 = time.perf_counter()
-        sim.run(steps=int(t_run / dt))
-        s = sim.samples["stress"].values
-        est = mean_with_error(0.5 * (s[:, 0] + s[:, 2]) * L * L)
-        rows.append({"dt": dt, "PcA_over_kT": est.mean, "err": est.stderr, "core_seconds": time.perf_counter() - t0})
-        print(f"two disks dt = {dt:g}: {est.mean:.4f} ± {est.stderr:.4f} (exact {exact:.4f})", flush=True)
+        # blocks of 1e4 steps (the pair's relative diffusion over d takes 0.5/dt steps)
+        blocks, wall, sim = reduced_run(spec, state, int(t_run / dt), 10_000_000, 10_000,
+                                        lambda v, st: 0.5 * (v[:, 0] + v[:, 2]) * L * L)
+        est = mean_with_error(blocks)
+        rows.append({"dt": dt, "PcA_over_kT": est.mean, "err": est.stderr, "core_seconds": wall})
+        print(f"two disks dt = {dt:g}: {est.mean:.4f} ± {est.stderr:.4f} (exact {exact:.4f}, {wall:.0f} s)", flush=True)
     fit = sqrt_dt_limit([r["dt"] for r in rows], [r["PcA_over_kT"] for r in rows], [r["err"] for r in rows])
     return {"L": L, "exact": exact, "runs": rows, "fit": fit,
             "deviation_sigma": (fit["limit"] - exact) / fit["limit_err"]}
