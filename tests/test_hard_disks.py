@@ -159,9 +159,10 @@ def test_two_disks_contact_pressure_is_exact_at_dt_zero(make_scene, make_snapsho
 
 
 def test_equation_of_state_at_phi_0_3_against_shy(make_scene):
-    """N = 100 polydisperse hard disks at phi = 0.3: Z = 1 + P_c A/(N kT) at dt = 4e-4 and 1e-4
-    (zeta = 1, the Brownian time d^2 zeta/kT = 1) and its dt^1/2 limit against SHY's mixture Z."""
-    dts, values, errors = (4e-4, 1e-4), [], []
+    """N = 100 polydisperse hard disks at phi = 0.3: Z = 1 + P_c A/(N kT) at dt = 4e-4, 1e-4 and
+    2.5e-5 (zeta = 1, the Brownian time d^2 zeta/kT = 1), its dt^1/2 law checked by chi^2, and
+    its limit against SHY's mixture Z."""
+    dts, values, errors = (4e-4, 1e-4, 2.5e-5), [], []
     for dt in dts:
         spec = make_scene(HARD, n=100, phi=0.3, noise=True, integrator=hm(dt), chunk=100_000,
                           observers=[{"kind": "stress", "every": 10}])
@@ -177,7 +178,8 @@ def test_equation_of_state_at_phi_0_3_against_shy(make_scene):
     d = st.diameters
     eta = math.pi * float(np.sum(d**2)) / (4 * st.Lx * st.Ly)
     shy = z_mixture(eta, float(d.mean()), float(np.mean(d**2)))
-    limit, err, _ = sqrt_dt_limit(dts, values, errors)
+    limit, err, chi2 = sqrt_dt_limit(dts, values, errors)
+    assert chi2 < 9.0 and shy - values[0] > 3 * errors[0], (values, errors, chi2, shy)
     assert abs(limit - shy) < 3 * err and err < 0.05, (values, errors, limit, err, shy)
 
 

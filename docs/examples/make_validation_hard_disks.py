@@ -154,9 +154,55 @@ def run_shear(phi: float, pe: float, dts, n: int = 200, strain: float = 16.0, eq
 SHEAR_DTS = {0.73: (2e-3, 5e-4, 1.25e-4), 0.82: (1e-3, 2.5e-4, 6.25e-5)}
 
 
+def _runs(rows, key, err) -> str:
+    return " / ".join(f"{r[key]:.4g} ± {r[err]:.2g}" for r in rows)
+
+
+def markdown(record: dict) -> str:
+    """The tables of docs/validation.md's hard-disk section, from the record."""
+    out = []
+    two = record.get("two_disks")
+    if two:
+        f = two["fit"]
+        out += ["| check | dt | measured at each dt | dt -> 0 (a + b dt^1/2) | chi^2 (dof) | exact | deviation |",
+                "|---|---|---|---|---|---|---|",
+                f"| two disks, P_c A/kT, L = {two['L']:g} | {' / '.join(f'{r[chr(100) + chr(116)]:g}' for r in two['runs'])} | "
+                f"{_runs(two['runs'], 'PcA_over_kT', 'err')} | {f['limit']:.4f} ± {f['limit_err']:.4f} | "
+                f"{f['chi2']:.2f} ({f['dof']}) | {two['exact']:.4f} | {two['deviation_sigma']:+.1f}σ |", ""]
+    eos = record.get("eos")
+    if eos:
+        out += ["| φ | η | dt | Z at each dt | Z at dt -> 0 | chi^2 (dof) | SHY mixture | deviation |",
+                "|---|---|---|---|---|---|---|---|"]
+        for key, e in eos.items():
+            f = e["fit"]
+            out.append(f"| {e['phi']:g} | {e['eta']:.4f} | {' / '.join(f'{r[chr(100) + chr(116)]:g}' for r in e['runs'])} | "
+                       f"{_runs(e['runs'], 'Z', 'err')} | {f['limit']:.4f} ± {f['limit_err']:.4f} | {f['chi2']:.2f} ({f['dof']}) | "
+                       f"{e['shy']:.4f} | {e['deviation_sigma']:+.1f}σ |")
+        out.append("")
+    shear = record.get("shear")
+    if shear:
+        out += ["| corner | observable | at each dt | dt -> 0 | chi^2 (dof) | soft contacts, k_n -> inf (law, p) | deviation |",
+                "|---|---|---|---|---|---|---|"]
+        for key, c in shear.items():
+            for name in ("P", "mu", "eta"):
+                q = c[name]
+                f, soft = q["fit"], q["soft_limit"]
+                ref = f"{soft['q_inf']:.4g} ± {soft['q_inf_err']:.2g} ({soft['law']}, p = {soft['p_value']:.2g})" if soft else "-"
+                dev = f"{q['deviation_sigma']:+.1f}σ" if q["deviation_sigma"] is not None else "-"
+                out.append(f"| φ = {c['phi']:g}, Pe = {c['Pe']:g} | {name} | {_runs(c['runs'], name, name + '_err')} | "
+                           f"{f['limit']:.4g} ± {f['limit_err']:.2g} | {f['chi2']:.2f} ({f['dof']}) | {ref} | {dev} |")
+        out.append("")
+        out += ["| corner | dt | steps | core-s | sweeps per step (most) | pairs parted per step |", "|---|---|---|---|---|---|"]
+        for key, c in shear.items():
+            for r in c["runs"]:
+                out.append(f"| φ = {c['phi']:g}, Pe = {c['Pe']:g} | {r['dt']:g} | {r['steps']} | {r['core_seconds']:.0f} | "
+                           f"{r['collision_sweeps_per_step']:.1f} ({r['collision_max_sweeps']}) | {r['collision_pushes_per_step']:.0f} |")
+    return "\n".join(out)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser()
-    ap.add_argument("parts", nargs="+", choices=["two", "eos", "shear"])
+    ap.add_argument("parts", nargs="+", choices=["two", "eos", "shear", "table"])
     ap.add_argument("--phi", nargs="*", type=float, default=None)
     ap.add_argument("--pe", nargs="*", type=float, default=[1.0, 0.1])
     args = ap.parse_args(argv)
@@ -178,6 +224,8 @@ def main(argv=None) -> int:
             for pe in args.pe:
                 shear[f"{phi:g}_Pe{pe:g}"] = run_shear(phi, pe, SHEAR_DTS[phi])
                 RECORD.write_text(json.dumps(record, indent=1))
+    if "table" in args.parts:
+        print(markdown(record))
     return 0
 
 
