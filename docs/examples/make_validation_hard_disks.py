@@ -34,6 +34,7 @@ from rheosim.analysis.errors import mean_with_error
 RECORD = Path(__file__).resolve().parents[1] / "validation_hard_disks.json"
 STUDY = Path(__file__).resolve().parents[1] / "stiffness_study.json"
 SEED = 11
+TOLERANCE = 1e-9  # the collision step's (the record was made at 1e-9; the default is 1e-6)
 
 
 def sqrt_dt_limit(dts, values, errors) -> dict:
@@ -71,7 +72,7 @@ def run_two(L: float = 3.0, dts=(1e-3, 2.5e-4, 6.25e-5), t_run: float = 20_000.0
     for dt in dts:
         spec = {"system": {"n": 2, "phi": 0.1, "kT": 1.0, "Pe": 0.0, "seed": SEED, "drag": 1.0},
                 "potentials": [{"kind": "hard_core"}], "noise": {"kind": "brownian"},
-                "integrator": {"kind": "heyes_melrose", "dt": dt},
+                "integrator": {"kind": "heyes_melrose", "dt": dt, "tolerance": TOLERANCE},
                 "observers": [{"kind": "stress", "every": 1}], "run": {"steps": 1, "chunk": 2_000_000, "progress": False}}
         state = rheosim.State(positions=np.array([[0.0, 0.0], [1.5, 0.0]]), diameters=np.ones(2), Lx=L, Ly=L)
         # blocks of 1e4 steps (the pair's relative diffusion over d takes 0.5/dt steps)
@@ -90,7 +91,7 @@ def run_eos(phi: float, n: int = 400, dts=(4e-4, 1e-4, 2.5e-5), t_eq: float = 5.
     for dt in dts:
         spec = {"system": {"n": n, "phi": phi, "kT": 1.0, "Pe": 0.0, "seed": SEED, "drag": 1.0},
                 "potentials": [{"kind": "hard_core"}], "noise": {"kind": "brownian"},
-                "integrator": {"kind": "heyes_melrose", "dt": dt},
+                "integrator": {"kind": "heyes_melrose", "dt": dt, "tolerance": TOLERANCE},
                 "observers": [{"kind": "stress", "every": 20}], "run": {"steps": 1, "chunk": 200_000, "progress": False}}
         sim = rheosim.Simulation(spec)
         t0 = time.perf_counter()
@@ -126,7 +127,7 @@ def run_shear(phi: float, pe: float, dts, n: int = 200, strain: float = 16.0, eq
         every = max(5, int(steps_per_strain / 200))
         spec = {"system": {"n": n, "phi": phi, "kT": 1.0, "Pe": pe, "seed": 1},
                 "potentials": [{"kind": "hard_core"}], "noise": {"kind": "brownian"},
-                "integrator": {"kind": "heyes_melrose", "dt": dt},
+                "integrator": {"kind": "heyes_melrose", "dt": dt, "tolerance": TOLERANCE},
                 "observers": [{"kind": "stress", "every": every}],
                 "run": {"equilibration_strain": eq, "strain": strain, "chunk": 200_000, "progress": False}}
         sim = rheosim.Simulation(spec)
@@ -208,7 +209,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     record = json.loads(RECORD.read_text()) if RECORD.exists() else {}
     record.setdefault("meta", {})
-    record["meta"].update({"rheosim_version": rheosim.__version__, "seed": SEED,
+    record["meta"].update({"rheosim_version": rheosim.__version__, "seed": SEED, "tolerance": TOLERANCE,
                            "law": "value = a + b dt^(1/2), weighted least squares; a is the dt -> 0 limit"})
     if "two" in args.parts:
         record["two_disks"] = run_two()
