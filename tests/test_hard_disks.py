@@ -20,6 +20,7 @@ import pytest
 import rheosim
 from rheosim.analysis.equation_of_state import z_mixture
 from rheosim.analysis.errors import mean_with_error
+from rheosim.analysis.rigid_limit import fit_dt_limit
 from rheosim.simulation import Simulation, SimulationError
 from rheosim.specs import SpecError
 
@@ -32,14 +33,8 @@ def hm(dt: float, **kw) -> dict:
 
 def sqrt_dt_limit(dts, values, errors) -> tuple[float, float, float]:
     """(value at dt -> 0, its error, chi^2) of the weighted fit value = a + b dt^1/2."""
-    x = np.sqrt(np.asarray(dts, float))
-    y, s = np.asarray(values, float), np.asarray(errors, float)
-    w = 1.0 / s**2
-    design = np.stack([np.ones_like(x), x], axis=1)
-    cov = np.linalg.inv(design.T @ (design * w[:, None]))
-    coef = cov @ (design.T @ (w * y))
-    chi2 = float(np.sum(w * (y - design @ coef) ** 2))
-    return float(coef[0]), float(math.sqrt(cov[0, 0])), chi2
+    fit = fit_dt_limit(dts, values, errors, "sqrt")
+    return fit.q_inf, fit.q_inf_err, fit.chi2
 
 
 def test_without_contacts_the_step_is_euler_maruyamas(make_scene, make_snapshot):

@@ -30,6 +30,7 @@ import numpy as np
 import rheosim
 from rheosim.analysis.equation_of_state import z_mixture
 from rheosim.analysis.errors import mean_with_error
+from rheosim.analysis.rigid_limit import fit_dt_limit
 
 RECORD = Path(__file__).resolve().parents[1] / "validation_hard_disks.json"
 STUDY = Path(__file__).resolve().parents[1] / "stiffness_study.json"
@@ -38,16 +39,11 @@ TOLERANCE = 1e-9  # the collision step's (the record was made at 1e-9; the defau
 
 
 def sqrt_dt_limit(dts, values, errors) -> dict:
-    """The weighted fit value = a + b dt^1/2: a (the dt -> 0 limit), its error, b, chi^2, dof."""
-    x = np.sqrt(np.asarray(dts, float))
-    y, s = np.asarray(values, float), np.asarray(errors, float)
-    w = 1.0 / s**2
-    design = np.stack([np.ones_like(x), x], axis=1)
-    cov = np.linalg.inv(design.T @ (design * w[:, None]))
-    coef = cov @ (design.T @ (w * y))
-    chi2 = float(np.sum(w * (y - design @ coef) ** 2))
-    return {"limit": float(coef[0]), "limit_err": float(math.sqrt(cov[0, 0])), "slope": float(coef[1]),
-            "slope_err": float(math.sqrt(cov[1, 1])), "chi2": chi2, "dof": len(dts) - 2}
+    """The weighted fit value = a + b dt^1/2 (rheosim.analysis.rigid_limit.fit_dt_limit): a (the
+    dt -> 0 limit), its error, b, chi^2, dof."""
+    fit = fit_dt_limit(dts, values, errors, "sqrt")
+    return {"limit": fit.q_inf, "limit_err": fit.q_inf_err, "slope": fit.c, "slope_err": fit.c_err,
+            "chi2": fit.chi2, "dof": fit.dof}
 
 
 def reduced_run(spec: dict, state, steps: int, piece: int, block: int, series) -> tuple[np.ndarray, float, object]:

@@ -87,4 +87,10 @@ def fit_rigid_limit(k, q, q_err, law: str = "sqrt") -> RigidLimit:
                       float(a), a_err, chi2, dof, p, np.asarray(pcov))
 
 
-__all__ = ["RigidLimit", "fit_rigid_limit"]
+def fit_dt_limit(dt, q, q_err, law: str = "sqrt") -> RigidLimit:
+    """The limit dt -> 0 of q(dt) = q_0 + c dt^a, the same fit in the variable 1/dt (a = 1/2 for
+    'sqrt': the hard-disk collision step's bias; 1 for 'inverse'; free for 'power'); ``q_inf`` is q_0."""
+    return fit_rigid_limit(1.0 / np.asarray(dt, dtype=float), q, q_err, law)
+
+
+__all__ = ["RigidLimit", "fit_dt_limit", "fit_rigid_limit"]
