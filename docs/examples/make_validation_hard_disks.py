@@ -108,6 +108,34 @@ def run_eos(phi: float, n: int = 400, dts=(4e-4, 1e-4, 2.5e-5), t_eq: float = 5.
             "deviation_sigma": (fit["limit"] - shy) / fit["limit_err"]}
 
 
+MC_STEP = {0.3: 0.4, 0.5: 0.2, 0.6: 0.12, 0.7: 0.08, 0.75: 0.06}  # trial move half-width [d]: ~50 % accepted
+
+
+def run_mc(phi: float, n: int = 400, samples: int = 600_000, equilibration: int = 20_000) -> dict:
+    """Z of the same mixture (N, seed) by NVT Monte Carlo with virtual compressions
+    (rheosim.validation.hard_disk_mc): the exact method beside SHY where SHY only approximates."""
+    from rheosim.validation.hard_disk_mc import mc_sweeps, sample_counts, virtual_pressure
+
+    spec = {"system": {"n": n, "phi": phi, "kT": 0.0, "shear_rate": 0.0, "seed": SEED, "drag": 1.0},
+            "potentials": [{"kind": "hard_core"}], "integrator": {"kind": "heyes_melrose", "dt": 1e-3, "tolerance": 1e-12},
+            "observers": [], "run": {"steps": 1, "progress": False}}
+    st = rheosim.Simulation(spec).run(steps=1).state  # the packing's overlaps removed
+    d, L, pos = st.diameters, st.Lx, st.positions.copy()
+    step = MC_STEP.get(phi, 0.1)
+    t0 = time.perf_counter()
+    mc_sweeps(pos, d, L, equilibration, step, 1)
+    counts, acc, pos = sample_counts(pos, d, L, samples, 2, step, 1000)
+    vp = virtual_pressure(counts, n)
+    eta = math.pi * float(np.sum(d**2)) / (4 * L * L)
+    shy = float(z_mixture(eta, float(d.mean()), float(np.mean(d**2))))
+    out = {"phi": phi, "eta": eta, "n": n, "samples": samples, "sweeps_between": 2, "equilibration_sweeps": equilibration,
+           "acceptance": acc, "core_seconds": time.perf_counter() - t0, "Z": vp["Z"], "Z_err": vp["Z_err"],
+           "Z_at_xi": vp["Z_at_xi"], "xis": vp["xis"], "shy": shy}
+    print(f"mc phi = {phi}: Z = {vp['Z']:.4f} ± {vp['Z_err']:.4f} (SHY {shy:.4f}, accepted {acc:.2f}, "
+          f"{out['core_seconds']:.0f} s)", flush=True)
+    return out
+
+
 def soft_limit(phi: float, pe: float, observable: str) -> dict | None:
     for f in json.loads(STUDY.read_text())["fits"]:
         if (f["system"], f["phi"], f["Pe"], f["observable"]) == ("brownian", phi, pe, observable):
@@ -166,15 +194,18 @@ def markdown(record: dict) -> str:
                 f"| two disks, P_c A/kT, L = {two['L']:g} | {' / '.join(f'{r[chr(100) + chr(116)]:g}' for r in two['runs'])} | "
                 f"{_runs(two['runs'], 'PcA_over_kT', 'err')} | {f['limit']:.4f} ± {f['limit_err']:.4f} | "
                 f"{f['chi2']:.2f} ({f['dof']}) | {two['exact']:.4f} | {two['deviation_sigma']:+.1f}σ |", ""]
-    eos = record.get("eos")
+    eos, mc = record.get("eos"), record.get("mc", {})
     if eos:
-        out += ["| φ | η | dt | Z at each dt | Z at dt -> 0 | chi^2 (dof) | SHY mixture | deviation |",
-                "|---|---|---|---|---|---|---|---|"]
+        out += ["| φ | η | dt | Z at each dt | Z at dt -> 0 | chi^2 (dof) | SHY mixture | vs SHY | Monte Carlo (exact) | vs MC |",
+                "|---|---|---|---|---|---|---|---|---|---|"]
         for key, e in eos.items():
             f = e["fit"]
+            m = mc.get(key)
+            mc_txt = f"{m['Z']:.4f} ± {m['Z_err']:.4f}" if m else "-"
+            vs_mc = f"{(f['limit'] - m['Z']) / math.hypot(f['limit_err'], m['Z_err']):+.1f}σ" if m else "-"
             out.append(f"| {e['phi']:g} | {e['eta']:.4f} | {' / '.join(f'{r[chr(100) + chr(116)]:g}' for r in e['runs'])} | "
                        f"{_runs(e['runs'], 'Z', 'err')} | {f['limit']:.4f} ± {f['limit_err']:.4f} | {f['chi2']:.2f} ({f['dof']}) | "
-                       f"{e['shy']:.4f} | {e['deviation_sigma']:+.1f}σ |")
+                       f"{e['shy']:.4f} | {e['deviation_sigma']:+.1f}σ | {mc_txt} | {vs_mc} |")
         out.append("")
     shear = record.get("shear")
     if shear:
@@ -199,28 +230,35 @@ def markdown(record: dict) -> str:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser()
-    ap.add_argument("parts", nargs="+", choices=["two", "eos", "shear", "table"])
+    ap.add_argument("parts", nargs="+", choices=["two", "eos", "mc", "shear", "table"])
     ap.add_argument("--phi", nargs="*", type=float, default=None)
     ap.add_argument("--pe", nargs="*", type=float, default=[1.0, 0.1])
+    ap.add_argument("--record", type=Path, default=RECORD, help="the record to read and extend")
     args = ap.parse_args(argv)
-    record = json.loads(RECORD.read_text()) if RECORD.exists() else {}
+    RECORD_PATH = args.record
+    record = json.loads(RECORD_PATH.read_text()) if RECORD_PATH.exists() else {}
     record.setdefault("meta", {})
     record["meta"].update({"rheosim_version": rheosim.__version__, "seed": SEED, "tolerance": TOLERANCE,
                            "law": "value = a + b dt^(1/2), weighted least squares; a is the dt -> 0 limit"})
     if "two" in args.parts:
         record["two_disks"] = run_two()
-        RECORD.write_text(json.dumps(record, indent=1))
+        RECORD_PATH.write_text(json.dumps(record, indent=1))
     if "eos" in args.parts:
         eos = record.setdefault("eos", {})
         for phi in args.phi or (0.3, 0.5, 0.6, 0.7, 0.75):
             eos[f"{phi:g}"] = run_eos(phi)
-            RECORD.write_text(json.dumps(record, indent=1))
+            RECORD_PATH.write_text(json.dumps(record, indent=1))
+    if "mc" in args.parts:
+        mc = record.setdefault("mc", {})
+        for phi in args.phi or (0.5, 0.6, 0.7, 0.75):
+            mc[f"{phi:g}"] = run_mc(phi)
+            RECORD_PATH.write_text(json.dumps(record, indent=1))
     if "shear" in args.parts:
         shear = record.setdefault("shear", {})
         for phi in args.phi or (0.73, 0.82):
             for pe in args.pe:
                 shear[f"{phi:g}_Pe{pe:g}"] = run_shear(phi, pe, SHEAR_DTS[phi])
-                RECORD.write_text(json.dumps(record, indent=1))
+                RECORD_PATH.write_text(json.dumps(record, indent=1))
     if "table" in args.parts:
         print(markdown(record))
     return 0
