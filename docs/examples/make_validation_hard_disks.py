@@ -35,7 +35,8 @@ from rheosim.analysis.rigid_limit import fit_dt_limit
 RECORD = Path(__file__).resolve().parents[1] / "validation_hard_disks.json"
 STUDY = Path(__file__).resolve().parents[1] / "stiffness_study.json"
 SEED = 11
-TOLERANCE = 1e-9  # the collision step's (the record was made at 1e-9; the default is 1e-6)
+TOLERANCE = 1e-9  # the collision step's at rest (the default, 1e-6, under shear)
+SHEAR_MAX_SWEEPS = 100_000  # the first step parts the soft packing's overlaps (up to 0.3 d): many sweeps
 
 
 def sqrt_dt_limit(dts, values, errors) -> dict:
@@ -103,9 +104,22 @@ def run_eos(phi: float, n: int = 400, dts=(4e-4, 1e-4, 2.5e-5), t_eq: float = 5.
     d = st.diameters
     eta = math.pi * float(np.sum(d**2)) / (4 * st.Lx * st.Ly)
     shy = float(z_mixture(eta, float(d.mean()), float(np.mean(d**2))))
-    fit = sqrt_dt_limit([r["dt"] for r in rows], [r["Z"] for r in rows], [r["err"] for r in rows])
-    return {"phi": phi, "eta": eta, "n": n, "shy": shy, "runs": rows, "fit": fit,
-            "deviation_sigma": (fit["limit"] - shy) / fit["limit_err"]}
+    return eos_entry(phi, eta, n, shy, rows)
+
+
+def eos_entry(phi: float, eta: float, n: int, shy: float, rows: list) -> dict:
+    """The record of one phi: its runs, the dt^1/2 fit (two dt or more; with four or more also the
+    free exponent, the law's check) and the deviation from SHY."""
+    dts, zs, errs = [r["dt"] for r in rows], [r["Z"] for r in rows], [r["err"] for r in rows]
+    out = {"phi": phi, "eta": eta, "n": n, "shy": shy, "runs": rows}
+    if len(rows) >= 2:
+        fit = sqrt_dt_limit(dts, zs, errs)
+        out.update(fit=fit, deviation_sigma=(fit["limit"] - shy) / fit["limit_err"])
+    if len(rows) >= 4:
+        free = fit_dt_limit(dts, zs, errs, "power")
+        out["free_exponent"] = {"limit": free.q_inf, "limit_err": free.q_inf_err, "exponent": free.exponent,
+                                "exponent_err": free.exponent_err, "chi2": free.chi2, "dof": free.dof}
+    return out
 
 
 MC_STEP = {0.3: 0.4, 0.5: 0.2, 0.6: 0.12, 0.7: 0.08, 0.75: 0.06}  # trial move half-width [d]: ~50 % accepted
@@ -151,7 +165,7 @@ def run_shear(phi: float, pe: float, dts, n: int = 200, strain: float = 16.0, eq
         every = max(5, int(steps_per_strain / 200))
         spec = {"system": {"n": n, "phi": phi, "kT": 1.0, "Pe": pe, "seed": 1},
                 "potentials": [{"kind": "hard_core"}], "noise": {"kind": "brownian"},
-                "integrator": {"kind": "heyes_melrose", "dt": dt, "tolerance": TOLERANCE},
+                "integrator": {"kind": "heyes_melrose", "dt": dt, "max_sweeps": SHEAR_MAX_SWEEPS},
                 "observers": [{"kind": "stress", "every": every}],
                 "run": {"equilibration_strain": eq, "strain": strain, "chunk": 200_000, "progress": False}}
         sim = rheosim.Simulation(spec)
@@ -203,8 +217,14 @@ def markdown(record: dict) -> str:
             m = mc.get(key)
             mc_txt = f"{m['Z']:.4f} ± {m['Z_err']:.4f}" if m else "-"
             vs_mc = f"{(f['limit'] - m['Z']) / math.hypot(f['limit_err'], m['Z_err']):+.1f}σ" if m else "-"
+            fe = e.get("free_exponent")
+            if fe:  # the law's check: the exponent free (four dt or more)
+                free_vs = (f"; free: {(fe['limit'] - m['Z']) / math.hypot(fe['limit_err'], m['Z_err']):+.1f}σ" if m else "")
+                vs_mc += free_vs
+            free_txt = (f"; exponent free: a = {fe['exponent']:.2f} ± {fe['exponent_err']:.2f}, "
+                        f"{fe['limit']:.4f} ± {fe['limit_err']:.4f}, chi^2 {fe['chi2']:.2f} ({fe['dof']})" if fe else "")
             out.append(f"| {e['phi']:g} | {e['eta']:.4f} | {' / '.join(f'{r[chr(100) + chr(116)]:g}' for r in e['runs'])} | "
-                       f"{_runs(e['runs'], 'Z', 'err')} | {f['limit']:.4f} ± {f['limit_err']:.4f} | {f['chi2']:.2f} ({f['dof']}) | "
+                       f"{_runs(e['runs'], 'Z', 'err')} | {f['limit']:.4f} ± {f['limit_err']:.4f}{free_txt} | {f['chi2']:.2f} ({f['dof']}) | "
                        f"{e['shy']:.4f} | {e['deviation_sigma']:+.1f}σ | {mc_txt} | {vs_mc} |")
         out.append("")
     shear = record.get("shear")
@@ -230,23 +250,42 @@ def markdown(record: dict) -> str:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser()
-    ap.add_argument("parts", nargs="+", choices=["two", "eos", "mc", "shear", "table"])
+    ap.add_argument("parts", nargs="*", choices=["two", "eos", "mc", "shear", "table"])
     ap.add_argument("--phi", nargs="*", type=float, default=None)
     ap.add_argument("--pe", nargs="*", type=float, default=[1.0, 0.1])
     ap.add_argument("--record", type=Path, default=RECORD, help="the record to read and extend")
+    ap.add_argument("--dts", nargs="*", type=float, default=None, help="eos: the time steps (default 4e-4 1e-4 2.5e-5)")
+    ap.add_argument("--merge", nargs="*", type=Path, default=[],
+                    help="records of pieces run apart (--record): their two, mc and shear entries replace these, "
+                         "their eos runs join these (refitted)")
     args = ap.parse_args(argv)
     RECORD_PATH = args.record
     record = json.loads(RECORD_PATH.read_text()) if RECORD_PATH.exists() else {}
     record.setdefault("meta", {})
     record["meta"].update({"rheosim_version": rheosim.__version__, "seed": SEED, "tolerance": TOLERANCE,
                            "law": "value = a + b dt^(1/2), weighted least squares; a is the dt -> 0 limit"})
+    for other in args.merge:
+        piece = json.loads(other.read_text())
+        for key in ("two_disks", "mc", "shear"):
+            if key in piece:
+                record.setdefault(key, {}) if key != "two_disks" else None
+                if key == "two_disks":
+                    record[key] = piece[key]
+                else:
+                    record[key].update(piece[key])
+        for phi, e in piece.get("eos", {}).items():
+            have = record.setdefault("eos", {}).get(phi)
+            rows = {r["dt"]: r for r in (have["runs"] if have else [])} | {r["dt"]: r for r in e["runs"]}
+            rows = [rows[dt] for dt in sorted(rows, reverse=True)]
+            record["eos"][phi] = eos_entry(e["phi"], e["eta"], e["n"], e["shy"], rows)
+        RECORD_PATH.write_text(json.dumps(record, indent=1))
     if "two" in args.parts:
         record["two_disks"] = run_two()
         RECORD_PATH.write_text(json.dumps(record, indent=1))
     if "eos" in args.parts:
         eos = record.setdefault("eos", {})
         for phi in args.phi or (0.3, 0.5, 0.6, 0.7, 0.75):
-            eos[f"{phi:g}"] = run_eos(phi)
+            eos[f"{phi:g}"] = run_eos(phi, dts=tuple(args.dts)) if args.dts else run_eos(phi)
             RECORD_PATH.write_text(json.dumps(record, indent=1))
     if "mc" in args.parts:
         mc = record.setdefault("mc", {})
