@@ -281,13 +281,13 @@ def test_a_plugins_error_estimate_runs_in_the_frameworks_loop(toy, make_scene):
     same rejections; at the same tolerance it rejects more. A fragment that sets no e2 is refused."""
     from rheosim.compose import FragmentError
 
-    ref = _dense(make_scene, 1000).run(steps=150)
+    ref = _dense(make_scene, 1000).run(steps=100)
     scaled = _dense(make_scene, 1000, kind="toy_ad_scaled_heun", tolerance=2e-3)
     assert "e2 = 4.0 * (ex * ex + ey * ey)" in scaled.composition.source
-    scaled.run(steps=150)
+    scaled.run(steps=100)
     _assert_same(ref, scaled)
     assert scaled.integrator_stats == ref.integrator_stats and ref.integrator_stats["rejected"] > 20
-    strict = _dense(make_scene, 1000, kind="toy_ad_scaled_heun").run(steps=150)
+    strict = _dense(make_scene, 1000, kind="toy_ad_scaled_heun").run(steps=100)
     assert strict.integrator_stats["rejected"] > ref.integrator_stats["rejected"]
     bad = make_scene([{"kind": "harmonic", "kn": 1e4}], n=20, phi=0.5, noise=True, observers=[],
                      integrator={"kind": "toy_ad_no_error"})

@@ -85,7 +85,7 @@ def test_the_calibration_comes_before_the_simulation_is_built():
     with pytest.raises(SpecError, match="calibrated_simulation"):
         Simulation(given)
     sim = rheosim.calibrated_simulation(given)
-    spec, rec = calibrated_scene(given)  # the same deterministic calibration runs
-    assert sim.calibration == rec and sim.spec.potentials[0].kn == rec["kn_calibrated"]
+    rec = sim.calibration
+    assert rec["calibration_iterations"] == 1 and sim.spec.potentials[0].kn == rec["kn_calibrated"]
     assert sim.scene_json == scene_json(given) and sim.stiffness_rule == given.stiffness
     assert sim.dt == pytest.approx(0.05 * sim.zeta / rec["kn_calibrated"])

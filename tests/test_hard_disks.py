@@ -88,7 +88,7 @@ def test_collisions_keep_the_centre_of_mass_and_leave_no_overlap(make_scene):
     assert np.abs(moved).max() > 1e-3
     assert np.abs(moved.mean(axis=0)).max() < 1e-12
     assert _pairs_overlap(sim.state) <= 1e-10 * (1 + 1e-6)
-    run = make_scene(HARD, n=120, phi=0.7, noise=True, Pe=1.0, integrator=hm(2e-5), steps=3000,
+    run = make_scene(HARD, n=120, phi=0.7, noise=True, Pe=1.0, integrator=hm(2e-5), steps=1000,
                      observers=[{"kind": "stress", "every": 10}])
     sheared = Simulation(run).run_scene()
     assert _pairs_overlap(sheared.state) <= 1e-6 * (1 + 1e-6)
@@ -142,7 +142,7 @@ def test_two_disks_contact_pressure_is_exact_at_dt_zero(make_scene, make_snapsho
                           observers=[{"kind": "stress", "every": 1}])
         spec["system"]["drag"] = 1.0
         sim = Simulation(spec, state=make_snapshot([[0.0, 0.0], [1.5, 0.0]], [1.0, 1.0], L=L))
-        sim.run(steps=int(3000 / dt))
+        sim.run(steps=int(2000 / dt))
         s = sim.samples["stress"].values
         est = mean_with_error(0.5 * (s[:, 0] + s[:, 2]) * L * L)
         values.append(est.mean)

@@ -29,8 +29,9 @@ CASES = {"le_em": {}, "walls_lm": {"boundary": "walls", "integrator": "leimkuhle
          "walls_em_auto": {"boundary": "walls", "sort": "auto"}}
 
 
-# CI runs two of the four (the sorted bulk and the walls with Leimkuhler-Matthews); RHEOSIM_FULL=1 all
-SHORT = ("le_em_sorted", "walls_lm")
+# CI runs one of the four (the sorted bulk; the walls with Leimkuhler-Matthews are the chunking
+# test's scene, in CI too); RHEOSIM_FULL=1 all
+SHORT = ("le_em_sorted",)
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
@@ -38,7 +39,7 @@ def test_the_parallel_loop_is_the_same_for_every_thread_count(case):
     if not TWO:
         pytest.skip("Numba has one thread here")
     if case not in SHORT and os.environ.get("RHEOSIM_FULL") != "1":
-        pytest.skip("long form: set RHEOSIM_FULL=1 (CI runs le_em_sorted and walls_lm)")
+        pytest.skip("long form: set RHEOSIM_FULL=1 (CI runs le_em_sorted)")
     one = rheosim.Simulation(scene("parallel", 1, **CASES[case])).run(steps=300)
     two = rheosim.Simulation(scene("parallel", 2, **CASES[case])).run(steps=300)
     assert one.parallel and two.parallel
@@ -184,8 +185,8 @@ def test_sorted_disks_make_strips_of_consecutive_disks(periodic):
 def test_the_parallel_loop_is_independent_of_the_chunking():
     if not TWO:
         pytest.skip("Numba has one thread here")
-    a = rheosim.Simulation(scene("parallel", 2)).run(steps=300)
-    spec = scene("parallel", 2)
+    a = rheosim.Simulation(scene("parallel", 2, **CASES["walls_lm"])).run(steps=300)
+    spec = scene("parallel", 2, **CASES["walls_lm"])
     spec["run"]["chunk"] = 37
     b = rheosim.Simulation(spec).run(steps=300)
     assert np.array_equal(a.state.positions, b.state.positions)

@@ -43,5 +43,6 @@ sj = share * izj
     tolerance: float = Field(1e-6, gt=0, le=1e-3,
                              description="largest overlap (d_ij - r)/d_ij a step may leave [-] (1e-6: far below "
                                          "a step's diffusion length; phi = 0.78: P as at 1e-9 to 1e-5, 1.7x fewer sweeps)")
-    max_sweeps: int = Field(10_000, ge=1, le=10_000_000,
-                            description="most collision sweeps in a step; more stops the run [-]")
+    max_sweeps: int = Field(100_000, ge=1, le=10_000_000,
+                            description="most collision sweeps in a step; more stops the run [-] (the first step "
+                                        "from the soft packing took up to 8363 at phi = 0.82)")
