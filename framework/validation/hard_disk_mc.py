@@ -101,6 +101,16 @@ def mc_sweeps(pos, diam, L, sweeps, step, seed):
     return acc / (sweeps * n)
 
 
+@njit(cache=True, inline="always")
+def _contact_ratio(pos, diam, L, i, j):
+    """r_ij/d_ij of disks i and j (minimum image in the L x L box)."""
+    dx = pos[i, 0] - pos[j, 0]
+    dy = pos[i, 1] - pos[j, 1]
+    dx -= L * np.rint(dx / L)
+    dy -= L * np.rint(dy / L)
+    return math.sqrt(dx * dx + dy * dy) / (0.5 * (diam[i] + diam[j]))
+
+
 @njit(cache=True)
 def smallest_ratio(pos, diam, L):
     """The smallest r_ij/d_ij over all pairs (minimum image)."""
@@ -108,11 +118,7 @@ def smallest_ratio(pos, diam, L):
     best = np.inf
     for i in range(n):
         for j in range(i + 1, n):
-            dx = pos[i, 0] - pos[j, 0]
-            dy = pos[i, 1] - pos[j, 1]
-            dx -= L * np.rint(dx / L)
-            dy -= L * np.rint(dy / L)
-            q = math.sqrt(dx * dx + dy * dy) / (0.5 * (diam[i] + diam[j]))
+            q = _contact_ratio(pos, diam, L, i, j)
             if q < best:
                 best = q
     return best
@@ -136,11 +142,7 @@ def pair_counts(pos, diam, L, limits, out):
                     j = members[c, mm]
                     if j <= i:
                         continue
-                    dx = pos[i, 0] - pos[j, 0]
-                    dy = pos[i, 1] - pos[j, 1]
-                    dx -= L * np.rint(dx / L)
-                    dy -= L * np.rint(dy / L)
-                    q = math.sqrt(dx * dx + dy * dy) / (0.5 * (diam[i] + diam[j]))
+                    q = _contact_ratio(pos, diam, L, i, j)
                     if q < top:
                         for m in range(limits.size):
                             if q < limits[m]:
