@@ -8,6 +8,11 @@ The settings come from the records, not from this run:
   the corner's sqrt law) is ``--bound`` (1 %): k_n/P = (shift at 10^4 / bound)^2 10^4;
 * hard: the dt at which the hard-disk validation's fitted dt^1/2 bias of P
   (docs/validation_hard_disks.json, the corner's shear fit) is ``--bound``: dt = (bound a / |b|)^2.
+  The sheared fits have one degree of freedom, and at rest the dt^1/2 law fails at phi = 0.6-0.7
+  (the bias falls as dt^0.4 there): this dt is a first guess, to be checked by the fits' own runs.
+
+Run long enough for the errors to converge (several strains): the core-seconds to the target
+scale with the squared errors, which short runs misestimate.
 
 Both scenes (N, phi, Pe, seed of the stiffness study) run ``--strain`` strains after one of
 equilibration, one after the other in this process on one thread; the statistical error of a
