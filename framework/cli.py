@@ -399,8 +399,9 @@ def converge(scene: Path = typer.Argument(..., help="scene TOML file"),
              integrators: str = typer.Option("euler_maruyama,leimkuhler_matthews,heun", help="comma-separated kinds"),
              dt_fractions: str = typer.Option("0.2,0.1,0.05,0.025", help="comma-separated dt/(zeta/k)"),
              n: Optional[str] = typer.Option(None, help="comma-separated system sizes (an extra axis)"),
-             kn_over_p: Optional[str] = typer.Option(None, "--kn-over-p", help="comma-separated k_n/P (needs a "
-                                                     "\\[stiffness] table in the scene)"),
+             kn_over_p: Optional[str] = typer.Option(None, "--kn-over-p", help="comma-separated k_n/P: each run "
+                                                     "calibrates k_n to k_n/P times its measured P, with the "
+                                                     "scene's \\[stiffness] table or, without one, its defaults"),
              png: Optional[Path] = typer.Option(None, help="work-precision picture (default: <out>.png)"),
              workers: Optional[int] = typer.Option(None, "--workers", "-j", min=1, help="local processes"),
              progress: bool = typer.Option(True, help="show a progress bar")):
@@ -408,7 +409,7 @@ def converge(scene: Path = typer.Argument(..., help="scene TOML file"),
     reference and writes the analysis Dataset (<out>/analysis) and a work-precision picture."""
     from .inputs import InputError, check_text_file
     from .io import with_object_strings
-    from .outputs import OutputError, prepare_store
+    from .outputs import OutputError, named, prepare_store
     from .specs import SpecError, read_toml
     from .store import StoreError, check_store_sweep
     from .sweep_runner import run_sweep
@@ -426,9 +427,15 @@ def converge(scene: Path = typer.Argument(..., help="scene TOML file"),
             extra["system.n"] = numbers("n", n, int)
         if kn_over_p:
             extra["stiffness.kn_over_P"] = numbers("kn-over-p", kn_over_p)
-        sweep_spec = convergence_sweep(read_toml(check_text_file(scene)), integrators.split(","),
+        scene_table = read_toml(check_text_file(scene))
+        if kn_over_p and "stiffness" not in scene_table:
+            from .specs import StiffnessSpec
+            d = {k: f.default for k, f in StiffnessSpec.model_fields.items() if k != "kn_over_P"}
+            console.print("the scene has no \\[stiffness] table: each k_n/P is calibrated with its defaults ("
+                          + ", ".join(f"{k} = {v}" for k, v in d.items()) + ")")
+        sweep_spec = convergence_sweep(scene_table, integrators.split(","),
                                        numbers("dt-fractions", dt_fractions), extra, name=f"converge:{scene.name}")
-        picture = png or out.with_suffix(".png")
+        picture = png or named(out).with_suffix(".png")
         prepare_store(out, inputs=[scene], overwrite=overwrite, kind="sweep", digest=sweep_spec.digest(),
                       companions={"--png": picture})
         check_store_sweep(out, sweep_spec)

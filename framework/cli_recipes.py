@@ -35,6 +35,7 @@ def _recipe_names() -> list[str]:
     """Recipe module names, without importing them (keeps `rheosim --help` fast)."""
     import importlib.util
     import pkgutil
+    import re
 
     try:
         spec = importlib.util.find_spec("rheosim.recipes")
@@ -42,7 +43,8 @@ def _recipe_names() -> list[str]:
         return []
     if spec is None or not spec.submodule_search_locations:
         return []
-    return sorted((m.name for m in pkgutil.iter_modules(spec.submodule_search_locations) if m.name.startswith("fig")),
+    return sorted((m.name for m in pkgutil.iter_modules(spec.submodule_search_locations)
+                   if re.fullmatch(r"fig\d+", m.name)),
                   key=lambda n: (len(n), n))
 
 

@@ -64,15 +64,25 @@ def _inside(child: Path, parent: Path) -> bool:
     return child == parent or parent in child.parents
 
 
+def named(path: str | Path, flag: str = "--out") -> Path:
+    """``path``, refused (OutputError) when it names no file: empty, '.', '..' or a root."""
+    path = Path(path)
+    if path.name in ("", ".", ".."):
+        raise OutputError(f"{flag} {str(path)!r}: names no file or store; give a path such as out.zarr")
+    return path
+
+
 def check_output(path: str | Path, *, inputs: Iterable[str | Path] = (), overwrite: bool = False,
-                 resume: Callable[[Path], bool] | None = None, flag: str = "--out") -> Path:
+                 resume: Callable[[Path], bool] | None = None, flag: str = "--out",
+                 mismatch: Callable[[Path], str] | None = None) -> Path:
     """Refuse ``path`` as an output (OutputError) unless the rules of the module docstring allow it.
 
     ``inputs``: the files and stores the command reads; ``resume(path)``: True when the existing
-    ``path`` is this command's own store, to be resumed (then it is no error that it exists).
+    ``path`` is this command's own store, to be resumed (then it is no error that it exists);
+    ``mismatch(path)``: why an existing store of the command's kind is not its own ("" if no reason).
     Returns ``path``. Nothing is created or removed (see :func:`clear_for_overwrite`).
     """
-    path = Path(path)
+    path = named(path, flag)
     where = path.resolve()
     for item in inputs:
         if item is None:
@@ -91,9 +101,15 @@ def check_output(path: str | Path, *, inputs: Iterable[str | Path] = (), overwri
             kind = store_kind(path)
             what = f"a {kind} store" if kind and kind != "zarr" else "a zarr store" if kind else \
                 "a folder" if path.is_dir() else "a file"
+            why = mismatch(path) if mismatch is not None and kind else ""
+            what = f"{what}: {why}" if why else what
             raise OutputError(f"{flag} {path}: exists ({what}); pass --overwrite to replace it, "
                               f"or choose another {flag}")
     parent = where.parent
+    holder = next((p for p in where.parents if (p / "zarr.json").is_file()), None)
+    if holder is not None:
+        raise OutputError(f"{flag} {path}: is inside the zarr store {holder}, which rheosim does not write "
+                          f"into; choose a path outside it")
     if not parent.exists():
         raise OutputError(f"{flag} {path}: the folder {parent} does not exist; create it first "
                           f"(mkdir -p {parent}) — rheosim does not make folders")
@@ -143,7 +159,18 @@ def prepare_store(path: str | Path, *, inputs: Iterable[str | Path] = (), overwr
             return False
         return mode is None or attrs.get("recipe_mode") == mode
 
-    check_output(path, inputs=inputs, overwrite=overwrite, resume=own)
+    def mismatch(p: Path) -> str:
+        attrs = zarr_attrs(p) or {}
+        if store_kind(p) != kind:
+            return ""
+        if mode is not None and attrs.get("recipe_mode") != mode:
+            return f"it holds {attrs.get('recipe_mode')!r}-mode results and this is a {mode!r} run"
+        if digest is not None and attrs.get("sweep_digest") != digest:
+            name = attrs.get("sweep_name") or attrs.get("name")
+            return f"of another sweep{f' ({name!r})' if name else ''}, whose grid or base scene differs from this one"
+        return ""
+
+    check_output(path, inputs=inputs, overwrite=overwrite, resume=own, mismatch=mismatch)
     resumed = path.is_dir() and own(path)
     for flag, other in (companions or {}).items():
         check_output(other, inputs=[*inputs, path], overwrite=overwrite or resumed, flag=flag)

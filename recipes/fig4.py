@@ -160,18 +160,21 @@ def plot(data: xr.Dataset, png) -> None:
     ax = axes[0]
     names = {"brownian": "Brownian", "analogue": "analogue", "rigid": "rigid reference",
              "rigid_pressure": "rigid, imposed P"}
+    unreduced = False  # a system without a fitted mu_c (its fits failed) is drawn as mu itself
     for s in data.system.values:
         phis = data.phi.values if s not in ONE_CURVE else [None]
+        no_mu_c = not np.isfinite(float(data.mu_c_subtracted.sel(system=s)))
         for phi in phis:
             d = data.sel(system=s) if phi is None else data.sel(system=s, phi=phi)
             x = d.J.values.ravel()
-            y, e = figure_style.positive(d.mu_reduced.values.ravel(), d.mu_err.values.ravel())
+            y, e = figure_style.positive((d.mu if no_mu_c else d.mu_reduced).values.ravel(), d.mu_err.values.ravel())
             if not np.isfinite(y).any():
                 continue
+            unreduced |= no_mu_c
             st = figure_style.style(s, phi)
-            label = names[s] + ("" if phi is None else f", φ = {phi:g}")
+            label = names[s] + ("" if phi is None else f", φ = {phi:g}") + (": μ, no μ_c fitted" if no_mu_c else "")
             ax.errorbar(x, y, e, ls="none", capsize=1.5, label=label,
-                        mfc="none" if s == "brownian" else st["color"], **st)
+                        mfc="none" if s == "brownian" or no_mu_c else st["color"], **st)
     Jall = data.J.values[np.isfinite(data.J.values) & (data.J.values > 0)]
     if Jall.size:
         Jline = np.geomspace(Jall.min(), Jall.max(), 50)
@@ -184,7 +187,8 @@ def plot(data: xr.Dataset, png) -> None:
             for k, (name, a) in enumerate((n, v) for n, v in f.params.items() if n.startswith("a[")):
                 ax.plot(Jline, a * Jline ** 0.5, "--", color="0.6", lw=1,
                         label=f"a J^½, analogue φ = {name[2:-1]} (a = {a:.2f})")
-    ax.set(xscale="log", yscale="log", xlabel="J = η_f γ̇/P", ylabel="μ − μ_c", title="(a)")
+    ax.set(xscale="log", yscale="log", xlabel="J = η_f γ̇/P",
+           ylabel="μ − μ_c" + (" (open: μ, where no μ_c was fitted)" if unreduced else ""), title="(a)")
     figure_style.legend(ax, fontsize=6, loc="lower right", framealpha=0.6)
     for k, (var, ylabel, par) in enumerate((("mu_c_phi", "μ_c", "mu_c"), ("a_phi", "a", "a")), start=1):
         ax = axes[k]

@@ -71,7 +71,9 @@ def test_loop_cached_across_processes_and_invalidated_by_source_edits(tmp_path):
     assert cold["misses"] >= 1 and cold["hits"] == 0
     assert warm["hits"] >= 1 and warm["misses"] == 0, warm
     assert warm["key"] == cold["key"] and warm["x1"] == cold["x1"]
-    assert warm["start_s"] < 1.0, warm  # construction to first steps from the cache
+    # construction to first steps from the cache: a fraction of the cold compile (a ratio, not
+    # seconds, so that a loaded machine does not fail it; measured about 0.5 s against 4-6 s)
+    assert warm["start_s"] < cold["start_s"] / 3, (warm, cold)
     # an edit two imports away from the loop: a new key, a fresh compile, the new physics
     helper.write_text("from numba import njit\n\n@njit\ndef scale():\n    return 2.0\n")
     edited = _run(tmp_path, cache)

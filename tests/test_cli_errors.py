@@ -192,10 +192,25 @@ def test_export_bad_format_and_point(ws):
     assert "has no trajectory" in out
 
 
-def test_kn_over_p_help_names_the_stiffness_table():
+def test_kn_over_p_help_and_note_say_what_is_calibrated(ws):
     res = CliRunner().invoke(app, ["converge", "--help"], env={"COLUMNS": "200"})
     assert res.exit_code == 0
-    assert "needs a [stiffness] table" in " ".join(res.output.split())
+    assert "scene's [stiffness] table or, without one, its defaults" in " ".join(res.output.replace("│", " ").split())
+    # a scene without the table: the defaults are named before anything runs (here refused at --out)
+    out = " ".join(_refused(["converge", "scene.toml", "--kn-over-p", "100,1000", "-o", "nodir/c.zarr"],
+                            ws, "nodir/c.zarr").split())
+    assert "no [stiffness] table: each k_n/P is calibrated with its defaults (tolerance = 0.05" in out
+
+
+def test_a_store_of_another_recipe_mode_or_sweep_says_which(ws):
+    import zarr
+
+    zarr.open_group(ws / "fig4.zarr", mode="a").attrs["recipe_mode"] = "quick"
+    out = " ".join(_refused(["recipe", "fig4", "--smoke", "-o", "fig4.zarr", "--no-progress"], ws, "fig4.zarr").split())
+    assert "exists (a recipe store: it holds 'quick'-mode results and this is a 'smoke' run)" in out
+    zarr.open_group(ws / "s.zarr", mode="a").attrs.update({"sweep": "{}", "sweep_name": "other", "sweep_digest": "x"})
+    out = " ".join(_refused(["sweep", "sweep.toml", "-o", "s.zarr", "--no-progress"], ws, "s.zarr").split())
+    assert "exists (a sweep store: of another sweep ('other')" in out
 
 
 def test_status_prints_whole_point_names(tmp_path):

@@ -70,7 +70,7 @@ strain = 120.0
                                    "euler_maruyama,heun", "--dt-fractions", "0.2,0.1,0.05", "-j", "1",
                                    "--no-progress"])
     assert res.exit_code == 0, res.output
-    assert "dt_fraction for < 1 % systematic error" in res.output
+    assert "largest dt_fraction for < 1 % systematic error" in res.output
     an = xr.open_zarr(out, group="analysis", consolidated=False, chunks=None).load()
     assert set(an.integrator.values) == {"euler_maruyama", "heun"}
     assert an.tau_stat.dims[-1] == "fraction"
@@ -82,6 +82,18 @@ strain = 120.0
     assert np.all(np.diff(w, axis=-1) > 0)
     assert np.isfinite(an.reference.sel(quantity="P")).all()
     assert (tmp_path / "c.png").stat().st_size > 10_000
+    # every work-precision axis is labelled, even where it spans less than a decade
+    import matplotlib.pyplot as plt
+
+    from rheosim.validation.convergence import figure
+    fig = figure(an)
+    fig.canvas.draw()
+    for ax in fig.axes[len(fig.axes) // 2:]:
+        for axis, (lo, hi) in ((ax.xaxis, ax.get_xlim()), (ax.yaxis, ax.get_ylim())):
+            shown = [t.get_text() for t, v in zip(axis.get_ticklabels(), axis.get_ticklocs())
+                     if lo <= v <= hi and t.get_text()]
+            assert len(shown) >= 2, (ax.get_ylabel(), lo, hi, shown)
+    plt.close(fig)
 
 
 def test_converge_refuses_bad_input_before_running(tmp_path):
@@ -116,5 +128,5 @@ def test_the_summary_prints_a_bound_as_a_bound():
         "dt_fraction_1pct_is_bound": (("integrator", "quantity"), np.array([[1] * nq, [0] * nq], dtype=np.int8)),
     }, coords={"integrator": ["euler_maruyama", "heun"], "quantity": list(QUANTITIES)})
     text = summary(an)
-    assert "euler_maruyama         dt_fraction for < 1 % systematic error: P >= 0.0032 (a bound" in text, text
-    assert "heun                   dt_fraction for < 1 % systematic error: P 0.1, tau 0.1" in text, text
+    assert "euler_maruyama         largest dt_fraction for < 1 % systematic error: in P at least 0.0032 (a bound" in text, text
+    assert "heun                   largest dt_fraction for < 1 % systematic error: in P 0.1; in tau 0.1" in text, text

@@ -256,6 +256,23 @@ def _grid(system, phis, pes, mu, J, rel=0.01, seed=0):
     return xr.Dataset(data, coords={"system": [system], "phi": list(phis), "Pe": list(pes)})
 
 
+def test_fig4_draws_its_points_when_its_fits_fail(smoke, monkeypatch):
+    """The smoke runs are too short for any mu_c: panel (a) then draws mu itself, every finite point."""
+    root, _ = smoke
+    data = xr.open_zarr(root / "fig4.zarr", group="figures/fig4", consolidated=False, chunks=None).load()
+    no_mu_c = [s for s in data.system.values if not np.isfinite(float(data.mu_c_subtracted.sel(system=s)))]
+    assert no_mu_c, "the smoke fits were expected to fail"
+    shown = {}
+    monkeypatch.setattr(fig4.figure_style, "save", lambda fig, png: shown.setdefault("fig", fig))
+    fig4.plot(data, root / "unused.png")
+    ax = shown["fig"].axes[0]
+    drawn = sum(int(np.isfinite(np.asarray(c[0].get_ydata(), float)).sum()) for c in ax.containers)
+    d = data.sel(system=no_mu_c)
+    finite = int((np.isfinite(d.mu) & (d.mu > 0)).sum())
+    assert drawn >= finite > 0, (drawn, finite)
+    assert "no μ_c fitted" in " ".join(t.get_text() for t in ax.get_legend().get_texts())
+
+
 def test_fig4_analysis_recovers_a_herschel_bulkley_law():
     pes = list(np.logspace(-2, 1, 8))
     phis = [0.73, 0.82]

@@ -224,20 +224,43 @@ def summary(an: xr.Dataset) -> str:
             for q in ("P", "tau"):
                 d1 = float(sub.dt_fraction_1pct.sel(integrator=k, quantity=q))
                 bound = "dt_fraction_1pct_is_bound" in sub and int(sub.dt_fraction_1pct_is_bound.sel(integrator=k, quantity=q))
-                parts.append(f"{q} >= {d1:.3g} (a bound: its dt coefficient is unresolved)" if bound else f"{q} {d1:.3g}")
-            lines.append(f"    {k:<22} dt_fraction for < 1 % systematic error: {', '.join(parts)}")
+                parts.append(f"in {q} at least {d1:.3g} (a bound: its dt coefficient is unresolved)" if bound
+                             else f"in {q} {d1:.3g}")
+            lines.append(f"    {k:<22} largest dt_fraction for < 1 % systematic error: {'; '.join(parts)}")
     return "\n".join(lines)
 
 
 def plot(an: xr.Dataset, png: str | Path, title: str = "") -> Path:
+    """The picture of :func:`figure`, written to ``png``."""
+    import matplotlib.pyplot as plt
+
+    fig = figure(an, title)
+    fig.savefig(png, dpi=100)
+    plt.close(fig)
+    return Path(png)
+
+
+def _label_log_axis(axis, lo: float, hi: float) -> None:
+    """A log axis spanning less than a decade would show one label or none: give it four
+    labelled ticks spread over (lo, hi) instead (wider axes keep matplotlib's decades)."""
+    from matplotlib.ticker import FixedLocator, FormatStrFormatter, NullFormatter, NullLocator
+
+    if not (0 < lo < hi) or hi / lo >= 10:
+        return
+    axis.set_major_locator(FixedLocator(np.geomspace(lo, hi, 6)[1:-1]))
+    axis.set_major_formatter(FormatStrFormatter("%.2g"))
+    axis.set_minor_locator(NullLocator())
+    axis.set_minor_formatter(NullFormatter())
+
+
+def figure(an: xr.Dataset, title: str = ""):
     """Two rows per observable (tau, P, mu): the value against dt with the fitted q0 + c_k dt^p_k
     (top), and work-precision, the total error of each full run against its production seconds,
-    one curve per integrator along dt (bottom)."""
+    one curve per integrator along dt (bottom). Returns the matplotlib Figure."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.ticker import NullFormatter
 
     other = [d for d in an.reference.dims if d != "quantity"]
     sub = an.isel({d: 0 for d in other})
@@ -267,11 +290,11 @@ def plot(an: xr.Dataset, png: str | Path, title: str = "") -> Path:
         top.axhline(ref, color="0.4", lw=0.8, zorder=0)
         top.set(xlabel="dt / (zeta/k_n)", ylabel=q, xlim=(0, None), title=f"{q}: dt -> 0 fit (grey: reference ± 1σ)")
         bottom.set(xlabel="production wall-clock seconds", ylabel=f"total relative error of {q}")
-        bottom.xaxis.set_minor_formatter(NullFormatter())
+        bottom.autoscale_view()
+        _label_log_axis(bottom.xaxis, *bottom.get_xlim())
+        _label_log_axis(bottom.yaxis, *bottom.get_ylim())
     axes[0, 0].legend(fontsize=8)
     if title:
         fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(png, dpi=100)
-    plt.close(fig)
-    return Path(png)
+    return fig
