@@ -118,6 +118,7 @@ def compose(potentials, noise, boundary, integrator, observers, gap_check: bool 
     digest.update(source.encode())
     digest.update(_dependency_text(source).encode())
     digest.update(numba.__version__.encode())
+    digest.update(str(numba.config.OPT).encode())  # a loop compiled at another NUMBA_OPT is another file
     key = digest.hexdigest()[:20]
     path = cache_dir() / f"loop_{key}.py"
     if not path.exists() or path.read_text() != source:
