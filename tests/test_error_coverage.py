@@ -12,6 +12,12 @@ docs/examples/error_bar_study.py, the numbers are in docs/accuracy.md).
   rough walls; the number of wall disks correlates with P at -0.33), which no time series of one
   run can see: pool seeds (a sweep's seed axis) for an error bar that includes it.
 
+* mu = tau/P (issue 21 item 10), from its own estimator (the linearised ratio series,
+  :func:`~rheosim.analysis.errors.ratio_with_error`), in the three scenes above and in two the
+  tau/P checks did not use: rigid athermal disks under Lees-Edwards (N = 100, phi = 0.80) and
+  Brownian disks between walls (N = 100, phi = 0.75). The estimator (blocking without the
+  envelope) was chosen on seeds 1000-1063 (docs/accuracy.md); these tests use seeds 0-63.
+
 The error bars must not be too small: the rms reported error over the scatter stays above
 1 - 3/sqrt(2 (n - 1)) for n seeds. And because these runs hold only 5-30 effective samples, each
 error bar is itself uncertain (the z-scores spread by 1.2-1.5, as Student's t does with so few
@@ -37,7 +43,13 @@ SCENES = {  # name: (scene, run, seeds)
                         "potentials": [{"kind": "harmonic", "kn": 1e4}], "boundary": {"kind": "walls"}}, LONG, 32),
     "analogue_le": ({"system": {"n": 100, "phi": 0.78, "kT": 1.0, "Pe": 1.0},
                      "potentials": [{"kind": "generalized_entropic", "kn": 1e4, "eps_c": 0.1}]}, LONG, 32),
+    "rigid_le": ({"system": {"n": 100, "phi": 0.80, "kT": 1.0, "Pe": 1.0},
+                  "potentials": [{"kind": "harmonic", "kn": 1e4}]}, LONG, 32),
+    "brownian_walls": ({"system": {"n": 100, "phi": 0.75, "kT": 1.0, "Pe": 1.0},
+                        "potentials": [{"kind": "harmonic", "kn": 1e4}], "noise": {"kind": "brownian"},
+                        "boundary": {"kind": "walls"}}, SHORT, 32),
 }
+TAU_P_SCENES = ("analogue_le", "athermal_walls", "brownian_le")  # mu is checked in all five
 
 
 def _runs(name):
@@ -50,7 +62,7 @@ def _runs(name):
         sim.run_scene()
         ds = rheosim.results_dataset(sim)
         out.append({q: (float(ds[q].values.ravel()[0]), float(ds[f"{q}_err"].values.ravel()[0]),
-                        ds[q].attrs.get("error_warning", "")) for q in ("tau", "P")})
+                        ds[q].attrs.get("error_warning", "")) for q in ("tau", "P", "mu")})
     return out
 
 
@@ -67,8 +79,8 @@ def runs():
     return get
 
 
-@pytest.mark.parametrize("name", sorted(SCENES))
-@pytest.mark.parametrize("q", ["tau", "P"])
+@pytest.mark.parametrize(("name", "q"), [(n, q) for n in sorted(SCENES) for q in ("tau", "P", "mu")
+                                         if q == "mu" or n in TAU_P_SCENES])
 def test_reported_errors_are_not_smaller_than_the_seed_to_seed_scatter(runs, name, q):
     v = np.array([r[q][0] for r in runs(name)])
     e = np.array([r[q][1] for r in runs(name)])
@@ -77,7 +89,7 @@ def test_reported_errors_are_not_smaller_than_the_seed_to_seed_scatter(runs, nam
     assert ratio < 1.0 + 3.0 / math.sqrt(2 * (v.size - 1)), (name, q, ratio)  # nor inflated
 
 
-@pytest.mark.parametrize("name", sorted(SCENES))
+@pytest.mark.parametrize("name", TAU_P_SCENES)
 def test_runs_too_short_for_their_error_bars_say_so(runs, name):
     for q in ("tau", "P"):
         warnings = [r[q][2] for r in runs(name)]

@@ -241,8 +241,8 @@ def autocorr_estimate(x, c: float = 5.0) -> MeanEstimate:
     return MeanEstimate(float(mean), float(np.sqrt(var_mean)), tau, float(n_eff), n, method)
 
 
-def _mean_with_error_1d(a: np.ndarray) -> MeanEstimate:
-    est = block_average(a)
+def _mean_with_error_1d(a: np.ndarray, envelope_blocks: int | None = 8) -> MeanEstimate:
+    est = block_average(a, envelope_blocks=envelope_blocks)
     if est.method == "blocking:too-few-samples":
         if a.size < 2:
             return est
@@ -297,9 +297,19 @@ def mean_with_error(x, axis: int = -1) -> MeanEstimate:
 def ratio_with_error(num, den) -> MeanEstimate:
     """R = mean(num)/mean(den) of two correlated series (e.g. mu = tau/P) as ``mean``, with the
     standard error of the linearised series num - R den over |mean(den)| (the delta method,
-    which keeps the correlation of num and den); tau_int, n_eff and method are that series'."""
+    which keeps the correlation of num and den); tau_int, n_eff and method are that series'.
+
+    The linearised series is blocked with Jonsson's level alone, without the envelope over
+    coarser blocks that :func:`block_average` adds for a stress series: the slow excursions that
+    the envelope is there for move tau and P together and cancel in num - R den. With the
+    envelope, mu's error bars were 1.27-1.41 times the seed-to-seed scatter of mu in three of
+    five sheared scenes (32-64 seeds each; tau's and P's errors 0.80-1.15 of theirs); without
+    it 0.91-1.28 (docs/accuracy.md, "Are the error bars honest?").
+    """
     num = np.asarray(num, dtype=np.float64)
     den = np.asarray(den, dtype=np.float64)
     r = float(num.mean() / den.mean())
-    est = mean_with_error(num - r * den)
+    lin = num - r * den
+    _check_finite(lin)
+    est = _mean_with_error_1d(lin, envelope_blocks=None) if lin.ndim == 1 else mean_with_error(lin)
     return MeanEstimate(r, float(est.stderr) / abs(float(den.mean())), est.tau_int, est.n_eff, est.n, est.method)
