@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import signal
 import sys
 from importlib import resources
 from pathlib import Path
@@ -274,6 +275,19 @@ def plugins():
                       "not registered; scenes that name them are refused", soft_wrap=True, highlight=False)
 
 
+def _sweep_interrupted(report, signum: int, out: Path) -> None:
+    """A sweep stopped by a signal: what finished, what was in flight, how to go on; exits 128 + signal."""
+    name = signal.Signals(signum).name
+    console.print(f"[red]stopped by {name}[/red] after {report.wall_time_s:.1f} s: {report.done_at_stop} of "
+                  f"{report.total} points are done and committed; {len(report.in_flight)} were running and were "
+                  "stopped:")
+    for key in report.in_flight:
+        console.print(f"  in flight {escape(key)}")
+    console.print(f"the same command reruns them (from their checkpoint where run.checkpoint_every is set), "
+                  f"into {escape(str(out))}")
+    raise typer.Exit(128 + int(signum))
+
+
 @app.command()
 def sweep(sweep_file: Path = typer.Argument(..., help="sweep TOML file (base scene, systems, grid)"),
           out: Path = typer.Option(..., "--out", "-o", help="zarr store (created, or resumed if it holds this sweep)"),
@@ -299,12 +313,18 @@ def sweep(sweep_file: Path = typer.Argument(..., help="sweep TOML file (base sce
         _refuse(err)
     n = len(expand(spec))
     console.print(f"sweep {spec.name!r}: {n} points on {dict((k, len(v)) for k, v in spec.axes().items())} -> {out}")
+    from .interrupts import interrupt_on_signals
+    from .sweep_runner import SweepInterrupted
+
     try:
-        report = run_sweep(spec, out, workers=workers, scheduler=scheduler,
-                           retry_failed=retry_failed or None, progress=progress)
+        with interrupt_on_signals() as flag:
+            report = run_sweep(spec, out, workers=workers, scheduler=scheduler,
+                               retry_failed=retry_failed or None, progress=progress)
     except StoreError as err:
         console.print(f"[red]{escape(str(err))}[/red]")
         raise typer.Exit(2)
+    except SweepInterrupted as stop:
+        _sweep_interrupted(stop.report, flag.signum or signal.SIGINT, out)
     console.print(f"ran {report.ran} points in {report.wall_time_s:.1f} s ({report.done_before} were done before); "
                   f"{len(report.failed)} failed, {len(report.skipped)} held by other processes")
     for key, msg in report.failed:

@@ -43,3 +43,21 @@ def stop_on_signals(signums=(signal.SIGINT, signal.SIGTERM)):
     finally:
         for s, h in old.items():
             signal.signal(s, h)
+
+
+@contextlib.contextmanager
+def interrupt_on_signals(signums=(signal.SIGINT, signal.SIGTERM)):
+    """While inside, SIGINT and SIGTERM raise KeyboardInterrupt in the main thread (a sweep stops
+    at once, its finished points committed); the yielded StopFlag says which signal it was."""
+    flag = StopFlag()
+
+    def interrupt(signum, frame):  # noqa: ARG001 - the handler's signature
+        flag.signum = signum
+        raise KeyboardInterrupt(signal.Signals(signum).name)
+
+    old = {s: signal.signal(s, interrupt) for s in signums}
+    try:
+        yield flag
+    finally:
+        for s, handler in old.items():
+            signal.signal(s, handler)

@@ -8,6 +8,8 @@ go on.
 """
 from __future__ import annotations
 
+import contextlib
+import multiprocessing
 import os
 import sys
 import time
@@ -33,12 +35,29 @@ class SweepReport:
     skipped: list[str] = field(default_factory=list)  # held by another live process
     wall_time_s: float = 0.0
     failed_before: list[tuple[str, str]] = field(default_factory=list)  # failed earlier, not retried now
+    in_flight: list[str] = field(default_factory=list)  # running when the sweep was interrupted
+    done_at_stop: int = 0  # points done in the store when the sweep was interrupted
+
+
+class SweepInterrupted(KeyboardInterrupt):
+    """A sweep stopped by an interrupt (Ctrl-C; SIGTERM through the command line): ``report``
+    says what finished and which points were in flight (their workers were stopped; the same
+    command reruns them, from their checkpoint where run.checkpoint_every is set)."""
+
+    def __init__(self, report: SweepReport):
+        super().__init__(f"sweep interrupted with {len(report.in_flight)} points in flight")
+        self.report = report
 
 
 def _worker_init(parent: int, threads: int) -> None:  # pragma: no cover - runs in pool workers
-    """A pool worker: its share of the cores for run.loop = 'auto', and its end with the sweep's."""
+    """A pool worker: its share of the cores for run.loop = 'auto', and its end with the sweep's.
+    It ignores SIGINT (a Ctrl-C reaches the whole process group): the sweep decides, names the
+    points its workers hold and stops them."""
+    import signal
+
     from .parallel_mode import WORKER_THREADS_ENV
 
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     os.environ[WORKER_THREADS_ENV] = str(threads)
     _die_with_parent(parent)
 
@@ -111,7 +130,14 @@ def run_sweep(sweep: SweepSpec, out: str | Path, *, workers: int | None = None, 
                          "sweep does not: drop [continuation] or run on the cpu backend")
     display = _Display(len(todo), report.done_before, progress)
 
+    started: set[str] = set()  # submitted and not yet recorded
+
+    def start(key: str) -> str:
+        started.add(key)
+        return key
+
     def record(res: dict, running: int) -> None:
+        started.discard(res["key"])
         if res["state"] == "done":
             report.ran += 1
         elif res["state"] == "failed":
@@ -143,25 +169,34 @@ def run_sweep(sweep: SweepSpec, out: str | Path, *, workers: int | None = None, 
     try:
         if scheduler is not None:
             for wave in waves(todo):
-                _run_dask(scheduler, path, wave, record, after)
+                _run_dask(scheduler, path, wave, record, after, start)
         elif todo and parse_scene(todo[0].scene).run.backend == "cuda":
             from .gpu.sweep_points import run_points_on_gpu
 
+            for p in todo:
+                start(p.key)
             run_points_on_gpu(path, todo, record)
         elif (workers or os.cpu_count() or 1) == 1 or len(todo) <= 1:
             for wave in waves(todo):
                 for p in wave:
+                    start(p.key)
                     record(run_point(path, p, after[p.key]), 0)
         elif sweep.continuation is not None:
-            _run_chains(path, todo, after, keys, workers, record)
+            _run_chains(path, todo, after, keys, workers, record, start, lambda: claimed(store, started))
         else:
             n = min(workers or os.cpu_count() or 1, len(todo))
-            with _pool(n) as pool:
-                futures = {pool.submit(run_point, path, p) for p in todo}
+            with _local_pool(n, lambda: claimed(store, started)) as pool:
+                futures = {pool.submit(run_point, path, p) for p in todo if start(p.key)}
                 while futures:
                     finished, futures = wait(futures, return_when=FIRST_COMPLETED)
                     for fut in finished:
                         record(fut.result(), min(len(futures), n))
+    except KeyboardInterrupt as stop:
+        # a local pool names the points its live workers held (queued ones never started)
+        report.in_flight = sorted(getattr(stop, "claimed", started))
+        report.done_at_stop = sum(st.state == "done" for st in store.statuses())
+        report.wall_time_s = time.perf_counter() - t0
+        raise SweepInterrupted(report) from None
     finally:
         display.close()
     report.wall_time_s = time.perf_counter() - t0
@@ -175,24 +210,53 @@ def _pool(n: int) -> ProcessPoolExecutor:
                                initargs=(os.getpid(), share))
 
 
-def _run_chains(path: str, todo: list[Point], after: dict, keys: set, workers: int | None, record) -> None:
+def claimed(store: SweepStore, keys: set[str]) -> set[str]:
+    """The points of ``keys`` whose claim a live process holds now."""
+    return {st.key for st in store.statuses() if st.state == "running" and st.key in keys}
+
+
+@contextlib.contextmanager
+def _local_pool(n: int, holding=None):
+    """A local process pool; on an interrupt (or any error) its workers are stopped at once rather
+    than waited for (a stopped point's claim is abandoned, and the same command reruns it).
+    ``holding()``: the points the workers hold, read before they are stopped and attached to a
+    KeyboardInterrupt as ``claimed``."""
+    pool = _pool(n)
+    try:
+        yield pool
+    except BaseException as err:
+        if isinstance(err, KeyboardInterrupt) and holding is not None:
+            try:
+                err.claimed = holding()
+            except Exception:  # noqa: BLE001 - the store unreadable: name every submitted point
+                pass
+        for child in multiprocessing.active_children():
+            child.terminate()
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
+
+
+def _run_chains(path: str, todo: list[Point], after: dict, keys: set, workers: int | None, record,
+                start=lambda key: key, holding=None) -> None:
     """Continued points in a local pool: each is submitted once its predecessor has been committed."""
     n = min(workers or os.cpu_count() or 1, len(todo))
     successors: dict[str, list[Point]] = {}
     for p in todo:
         successors.setdefault(after[p.key], []).append(p)
-    with _pool(n) as pool:
-        futures = {pool.submit(run_point, path, p, after[p.key]): p.key for p in todo if after[p.key] not in keys}
+    with _local_pool(n, holding) as pool:
+        futures = {pool.submit(run_point, path, p, after[p.key]): start(p.key) for p in todo if after[p.key] not in keys}
         while futures:
             finished, _ = wait(set(futures), return_when=FIRST_COMPLETED)
             for fut in finished:
                 key = futures.pop(fut)
                 record(fut.result(), min(len(futures), n))
                 for q in successors.get(key, []):
-                    futures[pool.submit(run_point, path, q, key)] = q.key
+                    futures[pool.submit(run_point, path, q, key)] = start(q.key)
 
 
-def _run_dask(scheduler, path: str, todo: list[Point], record, after: dict | None = None) -> None:
+def _run_dask(scheduler, path: str, todo: list[Point], record, after: dict | None = None,
+              start=lambda key: key) -> None:
     try:
         from distributed import Client, as_completed
     except ImportError:  # pragma: no cover
@@ -201,7 +265,7 @@ def _run_dask(scheduler, path: str, todo: list[Point], record, after: dict | Non
     client = Client(scheduler) if own else (scheduler if isinstance(scheduler, Client) else Client(scheduler))
     try:
         futures = [client.submit(run_point, path, p, (after or {}).get(p.key), pure=False,
-                                 key=f"rheosim-point-{p.key}-{time.time_ns()}") for p in todo]
+                                 key=f"rheosim-point-{p.key}-{time.time_ns()}") for p in todo if start(p.key)]
         remaining = len(futures)
         for fut in as_completed(futures):
             remaining -= 1

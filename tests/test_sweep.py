@@ -219,6 +219,43 @@ def test_sigkill_mid_sweep_then_restart_completes_each_point_once(tmp_path):
     assert sorted(again) == sorted(k for k, v in before.items() if v != "done") and set(again.values()) == {1}
 
 
+def test_sigterm_mid_sweep_names_the_points_in_flight_and_stops_its_workers(tmp_path):
+    """SIGTERM to `rheosim sweep -j 2` (what `timeout` and batch schedulers send): the committed
+    points stay, the two running ones are named as in flight, their workers stop (no claim is
+    left running), and the exit code is 128 + 15."""
+    sweep_file = _slow_sweep_file(tmp_path)
+    out = tmp_path / "t.zarr"
+    proc = subprocess.Popen(_sweep_cmd(sweep_file, out, 2), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            start_new_session=True, text=True)
+    deadline = time.time() + 120
+    try:
+        while time.time() < deadline and proc.poll() is None:
+            runs = out / "runs"
+            if runs.exists() and any(not k.startswith(".") and k != "zarr.json" for k in os.listdir(runs)):
+                break
+            time.sleep(0.05)
+        assert proc.poll() is None, proc.stdout.read()
+        os.kill(proc.pid, signal.SIGTERM)
+        text, _ = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 128 + signal.SIGTERM, text
+    said = " ".join(text.split())
+    assert "stopped by SIGTERM" in said and "the same command reruns them" in said, text
+    in_flight = [line.split("in flight ", 1)[1].strip() for line in text.splitlines() if "in flight " in line]
+    st = SweepStore.open(out)
+    for _ in range(100):
+        states = {s.key: s.state for s in st.statuses()}
+        if "running" not in states.values():
+            break
+        time.sleep(0.1)
+    assert "running" not in states.values()
+    done = {k for k, v in states.items() if v == "done"}
+    assert 1 <= len(done) < 6 and 1 <= len(in_flight) <= 2 and not set(in_flight) & done, (in_flight, states)
+    assert f"{len(done)} of 6 points are done and committed" in said
+
+
 def test_two_concurrent_sweeps_share_one_store(tmp_path):
     sweep_file = _slow_sweep_file(tmp_path)
     out = tmp_path / "c.zarr"
