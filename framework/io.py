@@ -50,6 +50,8 @@ def results_dataset(sim) -> xr.Dataset:
         "compile_time_s": float(sim.compile_seconds),
         "production_wall_time_s": float(getattr(sim, "production_seconds", math.nan)),
         "steps_per_second": float(sim.steps_per_second),
+        "reach_checks": int(sim.reach_checks),  # run.check_reach: checks made and their seconds
+        "reach_check_seconds": float(sim.reach_check_seconds),
         "dt": float(sim.dt),
         "kT": float(kT),
         "shear_rate": float(gdot),

@@ -32,7 +32,8 @@ from .pair_lists import build_list, check_cell_images
 from .stops import START_OVERLAP, STATUS_MESSAGES, status_details
 
 
-REACH_START_DISKS = 2000  # run.check_reach = "start": the disks whose pairs are checked (the first ones)
+REACH_START_DISKS = 2000  # run.check_reach = "start"/"budget": the disks whose pairs are checked (the first ones)
+REACH_BUDGET = 0.01  # run.check_reach = "budget": the checks' share of the wall time, at most
 
 
 def check_walls_declared(boundary) -> None:
@@ -91,6 +92,10 @@ class Simulation:
         self.scene_steps_done = 0  # steps of run_scene done (a resumed run goes on from there)
         self._in_scene = False  # [precision] extends the production in run_scene
         self._reach_checked = False  # run.check_reach = "start": done once
+        self.reach_checks = 0  # reach checks made, and their seconds (run.check_reach)
+        self.reach_check_seconds = 0.0
+        self._reach_last_s = 0.0  # the last check's seconds, and the run's seconds since it ("budget")
+        self._since_reach_s = 0.0
         self.stop_flag = None  # rheosim.interrupts.StopFlag: once set, stop at the end of the current chunk
         self.state = (state or initial_state(self.spec)).copy()
         if self.state.n_mobile != self.spec.system.n and state is None:
@@ -317,7 +322,9 @@ class Simulation:
                 self._check_reach()
                 # run.checkpoint_every: chunks end at its multiples, where the list is rebuilt (rheosim.checkpoint)
                 size = min(chunk, remaining, every - self.state.step % every) if every else min(chunk, remaining)
+                t_chunk = time.perf_counter()
                 done = self.advance_chunk(size, record)
+                self._since_reach_s += time.perf_counter() - t_chunk
                 remaining -= done
                 if self._in_scene:
                     self.scene_steps_done += done
@@ -489,11 +496,18 @@ class Simulation:
         mode = self.spec.run.check_reach
         if mode is False or (mode == "start" and self._reach_checked):
             return
+        if mode == "budget" and self._reach_checked and self._since_reach_s < self._reach_last_s / REACH_BUDGET:
+            return
         from .reach_check import reach_violation
 
         self._reach_checked = True
+        t0 = time.perf_counter()
         hit = reach_violation(self.state, self.spec.boundary, self.spec.potentials, self.potential_params,
-                              self.reaches, max_disks=REACH_START_DISKS if mode == "start" else None)
+                              self.reaches, max_disks=None if mode is True else REACH_START_DISKS)
+        self._reach_last_s = time.perf_counter() - t0
+        self._since_reach_s = 0.0
+        self.reach_checks += 1
+        self.reach_check_seconds += self._reach_last_s
         if hit is not None:
             q, i, j, gap, f = hit
             pot = self.spec.potentials[q]

@@ -156,11 +156,13 @@ class RunSpec(_Frozen):
     max_wall_days: float = Field(
         30.0, gt=0, description="refuse a run whose wall time, estimated after its first chunk from the measured "
         "steps/s, exceeds this many days [d] (a typo in run.steps or a time step far too small; raise it to confirm)")
-    check_reach: bool | Literal["start"] = Field(
-        "start", description="the reach check: evaluate every potential on the pairs out to 1 d beyond its declared "
+    check_reach: bool | Literal["start", "budget"] = Field(
+        "budget", description="the reach check: evaluate every potential on the pairs out to 1 d beyond its declared "
         "reach and stop if one has a non-zero force there (an underestimated Potential.reach silently changes the "
-        "physics). 'start' (default): once, on the start state, over at most 2000 disks (milliseconds); true: "
-        "before every chunk, over all disks (a debug option: a Python pass over the pairs); false: never")
+        "physics). 'budget' (default): on the start state, then again before a chunk once the run has spent 100 "
+        "times the last check's time since it (at most 1 % of the wall time), each over at most 2000 disks; "
+        "'start': on the start state only; true: before every chunk, over all disks (a debug option: a Python "
+        "pass over the pairs); false: never")
     max_dt_stiffness: float = Field(
         0.3, gt=0, le=2.0,
         description="refuse a fixed time step with dt k/zeta above this [-] (k: the stiffest potential). "

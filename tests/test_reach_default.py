@@ -1,8 +1,10 @@
-"""The reach check runs by default (run.check_reach = "start"): a plugin potential whose force
-reaches beyond its declared reach is caught before the first step, naming it, instead of running
-with pairs silently missed; false turns it off."""
+"""The reach check runs by default (run.check_reach = "budget": on the start state, then again
+whenever the run has spent 100 times a check's time): a plugin potential whose force reaches
+beyond its declared reach is caught before the first step, naming it, instead of running with
+pairs silently missed, and a violation that appears later is caught later; false turns it off."""
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 import rheosim
@@ -66,3 +68,36 @@ def test_off_when_asked(toy):
     sim = rheosim.Simulation(_scene(check_reach=False))
     sim.run(steps=100)
     assert sim.state.step == 100
+
+
+def _lattice_scene(**run):
+    """64 disks of d = 1 on a square lattice of spacing 2.4 (every gap 1.4 d: no pair in the
+    shoulder's range at the start), Brownian, so that pairs wander into it later."""
+    return {"system": {"n": 64, "phi": 0.136, "kT": 1.0, "Pe": 0.0, "seed": 2, "d_min": 1.0, "d_max": 1.0},
+            "potentials": [{"kind": "harmonic", "kn": 1000.0}, {"kind": "toy_short_shoulder"}],
+            "noise": {"kind": "brownian"}, "observers": [], "run": {"steps": 200_000, "chunk": 200, **run}}
+
+
+def _lattice():
+    from rheosim.state import State
+
+    g = (np.arange(8) - 3.5) * 2.4
+    x, y = np.meshgrid(g, g)
+    return State(positions=np.c_[x.ravel(), y.ravel()], diameters=np.ones(64), Lx=19.2, Ly=19.2)
+
+
+@pytest.mark.parametrize("mode", ["budget", "start"])
+def test_a_violation_that_appears_later_is_caught_within_the_budget(toy, mode):
+    """'budget' checks again once the run has spent 100 times a check's time: the pair that
+    wanders into the undeclared range is caught after the start, and the checks cost at most 1 %
+    of the run (plus the one check that may come last); 'start' alone misses it."""
+    sim = rheosim.Simulation(_lattice_scene(check_reach=mode), state=_lattice())
+    if mode == "start":
+        sim.run(steps=20_000)
+        assert sim.reach_checks == 1
+        return
+    with pytest.raises(SimulationError, match="run.check_reach: potential 'toy_short_shoulder'"):
+        sim.run(steps=200_000)
+    assert 0 < sim.state.step < 200_000 and sim.reach_checks >= 2
+    last = sim.reach_check_seconds / sim.reach_checks * 3  # one check, generously
+    assert sim.reach_check_seconds <= 0.01 * sim.wall_seconds + last, (sim.reach_check_seconds, sim.wall_seconds)
