@@ -68,6 +68,22 @@ def test_a_fragment_reading_an_undeclared_name_is_refused_before_compiling():
         compose([Harmonic()], None, LeesEdwards(), EulerMaruyama(), [_Typo()])
 
 
+class _FieldTypo(Observer):
+    kind: Literal["contract_field_typo"] = "contract_field_typo"
+    n_accumulators = 1
+    pair_code = "{acc0} += fx"
+    finish_code = "{bufff}[{row}, 0] = {acc0}"
+
+    def values(self, ctx):
+        return ["a"]
+
+
+def test_a_template_field_typo_names_the_component_the_slot_and_the_field():
+    with pytest.raises(FragmentError, match=r"observer 'contract_field_typo': its finish_code fragment uses the "
+                                            r"field \{bufff\}, which is not one of its fields \(\{acc0\}, \{buf\}"):
+        compose([Harmonic()], None, LeesEdwards(), EulerMaruyama(), [_FieldTypo()])
+
+
 def test_a_compile_error_names_the_plugin_the_file_and_the_line(tmp_path, make_scene):
     (tmp_path / "contract_bad_observer.py").write_text(textwrap.dedent('''
         from typing import Literal

@@ -7,9 +7,9 @@ import textwrap
 from dataclasses import dataclass
 
 from ..capabilities import features, refusal
-from .names import BOUNDARY_SLOTS, check_fragment, own_names
+from .names import BOUNDARY_SLOTS, check_fragment, fill_fragment, own_names
 from .plan import label
-from .text import fill, indent
+from .text import indent
 
 
 @dataclass
@@ -30,7 +30,8 @@ def boundary_code(plan) -> BoundaryCode:
     if why:
         raise ValueError(why)
 
-    texts = {slot: fill(textwrap.dedent(getattr(b, slot)).strip("\n"), {"wrap": plan.wrap}) for slot in BOUNDARY_SLOTS}
+    texts = {slot: fill_fragment(textwrap.dedent(getattr(b, slot)).strip("\n"), {"wrap": plan.wrap}, b, slot)
+             for slot in BOUNDARY_SLOTS}
     own = set().union(*(own_names(t) for t in texts.values() if t.strip()))
     for slot, text in texts.items():
         if text.strip():

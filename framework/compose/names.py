@@ -10,8 +10,10 @@ from __future__ import annotations
 
 import ast
 import builtins
+import re
 
 from .plan import label
+from .text import fill
 
 # read everywhere in the step loop
 COMMON = {"math", "np", "gdot", "dt", "Lx", "Ly", "off", "strain", "n_mobile", "step", "V", "band_half"}
@@ -60,6 +62,17 @@ _BUILTINS = set(dir(builtins))
 
 class FragmentError(ValueError):
     """A component's fragment uses a name it may not read, or is not valid Python."""
+
+
+def fill_fragment(template: str, values: dict[str, str], component, slot: str) -> str:
+    """``template``'s ``{name}`` fields filled from ``values``; a field it does not have is a
+    FragmentError naming the component, the slot and the field (a ``{bufff}`` typo)."""
+    try:
+        return fill(template, values)
+    except KeyError as err:
+        field = re.search(r"\{(\w+)\}", str(err)).group(1)
+        raise FragmentError(f"{label(component)}: its {slot} fragment uses the field {{{field}}}, which is not "
+                            f"one of its fields ({', '.join('{' + k + '}' for k in sorted(values))})") from None
 
 
 def own_names(code: str | ast.AST) -> set[str]:

@@ -16,7 +16,7 @@ from __future__ import annotations
 import textwrap
 from dataclasses import dataclass
 
-from .names import check_fragment
+from .names import check_fragment, fill_fragment
 from .plan import label
 from .text import fill, step_plus
 
@@ -87,5 +87,5 @@ def noise_code(plan) -> NoiseCode:
 
 def _fragment(integrator, slot: str, noise: str, head: str) -> str:
     text = textwrap.dedent(getattr(integrator, slot))
-    check_fragment(fill(text, {"noise": "pass"}), integrator, slot)
+    check_fragment(fill_fragment(text, {"noise": "pass"}, integrator, slot), integrator, slot)
     return head + slot + "\n" + fill(text, {"noise": noise})

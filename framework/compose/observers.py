@@ -6,9 +6,9 @@ from __future__ import annotations
 import textwrap
 from dataclasses import dataclass, field
 
-from .names import check_fragment
+from .names import check_fragment, fill_fragment
 from .plan import label
-from .text import fill, indent, kernel_ref
+from .text import indent, kernel_ref
 
 
 @dataclass
@@ -29,7 +29,7 @@ class ObserverCode:
 
 def _block(obs, slot: str, fields: dict, provided: set[str]) -> str:
     """A fragment of observer k, its fields filled, checked and headed by a comment naming it."""
-    code = fill(textwrap.dedent(getattr(obs, slot)), fields)
+    code = fill_fragment(textwrap.dedent(getattr(obs, slot)), fields, obs, slot)
     check_fragment(code, obs, slot, extra=set(fields.values()), provided=provided)
     return f"# {label(obs)}: {slot}\n" + code
 
