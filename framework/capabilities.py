@@ -86,6 +86,8 @@ REFUSES: dict[str, dict[str, str]] = {
         "gap_check": ("the gap check (run.max_gap_closure) is not on the CUDA backend: set it 'off' or use an "
                       "integrator step small enough"),
         "device_observer": "{who}: the CUDA backend runs observers of pair and finish fragments only (stress, contacts)",
+        "pair_state": ("{who} keeps per-disk state in its pair fragment ({{p}}[i]), which the CUDA backend's "
+                       "kernels do not pass to observers: use run.backend = 'cpu'"),
     },
     "cuda_large": {
         "aperiodic_y": "{who}: the large path (one system of many disks) runs y-periodic boundaries only",

@@ -86,3 +86,6 @@ def test_loops_that_permute_the_disks_refuse_it(toy):
     with pytest.raises(SpecError, match="toy_contact_histogram.*per-disk state"):
         rheosim.Simulation(_scene(loop="parallel"))
     assert rheosim.Simulation(_scene(sort="auto")).sort == "none"
+    # the CUDA kernels do not pass observers their parameter arrays: refused before anything runs
+    with pytest.raises(SpecError, match="toy_contact_histogram.*per-disk state.*CUDA backend"):
+        rheosim.Simulation(_scene(backend="cuda"))
