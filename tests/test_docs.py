@@ -97,6 +97,34 @@ def test_plugin_guide_example_gives_the_hertz_force(guide_example):
     assert np.all(rheosim.Simulation(sim.spec, state=apart).forces() == 0.0)
 
 
+def _toml_scenes(name: str) -> list[dict]:
+    """The TOML blocks of docs/<name> that are whole scenes (they have a [system] table)."""
+    import tomllib
+
+    blocks = re.findall(r"```toml\n(.*?)```", (DOCS / name).read_text(), re.S)
+    return [tomllib.loads(b) for b in blocks if "[system]" in b]
+
+
+def _flags(spec: dict) -> dict[str, str]:
+    sim = rheosim.Simulation(spec)
+    sim.run_scene()
+    ds = rheosim.results_dataset(sim)
+    assert sim.recorded_steps > 0
+    return {v: ds[v].attrs["error_warning"] for v in ds.data_vars if ds[v].attrs.get("error_warning")}
+
+
+def test_the_user_guides_scene_runs_clean_as_printed():
+    """Issue 21: a scene written from the docs printed 'not to be trusted'. Now every error bar is trusted."""
+    (scene,) = _toml_scenes("user-guide.md")
+    assert _flags(scene) == {}
+
+
+def test_the_plugin_guides_scene_runs_clean_as_printed(guide_example):
+    (scene,) = _toml_scenes("plugin-guide.md")
+    assert scene["potentials"][0]["kind"] == "hertz"
+    assert _flags(scene) == {}
+
+
 def test_plugin_guide_loop_interface_tables_are_generated():
     """The box-field and stop-code tables of the plugin guide are those of rheosim.loop_interface."""
     from rheosim.loop_interface import box_table, stop_table
