@@ -88,13 +88,22 @@ def test_correlator_state_survives_chunking_and_rolls_back_an_abandoned_chunk():
     np.testing.assert_array_equal(q[HEADER:HEADER + size], whole[HEADER:HEADER + size])
 
 
-def test_ar1_integral_is_unbiased_and_its_error_bar_covers_the_scatter():
+# the estimator on AR(1) (a = 0.95, 40000 samples; 2000 runs, seeds 20-29): a bias of +3.0 +- 0.26 %
+# and an rms error bar 0.91 of the runs' scatter (sets of 200 runs: 0.85-0.96; docs/validation.md,
+# Green-Kubo limitations). Measured, not corrected: the cut-off and the tail's decay rate are read
+# from the same noisy C(t), which the error formula 2|I|(t/T)^1/2 does not see. The test pins
+# both, so that a change shows.
+AR1_BIAS, AR1_ERROR_OVER_SCATTER = 0.030, 0.91
+
+
+def test_ar1_integral_bias_and_error_bar_are_the_documented_ones():
     """AR(1) sampled at unit interval: the trapezoid sum C(0)/2 + sum_k a^k = (1 + a)/(2(1 - a))
-    exactly (19.5 at a = 0.95). Over 48 runs of 40000 samples: the mean is within 3 of its
-    standard errors of it, and the reported error matches the runs' scatter within 30 %."""
-    a, n, runs = 0.95, 40_000, 48
+    exactly (19.5 at a = 0.95). Over 200 runs of 40000 samples (seed 17, not the documenting
+    seeds): the relative bias is the documented one within 3 of its standard errors, and so is
+    the ratio of the reported error to the runs' scatter (its standard error 1/sqrt(2(n-1)))."""
+    a, n, runs = 0.95, 40_000, 200
     exact = (1 + a) / (2 * (1 - a))
-    rng = np.random.default_rng(5)
+    rng = np.random.default_rng(17)
     etas, errs, tails, results = [], [], [], []
     for _ in range(runs):
         q = new_correlator(16, 2, 14)
@@ -107,13 +116,17 @@ def test_ar1_integral_is_unbiased_and_its_error_bar_covers_the_scatter():
         tails.append(g.tail)
     etas = np.array(etas)
     scatter = etas.std(ddof=1)
-    assert abs(etas.mean() - exact) < 3 * scatter / math.sqrt(runs), (etas.mean(), scatter)
-    assert 0.7 < np.mean(errs) / scatter < 1.3, (np.mean(errs), scatter)
+    bias, bias_err = etas.mean() / exact - 1, scatter / math.sqrt(runs) / exact
+    assert abs(bias - AR1_BIAS) < 3 * bias_err, (bias, bias_err)
+    coverage = math.sqrt(np.mean(np.square(errs))) / scatter
+    assert abs(coverage - AR1_ERROR_OVER_SCATTER) < 3 * coverage / math.sqrt(2 * (runs - 1)), coverage
     assert np.mean(tails) > 0  # the exponential tail beyond the cut-off is added
     # the runs pooled: one estimate with the error of the whole length
     pooled = pooled_result(results)
     g = green_kubo(pooled["lag"].astype(float), pooled["C"], float(n * runs), 1.0, 1.0)
-    assert abs(g.eta - exact) < 3 * g.eta_err and g.eta_err < 2 * scatter / math.sqrt(runs)
+    assert abs(g.eta - exact * (1 + AR1_BIAS)) < 3 * math.hypot(g.eta_err, bias_err * exact), (g.eta, g.eta_err)
+    # the pooled error against the scatter of the mean of the runs: two-sided, with the same shortfall
+    assert abs(g.eta_err / (scatter / math.sqrt(runs)) - AR1_ERROR_OVER_SCATTER) < 3 / math.sqrt(2 * (runs - 1)) + 0.1
     assert g.G_inf == pytest.approx(1.0, abs=5 * g.G_inf_err)
     # equal error: cost scales as err^2
     assert cost_at_equal_error(1.0, 10.0, 2.0, 10.0) == pytest.approx(4.0)

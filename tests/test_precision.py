@@ -15,19 +15,25 @@ SCENE = {"system": {"n": 60, "phi": 0.75, "kT": 1.0, "Pe": 1.0, "seed": 4},
 
 
 def test_runs_until_the_target_is_reached_and_the_error_scales_as_one_over_root_time():
-    spec = parse_scene({**SCENE, "precision": {"observable": "P", "rel_error": 0.02, "max_strain": 200.0,
+    spec = parse_scene({**SCENE, "precision": {"observable": "P", "rel_error": 0.01, "max_strain": 400.0,
                                                 "check_strain": 0.5}})
     sim = Simulation(spec).run_scene()
     out = sim.precision
-    assert out.reached and out.rel_error <= 0.02 and out.method.startswith(("blocking", "autocorrelation"))
+    assert out.reached and out.rel_error <= 0.01 and out.method.startswith(("blocking", "autocorrelation"))
     strain = sim.recorded_steps * sim.dt * sim.gamma_dot
-    assert 0.5 < strain < 200
+    assert 0.5 < strain < 400
     # the same scene run for a quarter of that strain has about twice the error (1/sqrt(T))
     short = Simulation(parse_scene({**SCENE, "run": {**SCENE["run"], "strain": strain / 4}})).run_scene()
     from rheosim.precision import estimate
 
-    m, e, *_ = estimate(short, "P")
-    assert 1.3 < (e / abs(m)) / out.rel_error < 3.5
+    m, e, n_short, _ = estimate(short, "P")
+    m_full, e_full, n_full, _ = estimate(sim, "P")
+    ratio = (e / abs(m)) / (e_full / abs(m_full))
+    # each error bar is itself uncertain by about 1/sqrt(2 (n_eff - 1)) (relative); the bound is 3
+    # of the ratio's combined standard errors, and it must be tight enough to tell 2 from 1
+    spread = ratio * math.hypot(1 / math.sqrt(2 * (n_short - 1)), 1 / math.sqrt(2 * (n_full - 1)))
+    assert 3 * spread < 1.0, (ratio, spread, n_short, n_full)
+    assert abs(ratio - 2.0) < 3 * spread, (ratio, spread, n_short, n_full)
     ds = results_dataset(sim)
     assert ds.attrs["precision_reached"] == 1 and "relative error" in ds.attrs["precision_message"]
     assert float(ds.P_err.values.ravel()[0]) / float(ds.P.values.ravel()[0]) == pytest.approx(out.rel_error, rel=1e-9)

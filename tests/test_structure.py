@@ -180,7 +180,10 @@ def test_dense_brownian_is_caged_and_gaps_peak_near_contact():
     assert alpha.min() < 0.7  # sub-diffusive
     assert res.msd[-1] < 0.5 * 4 * D0 * res.lags[-1]  # far slower than free diffusion
     tc = cage_time(res.lags, res.msd)
-    assert 0.05 < tc < 30  # broad at N = 200: 2 to 15 over seeds 5-8
+    # tc scatters from 2 to 15 over seeds 5-8 at N = 200, so no band on its value; what is checked
+    # is what it is: the inflection of ln MSD(ln t), where the local slope is at its minimum
+    assert res.lags[0] < tc < res.lags[-1]
+    assert np.interp(np.log(tc), np.log(t), alpha) < alpha.min() + 0.05, (tc, alpha.min())
     assert np.interp(tc, res.lags, res.msd) < 0.1  # caged: rms excursion ~ 0.1 d
     avg = time_averaged_positions(a["positions"], a["times"], a["Lx"], a["Ly"], tc, a["shear_rate"],
                                   a["offsets"])
