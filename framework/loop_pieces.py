@@ -52,3 +52,24 @@ def skin_covers(maxd2: str = "maxd2", strain: str = "strain", build: str = "stra
 def skin_spent(maxd2: str = "maxd2", strain: str = "strain", build: str = "strain_build") -> str:
     """The condition under which the list must be rebuilt."""
     return f"{skin_margin(maxd2, strain, build)} >= skin"
+
+
+def list_adoption(scratch_cols: int, strain: str, grow: str = "", after_owners: str = "", after_refs: str = "") -> str:
+    """Adopting a freshly built list (``count`` pairs in ``start``/``nbr``): the pair arrays grown
+    to hold it, its owners, the strain of the build (``strain``, an expression) and every disk's
+    displacement record reset to the build. ``grow``, ``after_owners``, ``after_refs``: text
+    appended to the arrays' growth, after the owners and after the records (the rebuild at a
+    step's start adds the second list, the history reset and the strips; the collision step's
+    in-step rebuild adds nothing)."""
+    return f"""if count > owner.size:
+    cap = count + count // 4 + 64
+    owner = np.empty(cap, dtype=np.int64)
+    sel = np.empty(cap, dtype=np.int64)
+    scratch = np.empty((cap, {scratch_cols})){grow}
+pair_owners(start, n, owner)
+npairs = count{after_owners}
+strain_build = {strain}
+for i in range(n):
+    delta[i, 0] = 0.0
+    delta[i, 1] = 0.0
+    ref_y[i] = pos[i, 1]{after_refs}"""

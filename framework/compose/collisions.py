@@ -26,7 +26,7 @@ from __future__ import annotations
 import textwrap
 
 from ..loop_interface import Stop, set_status
-from ..loop_pieces import skin_covers
+from ..loop_pieces import list_adoption, skin_covers
 from .names import FragmentError, check_fragment, own_names
 from .plan import label
 from .text import indent
@@ -183,18 +183,7 @@ while not ({skin_covers("maxd2", "strain + gdot * dt")}):
         col_par[2] = -1.0
         {set_status(Stop.COLLISIONS)}
         break
-    if count > owner.size:
-        cap = count + count // 4 + 64
-        owner = np.empty(cap, dtype=np.int64)
-        sel = np.empty(cap, dtype=np.int64)
-        scratch = np.empty((cap, {plan.scratch_cols}))
-    pair_owners(start, n, owner)
-    npairs = count
-    strain_build = strain + gdot * dt
-    for i in range(n):
-        delta[i, 0] = 0.0
-        delta[i, 1] = 0.0
-        ref_y[i] = pos[i, 1]
+{indent(list_adoption(plan.scratch_cols, "strain + gdot * dt"), 1)}
     maxd2 = 0.0
     cres2 = collide({args})
     if not (cres2[0] <= col_par[0]):

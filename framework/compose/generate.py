@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from ..components import Boundary, Integrator, Noise, Observer, Potential
 from ..loop_interface import Stop, set_status
+from ..loop_pieces import list_adoption
 from ..pair_lists import ALL_PAIRS_SOURCE
 from .boundaries import boundary_code
 from .collisions import COLLISION_ARGS, MAX_STEP_REBUILDS, collision_call, collision_source, resolve_fragment
@@ -115,18 +116,8 @@ if nl[0] != 0:{{prescan}}{{sort}}
         {set_status(Stop.LIST_FULL)}
         break
     nl[0] = 0
-    if count > owner.size:
-        cap = count + count // 4 + 64
-        owner = np.empty(cap, dtype=np.int64)
-        sel = np.empty(cap, dtype=np.int64)
-        scratch = np.empty((cap, {plan.scratch_cols})){{grow2}}{{near_grow}}
-    pair_owners(start, n, owner)
-    npairs = count{{reset}}
-    strain_build = strain
-    for i in range(n):
-        delta[i, 0] = 0.0
-        delta[i, 1] = 0.0
-        ref_y[i] = pos[i, 1]{{strips}}
+{indent(list_adoption(plan.scratch_cols, "strain", grow="{grow2}{near_grow}", after_owners="{reset}",
+                      after_refs="{strips}"), 1)}
 """
     history = plan.gap_mode == "history"
     return fill(rebuild, {
