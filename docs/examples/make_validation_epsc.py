@@ -2,6 +2,13 @@
 
     python docs/examples/make_validation_epsc.py run    [--out docs/validation_epsc.json]
     python docs/examples/make_validation_epsc.py report [--out docs/validation_epsc.json]
+    python docs/examples/make_validation_epsc.py run --out held.json --seed 2 --n 400 --eps 0.1 \
+        --points 0.73:0.01,0.73:0.1,0.73:1,0.82:0.1                  # held apart (issue 22 item 4)
+    python docs/examples/make_validation_epsc.py confirm held.json [more.json ...]
+
+``confirm`` prints, for each record, eps_c = 0.1 d against the Brownian system at each (phi, Pe)
+in % and paired standard errors, beside the choosing record's numbers: the choice of 0.1 d was
+made on N = 400, seed 1 (the default record), and is confirmed only on runs that did not make it.
 
 ``run`` simulates, at each phi of PHIS and Pe of PES, the Brownian system and the analogue at each
 eps_c of EPS_C, built as the recipes build them (recipes/shared.py, quick mode: Lees-Edwards
@@ -332,16 +339,56 @@ def report(out: Path, png: Path) -> dict:
     return an
 
 
+CHOSEN = 0.1  # shared.EPS_C_LONG, chosen on the default record
+
+
+def confirm(paths, chosen: float = CHOSEN, reference: Path = DEFAULT_OUT) -> list[dict]:
+    """eps_c = ``chosen`` against the Brownian system, per (phi, Pe), in each record of ``paths``
+    and in the choosing record: P and eta in % and paired sigma (printed, and returned as rows)."""
+    rows = []
+    for path in [reference, *paths]:
+        data = json.loads(Path(path).read_text())
+        proto = data.get("protocol", {})
+        pts = data["points"]
+        for (phi, pe) in sorted({(p["phi"], p["Pe"]) for p in pts.values()}):
+            b, a = pts.get(key("brownian", None, phi, pe)), pts.get(key("analogue", chosen, phi, pe))
+            if not (a and b):
+                continue
+            row = {"record": str(path), "n": proto.get("n"), "seed": proto.get("seed"), "phi": phi, "Pe": pe,
+                   "chose": Path(path).resolve() == Path(reference).resolve()}
+            for q in ("P", "eta"):
+                row[q] = paired(a, b, q)
+            rows.append(row)
+            print(f"{'choosing' if row['chose'] else 'held apart'} N = {row['n']} seed {row['seed']}: phi = {phi:g}, "
+                  f"Pe = {pe:g}: P {100 * row['P']['rel']:+.1f} % ({row['P']['paired_sigma']:+.1f} paired sigma), "
+                  f"eta {100 * row['eta']['rel']:+.1f} % ({row['eta']['paired_sigma']:+.1f})", flush=True)
+    return rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("what", choices=["run", "report"])
+    ap.add_argument("what", choices=["run", "report", "confirm"])
+    ap.add_argument("records", nargs="*", type=Path, help="confirm: the held-apart records")
     ap.add_argument("--out", type=Path, default=DEFAULT_OUT)
     ap.add_argument("--png", type=Path, default=PNG)
     ap.add_argument("--grid", choices=["recorded", "quick"], default="recorded",
                     help="recorded: the grid of docs/validation_epsc.json (PES); quick: the recipes' whole quick grid")
+    ap.add_argument("--seed", type=int, default=SEED)
+    ap.add_argument("--n", type=int, default=N)
+    ap.add_argument("--eps", help="comma-separated eps_c [d] (default: EPS_C)")
+    ap.add_argument("--points", help="comma-separated phi:Pe (default: the --grid's)")
     args = ap.parse_args()
     if args.what == "run":
-        run(args.out, pes=PES if args.grid == "recorded" else PES_QUICK)
+        pes = PES if args.grid == "recorded" else PES_QUICK
+        phis = PHIS
+        if args.points:
+            pairs = [tuple(float(v) for v in item.split(":")) for item in args.points.split(",")]
+            phis = tuple(sorted({phi for phi, _ in pairs}))
+            pes = {phi: tuple(pe for f, pe in pairs if f == phi) for phi in phis}
+        eps = tuple(float(v) for v in args.eps.split(",")) if args.eps else EPS_C
+        run(args.out, phis=phis, pes=pes, eps=eps, n=args.n, seed=args.seed)
+    elif args.what == "confirm":
+        confirm(args.records)
     else:
         report(args.out, args.png)
 
