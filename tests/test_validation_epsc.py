@@ -74,8 +74,10 @@ def _check_verdict(an: dict, drv) -> None:
 
 
 @pytest.mark.slow
-def test_long_recorded_scan_verdict():
-    """The recorded scan (docs/validation_epsc.json) carries the verdict of docs/validation.md."""
+def test_record_regression_the_analysis_of_the_fixed_scan_gives_its_verdict():
+    """A regression test of the analysis on a fixed record, not a physics check: the analysis of
+    docs/validation_epsc.json gives the verdict of docs/validation.md (the long form below
+    replicates it on another seed)."""
     drv = _driver()
     data = json.loads(RECORD.read_text())
     assert data["protocol"]["n"] == drv.N
@@ -89,6 +91,6 @@ def test_long_scan_rerun(tmp_path):
     """The whole scan rerun (~35 min of one core for the points recorded; the whole grid more), then the same verdict."""
     drv = _driver()
     out = tmp_path / "validation_epsc.json"
-    drv.run(out)
+    drv.run(out, seed=drv.SEED + 1)  # another seed: a replication, not a replay of the record
     an = drv.report(out, tmp_path / "validation_epsc.png")
     _check_verdict(an, drv)

@@ -75,9 +75,10 @@ def _check_verdict(an: dict) -> None:
         assert pts[0]["mu"] < pts[-1]["mu"] and pts[0]["phi_measured"] > pts[-1]["phi_measured"]
 
 
-def test_recorded_protocol_verdict():
-    """The recorded run (docs/validation_rigid.json) carries the verdict of docs/validation.md
-    (cheap: it reads the record)."""
+def test_record_regression_the_analysis_of_the_fixed_record_gives_its_verdict():
+    """A regression test of the analysis on a fixed record, not a physics check: the analysis of
+    docs/validation_rigid.json gives the verdict of docs/validation.md (cheap: it reads the
+    record; the long form below replicates it on another seed)."""
     drv = _driver()
     _check_verdict(drv.analyse(json.loads(RECORD.read_text())))
 
@@ -85,8 +86,9 @@ def test_recorded_protocol_verdict():
 @pytest.mark.slow
 @pytest.mark.skipif(not FULL, reason="long form: set RHEOSIM_FULL=1 (about 3 h of one core)")
 def test_long_protocol_rerun(tmp_path):
-    """The whole protocol from scratch, then the same verdict."""
+    """The whole protocol from scratch on another seed (a replication, not a replay of the
+    deterministic record), then the same verdict."""
     drv = _driver()
     out = tmp_path / "rigid.json"
-    drv.run(out)
+    drv.run(out, seed=drv.SEED + 1)
     _check_verdict(drv.analyse(json.loads(out.read_text())))

@@ -73,9 +73,10 @@ def _check_verdict(an: dict) -> None:
     assert an["fits"]["unsheared P0, last window, phi <= 0.79"]["phi_J"] > 0.92
 
 
-def test_recorded_protocol_verdict():
-    """The recorded runs (docs/validation_zero_shear.json) carry the verdict of docs/validation.md
-    (cheap: it reads the record)."""
+def test_record_regression_the_analysis_of_the_fixed_record_gives_its_verdict():
+    """A regression test of the analysis on a fixed record, not a physics check: the analysis of
+    docs/validation_zero_shear.json gives the verdict of docs/validation.md (cheap: it reads the
+    record; the long form below replicates it on another seed)."""
     drv = _driver()
     _check_verdict(drv.analyse(json.loads(RECORD.read_text())))
 
@@ -85,5 +86,5 @@ def test_recorded_protocol_verdict():
 def test_long_protocol_rerun(tmp_path):
     drv = _driver()
     out = tmp_path / "zero_shear.json"
-    drv.run(out)
+    drv.run(out, seed=drv.SEED + 1)  # another seed: a replication, not a replay of the record
     _check_verdict(drv.analyse(json.loads(out.read_text())))

@@ -138,19 +138,20 @@ def _save(path: Path, data: dict) -> None:
     tmp.replace(path)
 
 
-def run(out: Path, order=ORDER, only: int | None = None, n: int | None = None) -> dict:
+def run(out: Path, order=ORDER, only: int | None = None, n: int | None = None, seed: int = SEED) -> dict:
     """Run every point of ``order`` (of ``n`` disks only, if given) not yet in ``out``, writing the
-    JSON after each: re-read and merged at each write, so that one run per N can share the file."""
+    JSON after each: re-read and merged at each write, so that one run per N can share the file.
+    ``seed``: another seed replicates the record instead of replaying it."""
     data = json.loads(out.read_text()) if out.exists() else {"points": {}}
     protocol = {"mode": MODE, "phi_start": PHI0, "kn_over_P": KN_OVER_P, "dt_fraction": DT_FRACTION,
-                        "samples_per_strain": SAMPLES_PER_STRAIN, "seed": SEED, "pressure": 1.0,
+                        "samples_per_strain": SAMPLES_PER_STRAIN, "seed": seed, "pressure": 1.0,
                         "strains": {f"{j:g}": list(v) for j, v in STRAINS.items()}}
     done = 0
     for size, j, dtf in order:
         k = key(size, j, dtf)
         if (n is not None and size != n) or k in data["points"]:
             continue
-        res = run_point(size, j, dtf)
+        res = run_point(size, j, dtf, seed=seed)
         data = json.loads(out.read_text()) if out.exists() else {"points": {}}
         data["protocol"] = protocol
         data["points"][k] = res

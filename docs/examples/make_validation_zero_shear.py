@@ -115,16 +115,17 @@ def jobs(which: str | None = None) -> list[tuple[str, float]]:
     return out
 
 
-def run(out: Path, which: str | None = None) -> dict:
-    """Run every point not yet in ``out``, merging each into the JSON as it finishes."""
-    protocol = {"n_rest": N_REST, "kn_rest": KN_REST, "seed": SEED, "aging_time_tau": {f"{k:g}": v for k, v in AGING_TIME.items()},
+def run(out: Path, which: str | None = None, seed: int = SEED) -> dict:
+    """Run every point not yet in ``out``, merging each into the JSON as it finishes (``seed``:
+    another seed replicates the record instead of replaying it)."""
+    protocol = {"n_rest": N_REST, "kn_rest": KN_REST, "seed": seed, "aging_time_tau": {f"{k:g}": v for k, v in AGING_TIME.items()},
                 "windows_tau": list(WINDOWS), "pe_shear": PE_SHEAR, "n_shear": N_SHEAR}
     data = json.loads(out.read_text()) if out.exists() else {"points": {}}
     for kind, phi in jobs(which):
         k = f"{kind} phi={phi:g}"
         if k in data["points"]:
             continue
-        res = run_unsheared(phi) if kind == "unsheared" else run_sheared(phi)
+        res = run_unsheared(phi, seed=seed) if kind == "unsheared" else run_sheared(phi, seed=seed)
         data = json.loads(out.read_text()) if out.exists() else {"points": {}}
         data["protocol"] = protocol
         data["points"][k] = res
