@@ -103,7 +103,8 @@ def test_recipe_with_failed_points_exits_1_naming_them(tmp_path, monkeypatch):
 
 
 def test_refusals_without_traceback(tmp_path):
-    """`fit` on a store without phi and Pe axes, and a negative worker count: exit 2, a message, no traceback."""
+    """`fit` on a store without phi and Pe axes: exit 2, a message, no traceback (the issue's negative
+    worker count, `-j -3`, and every other option value are fuzzed in tests/test_cli_fuzz.py)."""
     (tmp_path / "seeds.toml").write_text("""name = "seeds"
 [base]
 system = { n = 16, phi = 0.7, kT = 1.0, Pe = 0.05, seed = 4 }
@@ -112,14 +113,13 @@ run = { strain = 0.01 }
 [grid]
 "system.seed" = [4, 5]
 """)
-    assert _cli("sweep", "seeds.toml", "--out", "s.zarr", "-j", "1", cwd=tmp_path).returncode == 0
-    res = _cli("fit", "s.zarr", cwd=tmp_path)
+    runner = CliRunner()
+    res = runner.invoke(app, ["sweep", str(tmp_path / "seeds.toml"), "--out", str(tmp_path / "s.zarr"), "-j", "1",
+                              "--no-progress"])
+    assert res.exit_code == 0, res.output
+    res = _cli("fit", "s.zarr", cwd=tmp_path)  # through the command line: the exit code a shell sees
     text = " ".join((res.stdout + res.stderr).split())
     assert res.returncode == 2 and "Traceback" not in text and "missing phi, Pe" in text, text
-    for verb in (["sweep", "seeds.toml", "--out", "t.zarr"], ["recipe", "fig4", "--smoke", "-o", "r.zarr"]):
-        res = _cli(*verb, "-j", "-3", cwd=tmp_path)
-        text = " ".join((res.stdout + res.stderr).split())
-        assert res.returncode == 2 and "Traceback" not in text and "--workers" in text, text
 
 
 def test_default_scene_prints_no_flag(tmp_path):
