@@ -168,13 +168,14 @@ def toy_plugin_module():
     return make
 
 
-# The files that take longest on a cold kernel cache (seconds on 2 cores, --durations, 2026-12-23),
-# collected first so that xdist's per-file scheduler (--dist loadfile) starts them first and the
-# short files fill the gaps at the end, instead of one long file starting last.
-LONG_FILES = ("test_golden.py", "test_exit_codes.py", "test_stability.py", "test_checkpoint.py",
-              "test_gpu_large.py", "test_sweep.py", "test_recipes.py", "test_gpu.py", "test_boundary_images.py",
-              "test_parallel.py", "test_integrators.py", "test_error_coverage.py", "test_adaptive.py",
-              "test_pressure_walls.py", "test_third_party.py")
+# The files that take longest on a cold kernel cache (seconds of one worker, --durations, 3 workers
+# on 2 cores, 2026-12-24), collected first so that xdist's per-file scheduler (--dist loadfile)
+# starts them first and the short files fill the gaps at the end, instead of one long file
+# starting last.
+LONG_FILES = ("test_golden.py", "test_exit_codes.py", "test_stability.py", "test_recipes.py", "test_integrators.py",
+              "test_adaptive.py", "test_gpu.py", "test_sweep.py", "test_hard_disks.py", "test_gap_check.py",
+              "test_parallel.py", "test_gpu_large.py", "test_checkpoint.py", "test_boundary_images.py",
+              "test_sort.py", "test_error_coverage.py", "test_pressure_walls.py", "test_third_party.py")
 
 
 def pytest_collection_modifyitems(session, config, items):
