@@ -29,15 +29,16 @@ class StopFlag:
 
 
 @contextlib.contextmanager
-def stop_on_signals(signums=(signal.SIGINT, signal.SIGTERM)):
-    """While inside, SIGINT and SIGTERM set the yielded StopFlag instead of ending the process (a
-    signal before the Simulation exists is kept: it stops the run after its first chunk)."""
+def _handled(signums, on_signal):
+    """While inside, each of ``signums`` records itself in the yielded StopFlag, then calls
+    ``on_signal(signum)``; the previous handlers are restored on leaving."""
     flag = StopFlag()
 
-    def ask(signum, frame):  # noqa: ARG001 - the handler's signature
+    def handler(signum, frame):  # noqa: ARG001 - the handler's signature
         flag.signum = signum
+        on_signal(signum)
 
-    old = {s: signal.signal(s, ask) for s in signums}
+    old = {s: signal.signal(s, handler) for s in signums}
     try:
         yield flag
     finally:
@@ -45,19 +46,17 @@ def stop_on_signals(signums=(signal.SIGINT, signal.SIGTERM)):
             signal.signal(s, h)
 
 
-@contextlib.contextmanager
+def stop_on_signals(signums=(signal.SIGINT, signal.SIGTERM)):
+    """While inside, SIGINT and SIGTERM set the yielded StopFlag instead of ending the process (a
+    signal before the Simulation exists is kept: it stops the run after its first chunk)."""
+    return _handled(signums, lambda signum: None)
+
+
+def _raise_interrupt(signum: int) -> None:
+    raise KeyboardInterrupt(signal.Signals(signum).name)
+
+
 def interrupt_on_signals(signums=(signal.SIGINT, signal.SIGTERM)):
     """While inside, SIGINT and SIGTERM raise KeyboardInterrupt in the main thread (a sweep stops
     at once, its finished points committed); the yielded StopFlag says which signal it was."""
-    flag = StopFlag()
-
-    def interrupt(signum, frame):  # noqa: ARG001 - the handler's signature
-        flag.signum = signum
-        raise KeyboardInterrupt(signal.Signals(signum).name)
-
-    old = {s: signal.signal(s, interrupt) for s in signums}
-    try:
-        yield flag
-    finally:
-        for s, handler in old.items():
-            signal.signal(s, handler)
+    return _handled(signums, _raise_interrupt)

@@ -68,14 +68,10 @@ def test_a_fragment_reading_an_undeclared_name_is_refused_before_compiling():
         compose([Harmonic()], None, LeesEdwards(), EulerMaruyama(), [_Typo()])
 
 
-class _FieldTypo(Observer):
+class _FieldTypo(_Typo):
     kind: Literal["contract_field_typo"] = "contract_field_typo"
-    n_accumulators = 1
     pair_code = "{acc0} += fx"
     finish_code = "{bufff}[{row}, 0] = {acc0}"
-
-    def values(self, ctx):
-        return ["a"]
 
 
 def test_a_template_field_typo_names_the_component_the_slot_and_the_field():
