@@ -72,6 +72,15 @@ def test_leimkuhler_matthews_and_the_athermal_analogue_without_observers_agree_t
     assert r["order"] == [True, case == "lm"], r  # the athermal case runs unsorted
 
 
+def test_at_its_real_threshold_the_large_path_is_taken_and_lists_exactly_the_cpu_pairs(measured):
+    """Issue 22 item 6: the large path at LARGE_MIN_N = 4096 disks, not forced: taken there and not
+    one disk below, and its device list (9154 pairs) the CPU builder's exactly. Only the list: a
+    step of 4096 disks costs about 21 s in the simulator (measured), so the runs are of 64."""
+    r = measured["threshold"]
+    assert r["n"] == 4096 and r["paths"] == ["LargeLoop", "GpuLoop"], r
+    assert r["same"] and r["pairs"][0] == r["pairs"][1] > 4000, r
+
+
 def test_the_large_path_does_not_depend_on_its_grid(measured):
     r = measured["grids"]
     assert r["equal"] and r["builds"][0] == r["builds"][1] >= 2 and r["rows"] == 8, r

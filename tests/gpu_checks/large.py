@@ -11,7 +11,8 @@ from rheosim.neighbours import build_pairs
 from rheosim.simulation import SimulationError
 from rheosim.specs import SpecError
 
-backend.LARGE_MIN_N = 0  # every cuda Simulation here takes the large path
+LARGE_MIN_N = backend.LARGE_MIN_N  # the real threshold, for the threshold case
+backend.LARGE_MIN_N = 0  # every other cuda Simulation here takes the large path
 
 
 OBSERVERS = [{"kind": "stress", "every": 5}, {"kind": "contacts", "every": 7}]
@@ -70,6 +71,25 @@ def lists():
     out["grown"] = [sim.gpu_loop.maxnb, max(len(r) for r in row), got == want and row == rows[-1]]
     out["rows_without_repeats"] = all(len(r) == len(set(r)) for r in rows[-1])
     return out
+
+
+def threshold():
+    """At the real threshold (LARGE_MIN_N disks) the large path is taken by default, one disk fewer
+    runs in one block, and the large path's device list holds exactly the CPU builder's pairs.
+    (A step there costs about 21 s in the simulator, a list build 8 s: so the runs above are of 64
+    disks with the threshold lowered, and only the list is checked at the real size.)"""
+    backend.LARGE_MIN_N = LARGE_MIN_N
+    try:
+        cpu = rheosim.Simulation(scene("cpu", n=LARGE_MIN_N, steps=10))
+        at = rheosim.Simulation(scene("cuda", n=LARGE_MIN_N, steps=10))
+        below = rheosim.Simulation(scene("cuda", n=LARGE_MIN_N - 1, steps=10))
+    finally:
+        backend.LARGE_MIN_N = 0
+    pos, off = cpu.state.positions.copy(), float(cpu.loop_box[2])
+    want, count = cpu_pairs(cpu, pos, off)
+    got, _ = device_pairs(at, pos, off)
+    return {"n": LARGE_MIN_N, "paths": [type(at.gpu_loop).__name__, type(below.gpu_loop).__name__],
+            "same": got == want, "pairs": [len(got), count]}
 
 
 def agreement(steps, sort=True, **kw):
@@ -152,7 +172,7 @@ def main():
              "lm": lambda: agreement(40, integ="leimkuhler_matthews"),
              "athermal": lambda: agreement(40, sort=False, noise=False, observers=[],
                                            pots=[{"kind": "generalized_entropic", "kn": 1e3, "eps_c": 0.1}]),
-             "refusal": refusal, "ensemble": ensemble_refused}
+             "refusal": refusal, "ensemble": ensemble_refused, "threshold": threshold}
     res, seconds = {}, {}
     for name, case in cases.items():
         t0 = time.perf_counter()
