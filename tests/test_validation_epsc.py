@@ -52,11 +52,16 @@ def _check_verdict(an: dict, drv) -> None:
         if pe >= 10:  # every eps_c within 10.3 % of the Brownian P and eta
             for e, d in r["analogue"].items():
                 assert abs(d["P"]["rel"]) < 0.11 and abs(d["eta"]["rel"]) < 0.11, (phi, pe, e, d)
-    # eps_c > d/10 independent (spread < 5 % in P and eta) at Pe >= 1 and at phi = 0.82, Pe = 0.1 ...
-    for (phi, pe), r in rows.items():
-        if "P_above" in r and (pe >= 1 or phi == 0.82):
-            assert r["P_above"]["spread_rel"] < 0.05 and r["eta_above"]["spread_rel"] < 0.05, (phi, pe, r)
-    # ... and not at phi = 0.73, Pe <= 0.1: 0.3 d against 0.15 d beyond 4 paired sigma in P and eta
+    # one criterion for "independent of eps_c > d/10": every pair of those curves within 3 paired
+    # sigma in P and eta. It holds at Pe >= 10 (phi = 0.73) and at phi = 0.82, Pe = 0.1 ...
+    def independent(r) -> bool:
+        return all(abs(pr[q]["paired_sigma"]) < 3 for pr in r["pairs_above"].values() for q in ("P", "eta"))
+
+    for key in ((0.73, 10.0), (0.73, 100.0), (0.82, 0.1)):
+        assert rows[key]["pairs_above"] and independent(rows[key]), (key, rows[key]["pairs_above"])
+    # ... and not at phi = 0.73, Pe <= 1 (at Pe = 1 a 4 % trend at 8.6 paired sigma)
+    for pe in (0.01, 0.1, 1.0):
+        assert not independent(rows[(0.73, pe)]), (pe, rows[(0.73, pe)]["pairs_above"])
     for pe in (0.01, 0.1):
         pr = rows[(0.73, pe)]["pairs_above"]["0.3-0.15"]
         assert pr["P"]["paired_sigma"] > 4 and pr["eta"]["paired_sigma"] < -4, (pe, pr)
