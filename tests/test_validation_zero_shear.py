@@ -42,14 +42,16 @@ def test_the_fluid_equation_of_state_does_not_diverge_near_0_85():
 
 def test_short_unsheared_pressure_follows_the_fluid():
     """N = 100 at phi = 0.76, k_n = 1e5 kT/d^2, from a fresh packing, 1 + 1 tau_B: the contact
-    pressure of the second tau_B lies within 8 % of the SHY fluid at the Barker-Henderson
-    diameters of that k_n (Henderson's Z_s). The long protocol (N = 256, up to 10 tau_B) finds the
-    same up to phi = 0.79 (docs/validation.md)."""
+    pressure of the second tau_B lies within 3 of its standard errors of the SHY fluid at the
+    Barker-Henderson diameters of that k_n (Henderson's Z_s), an error resolved to better than
+    2 % (measured: +1.3 %, +1.0 sigma; the 8 % band this replaced was 6 sigma wide). The long
+    protocol (N = 256, up to 10 tau_B) finds the same up to phi = 0.79 (docs/validation.md)."""
     drv = _driver()
     res = drv.run_unsheared(0.76, n=100, time_tau=2.0)
     last = res["windows"][-1]
     ref = drv.shy_pressure(0.76, res["m1"], res["m2"], res["kn"])
-    assert last["P"] == pytest.approx(ref, rel=0.08), (last, ref)
+    assert last["P_err"] < 0.02 * last["P"], last
+    assert abs(last["P"] - ref) < 3 * last["P_err"], (last, ref)
 
 
 def _check_verdict(an: dict) -> None:
