@@ -78,6 +78,25 @@ def _check_verdict(an: dict, drv) -> None:
     assert r["analogue"]["0.15"]["P"]["paired_sigma"] > 3
 
 
+def test_record_regression_the_held_apart_records_confirm_the_choice():
+    """eps_c = 0.1 d was chosen on the default record (N = 400, seed 1); the records of seed 2 and
+    of N = 800 (docs/validation_epsc_seed2.json, _n800.json) did not choose it. In both, its P is
+    the Brownian one within 3 paired sigma at phi = 0.73, Pe = 0.1 and 1, and at phi = 0.82,
+    Pe = 0.1; and below it beyond 3 paired sigma at phi = 0.73, Pe = 0.01, as in the choosing
+    record. A regression test of the analysis on fixed records."""
+    drv = _driver()
+    rows = drv.confirm([ROOT / "docs" / "validation_epsc_seed2.json", ROOT / "docs" / "validation_epsc_n800.json"])
+    held = [r for r in rows if not r["chose"]]
+    assert {(r["n"], r["seed"]) for r in held} == {(400, 2), (800, 1)}
+    assert len(held) == 8
+    for r in held:
+        sigma = r["P"]["paired_sigma"]
+        if (r["phi"], r["Pe"]) == (0.73, 0.01):
+            assert sigma < -3, r
+        else:
+            assert abs(sigma) < 3, r
+
+
 @pytest.mark.slow
 def test_record_regression_the_analysis_of_the_fixed_scan_gives_its_verdict():
     """A regression test of the analysis on a fixed record, not a physics check: the analysis of
