@@ -1,22 +1,10 @@
-"""Shared fixtures: small scenes built like HOOMD's snapshot factories.
-
-The suite compiles its loops at LLVM optimisation level 1 (``NUMBA_OPT=1``, set here before
-Numba is imported, unless the environment sets it): the results are bit for bit those of
-Numba's default level 3 (the golden records, recorded at level 3, pass at 1 and at 0), the
-suite spends about 20 % less time compiling, and a warm run of the default scene took the same
-time (24.9 s against 25.2 s at level 3; level 0 took 268 s). Loops compiled at another level
-are cached under another key.
-"""
+"""Shared fixtures: small scenes built like HOOMD's snapshot factories."""
 from __future__ import annotations
 
-import os
+import numpy as np
+import pytest
 
-os.environ.setdefault("NUMBA_OPT", "1")
-
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
-
-from rheosim.state import State  # noqa: E402
+from rheosim.state import State
 
 
 def scene(potentials, *, n=2, phi=0.5, kT=1.0, Pe=None, shear_rate=None, noise=False,
