@@ -1,10 +1,21 @@
-"""Shared fixtures: small scenes built like HOOMD's snapshot factories."""
+"""Shared fixtures: small scenes built like HOOMD's snapshot factories.
+
+The suite's parallel loops wait passively (``OMP_WAIT_POLICY=PASSIVE`` for Numba's OpenMP layer,
+set here unless the environment sets it): with xdist workers sharing the cores, spinning threads
+took the cores from the other workers. With two competing processes on 2 cores, the two CI
+parallel tests took 10.7 s instead of 19.1 s (warm cache). Results do not depend on it (the
+parallel loop is bit for bit the same for every thread count, tested).
+"""
 from __future__ import annotations
 
-import numpy as np
-import pytest
+import os
 
-from rheosim.state import State
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+from rheosim.state import State  # noqa: E402
 
 
 def scene(potentials, *, n=2, phi=0.5, kT=1.0, Pe=None, shear_rate=None, noise=False,
@@ -156,14 +167,13 @@ def toy_plugin_module():
     return make
 
 
-# The files that take longest on a cold kernel cache (seconds of one worker, --durations, 3 workers
-# on 2 cores, 2026-12-24), collected first so that xdist's per-file scheduler (--dist loadfile)
-# starts them first and the short files fill the gaps at the end, instead of one long file
-# starting last.
-LONG_FILES = ("test_golden.py", "test_exit_codes.py", "test_stability.py", "test_recipes.py", "test_integrators.py",
-              "test_adaptive.py", "test_gpu.py", "test_sweep.py", "test_hard_disks.py", "test_gap_check.py",
-              "test_parallel.py", "test_gpu_large.py", "test_checkpoint.py", "test_boundary_images.py",
-              "test_sort.py", "test_error_coverage.py", "test_pressure_walls.py", "test_third_party.py")
+# The files that take longest on a cold kernel cache (seconds on 2 cores, --durations, 2026-12-23),
+# collected first so that xdist's per-file scheduler (--dist loadfile) starts them first and the
+# short files fill the gaps at the end, instead of one long file starting last.
+LONG_FILES = ("test_golden.py", "test_exit_codes.py", "test_stability.py", "test_checkpoint.py",
+              "test_gpu_large.py", "test_sweep.py", "test_recipes.py", "test_gpu.py", "test_boundary_images.py",
+              "test_parallel.py", "test_integrators.py", "test_error_coverage.py", "test_adaptive.py",
+              "test_pressure_walls.py", "test_third_party.py")
 
 
 def pytest_collection_modifyitems(session, config, items):
