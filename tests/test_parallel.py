@@ -32,6 +32,10 @@ CASES = {"le_em": {}, "walls_lm": {"boundary": "walls", "integrator": "leimkuhle
 # CI runs one of the four (the sorted bulk; the walls with Leimkuhler-Matthews are the chunking
 # test's scene, in CI too); RHEOSIM_FULL=1 all
 SHORT = ("le_em_sorted",)
+# steps of the thread-count and chunking runs: 120 in CI (one chunk, against chunks of 37 in the
+# chunking test), 300 with RHEOSIM_FULL=1 (the parallel loop's threads contend with the other test
+# workers for the cores, so its steps cost more there than their count says)
+STEPS = 300 if os.environ.get("RHEOSIM_FULL") == "1" else 120
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
@@ -40,14 +44,14 @@ def test_the_parallel_loop_is_the_same_for_every_thread_count(case):
         pytest.skip("Numba has one thread here")
     if case not in SHORT and os.environ.get("RHEOSIM_FULL") != "1":
         pytest.skip("long form: set RHEOSIM_FULL=1 (CI runs le_em_sorted)")
-    one = rheosim.Simulation(scene("parallel", 1, **CASES[case])).run(steps=300)
-    two = rheosim.Simulation(scene("parallel", 2, **CASES[case])).run(steps=300)
+    one = rheosim.Simulation(scene("parallel", 1, **CASES[case])).run(steps=STEPS)
+    two = rheosim.Simulation(scene("parallel", 2, **CASES[case])).run(steps=STEPS)
     assert one.parallel and two.parallel
     assert np.array_equal(one.state.positions, two.state.positions)
     for name in ("stress", "contacts"):
         assert np.array_equal(one.samples[name].values, two.samples[name].values)
     # and the serial loop's, to rounding (a half list summed pair by pair against per-disk sums)
-    serial = rheosim.Simulation(scene("serial", **CASES[case])).run(steps=300)
+    serial = rheosim.Simulation(scene("serial", **CASES[case])).run(steps=STEPS)
     assert np.abs(serial.state.positions - one.state.positions).max() < 1e-10
     s, p = serial.samples["stress"].values, one.samples["stress"].values
     assert np.abs(s - p).max() < 1e-10 * np.abs(s).max()
@@ -185,10 +189,10 @@ def test_sorted_disks_make_strips_of_consecutive_disks(periodic):
 def test_the_parallel_loop_is_independent_of_the_chunking():
     if not TWO:
         pytest.skip("Numba has one thread here")
-    a = rheosim.Simulation(scene("parallel", 2, **CASES["walls_lm"])).run(steps=300)
+    a = rheosim.Simulation(scene("parallel", 2, **CASES["walls_lm"])).run(steps=STEPS)
     spec = scene("parallel", 2, **CASES["walls_lm"])
     spec["run"]["chunk"] = 37
-    b = rheosim.Simulation(spec).run(steps=300)
+    b = rheosim.Simulation(spec).run(steps=STEPS)
     assert np.array_equal(a.state.positions, b.state.positions)
     assert np.array_equal(a.samples["stress"].values, b.samples["stress"].values)
 
