@@ -309,7 +309,9 @@ def ratio_with_error(num, den) -> MeanEstimate:
     num = np.asarray(num, dtype=np.float64)
     den = np.asarray(den, dtype=np.float64)
     r = float(num.mean() / den.mean())
+    if num.ndim != 1 or num.shape != den.shape:
+        raise ValueError(f"ratio_with_error: expected two 1-D series of one length, got {num.shape} and {den.shape}")
     lin = num - r * den
     _check_finite(lin)
-    est = _mean_with_error_1d(lin, envelope_blocks=None) if lin.ndim == 1 else mean_with_error(lin)
+    est = _mean_with_error_1d(lin, envelope_blocks=None)
     return MeanEstimate(r, float(est.stderr) / abs(float(den.mean())), est.tau_int, est.n_eff, est.n, est.method)
