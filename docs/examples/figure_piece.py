@@ -1,0 +1,112 @@
+"""Run some of a figure recipe's sweeps at its full scale, and commit what they measured.
+
+    python docs/examples/figure_piece.py run --recipe fig4 --sweep rigid [--mode full]
+                                             [--store runs/fig4_full.zarr] [--workers 1]
+    python docs/examples/figure_piece.py summary --recipe fig4 --sweep rigid [--mode full]
+                                             [--store runs/fig4_full.zarr] [--out docs/figure_pieces]
+
+A full figure costs tens of core-hours; a working period has a few. ``run`` runs the named
+sweeps of the recipe (``recipe.sweeps(mode)[key]``) into the recipe's own store layout
+(``<store>/sweeps/<key>``), so that ``rheosim recipe <fig> --out <store>`` later resumes them and
+runs only what is missing. Each point is written atomically when it ends: a run stopped by a
+time limit (``timeout 2h python ...``) loses only the points in flight.
+
+``summary`` writes, per sweep, ``<out>/<recipe>_<mode>_<key>.json``: per done point the
+coordinates, tau, P, mu, J, eta with their statistical errors and stiffness systematic
+estimates, k_n, dt, steps and wall time; and the sweep's cost in core-hours and its longest
+point. On a fresh machine these records are what survives.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+QUANTITIES = ("tau", "P", "mu", "J", "eta")
+
+
+def _sweeps(recipe: str, mode: str, keys: list[str]) -> dict:
+    from rheosim import recipe_runner
+    sweeps = recipe_runner.get(recipe).sweeps(mode)
+    unknown = [k for k in keys if k not in sweeps]
+    if unknown:
+        sys.exit(f"recipe {recipe} ({mode}) has no sweep {unknown}; it has {sorted(sweeps)}")
+    return {k: sweeps[k] for k in keys}
+
+
+def run(args) -> None:
+    from rheosim.sweep_runner import run_sweep
+    for key, spec in _sweeps(args.recipe, args.mode, args.sweep).items():
+        path = Path(args.store) / "sweeps" / key
+        report = run_sweep(spec, path, workers=args.workers, progress=False)
+        print(f"{key}: {report.ran} run now, {report.done_before} done before, "
+              f"{len(report.failed)} failed", flush=True)
+
+
+def _scalar(ds, name: str) -> float | None:
+    if name not in ds:
+        return None
+    v = float(np.asarray(ds[name].values).ravel()[0])
+    return None if math.isnan(v) else v
+
+
+def summary(args) -> None:
+    from rheosim.store import SweepStore
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    for key in _sweeps(args.recipe, args.mode, args.sweep):
+        store = SweepStore.open(Path(args.store) / "sweeps" / key)
+        rows = []
+        for point, status in zip(store.points, store.statuses()):
+            if status.state != "done":
+                continue
+            ds = store.run_dataset(point.key)
+            attrs = store._run_attrs(point.key) or {}
+            row = {"key": point.key, **{k: v for k, v in point.coords.items()}}
+            for q in QUANTITIES:
+                for suffix in ("", "_err", "_sys"):
+                    v = _scalar(ds, q + suffix)
+                    if v is not None:
+                        row[q + suffix] = v
+            for extra in ("kn", "steps", "dt", "wall_time_s", "phi_actual", "precision_reached",
+                          "precision_rel_error", "start"):
+                if extra in attrs:
+                    row[extra] = attrs[extra]
+            rows.append(row)
+        walls = [r["wall_time_s"] for r in rows if "wall_time_s" in r]
+        record = {"recipe": args.recipe, "mode": args.mode, "sweep": key,
+                  "points_done": len(rows), "points_total": len(store.points),
+                  "core_hours": round(sum(walls) / 3600.0, 3) if walls else None,
+                  "longest_point_hours": round(max(walls) / 3600.0, 3) if walls else None,
+                  "points": rows}
+        stem = out / f"{args.recipe}_{args.mode}_{key}"
+        stem.with_suffix(".json").write_text(json.dumps(record, indent=1, default=str) + "\n")
+        print(f"{key}: {len(rows)}/{len(store.points)} points, {record['core_hours']} core-hours, longest "
+              f"{record['longest_point_hours']} h -> {stem}.json")
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = ap.add_subparsers(dest="command", required=True)
+    for name in ("run", "summary"):
+        p = sub.add_parser(name)
+        p.add_argument("--recipe", required=True)
+        p.add_argument("--sweep", action="append", required=True, help="a sweep key (repeatable)")
+        p.add_argument("--mode", default="full")
+        p.add_argument("--store", default=None, help="default runs/<recipe>_<mode>.zarr")
+        if name == "run":
+            p.add_argument("--workers", type=int, default=1)
+        else:
+            p.add_argument("--out", default="docs/figure_pieces")
+    args = ap.parse_args(argv)
+    if args.store is None:
+        args.store = f"runs/{args.recipe}_{args.mode}.zarr"
+    run(args) if args.command == "run" else summary(args)
+
+
+if __name__ == "__main__":
+    main()
