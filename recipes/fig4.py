@@ -80,7 +80,7 @@ def analyse(inputs, mode: str) -> xr.Dataset:
     if "rigid_pressure" in inputs.keys():
         parts.append(_pressure_grid(inputs))
     data = figure_data.union(*parts)
-    data = data.transpose("system", "phi", "Pe")
+    data = data.transpose("system", "phi", "Pe", ...)
     use = np.zeros(data.mu.shape, bool)
     regime = np.full(data.mu.shape, "missing", dtype=object)
     for i in range(data.sizes["system"]):

@@ -64,10 +64,12 @@ N_LAGS = 60                               # MSD lags kept (log-spaced) in the fi
 
 def _from_brownian_pair(mode: str) -> bool:
     """True when the smaller Brownian size is brownian_pair's own scan at phi_sizes (same N, seed
-    and parameters): it is then read from there, not run twice."""
+    and parameters): it is then read from there, not run twice. Not where brownian_pair runs
+    hard disks at Pe <= 1 (``hard_dts``): the size check compares soft contacts with soft."""
     m = MODES[mode]
     p = m["shared"]
-    return m["sizes"][0] == p.n and any(abs(f - m["phi_sizes"]) < 1e-12 for f in p.phi_pair)
+    return (m["sizes"][0] == p.n and any(abs(f - m["phi_sizes"]) < 1e-12 for f in p.phi_pair)
+            and not p.hard_dts)
 
 
 def sizes(mode: str):

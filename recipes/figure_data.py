@@ -2,28 +2,92 @@
 the Newtonian plateaus with the laws fitted to them (the viscosity divergence, paper Eq. 4)."""
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import xarray as xr
 from rheosim.analysis.fits import as_fit, failed, fit_curve, linear_fit
 from rheosim.analysis.rheology import LINEAR, FitError, FitResult
+from rheosim.analysis.rigid_limit import fit_dt_limit
+
+from . import shared
 
 # ------------------------------------------------------------------------------ combining data
 SUMMARY = ("tau", "P", "mu", "J", "eta", "N1", "max_overlap", "kn", "wall_time_s")
 
 
 def pick(ds: xr.Dataset, names=SUMMARY) -> xr.Dataset:
-    """The summary variables (with their _err) that a figure keeps."""
-    keep = [v for n in names for v in (n, f"{n}_err") if v in ds.data_vars]
+    """The summary variables (with their _err and, where the stiffness study gives one, their
+    _sys: the systematic-error estimate) that a figure keeps."""
+    keep = [v for n in names for v in (n, f"{n}_err", f"{n}_sys") if v in ds.data_vars]
     return ds[keep]
 
 
+HARD_DIM = "hd_dt"  # the time steps of a hard-disk point's runs [zeta d^2/kT]
+ADDED = {"wall_time_s": "sum", "max_overlap": "max"}  # summaries of a point's runs that are not extrapolated
+
+
+def _dt_limit(values, errors, dts, law):
+    """(limit, its error, chi^2) of one point's runs at ``dts`` (NaN where a run is missing)."""
+    ok = np.isfinite(values) & np.isfinite(errors) & (errors > 0)
+    if ok.sum() < 3:
+        return math.nan, math.nan, math.nan
+    fit = fit_dt_limit(np.asarray(dts)[ok], values[ok], errors[ok], law)
+    return fit.q_inf, fit.q_inf_err, fit.chi2
+
+
+def hard_disk_limit(inputs, keys: list[str], names=SUMMARY) -> xr.Dataset:
+    """The points of the hard-disk sweeps ``keys`` (one per dt, shared.pe_scan) at dt -> 0.
+
+    Each summary q with an error is fitted by q(dt) = q_0 + c dt^(1/2) (fit_dt_limit 'sqrt', the
+    collision step's bias: docs/hard_disks.md) through the point's runs: q = q_0, q_err its error.
+    q_sys is |q_0(1/2) - q_0(0.4)|, the spread between the exponent 1/2 and the 0.4 measured in
+    dense states at rest: the law's systematic error. q_dt_chi2 is the fit's chi^2 (1 dof), and
+    q_at_dt the runs themselves along ``hd_dt``. wall_time_s is the runs' sum, max_overlap
+    their largest; ``hard_disk`` is True on every point."""
+    dts = [float(inputs.store(k).sweep.base["integrator"]["dt"]) for k in keys]
+    runs = xr.concat([pick(inputs.grid(k), names) for k in keys], dim=xr.Variable(HARD_DIM, dts))
+    out = xr.Dataset(coords={c: runs[c] for c in runs.coords if c != HARD_DIM})
+    for q in names:
+        if q in ADDED and q in runs:
+            out[q] = getattr(runs[q], ADDED[q])(HARD_DIM, skipna=False)
+            continue
+        if q not in runs or f"{q}_err" not in runs:
+            continue
+        fits = {law: xr.apply_ufunc(_dt_limit, runs[q], runs[f"{q}_err"], input_core_dims=[[HARD_DIM], [HARD_DIM]],
+                                    output_core_dims=[[], [], []], vectorize=True, kwargs={"dts": dts, "law": law})
+                for law in ("sqrt", "dense")}
+        lim, err, chi2 = fits["sqrt"]
+        units = runs[q].attrs.get("units", "")
+        out[q] = lim.assign_attrs(units=units, long_name=f"{q} of hard disks at dt -> 0 (dt^1/2 fit)")
+        out[f"{q}_err"] = err.assign_attrs(units=units)
+        out[f"{q}_sys"] = abs(lim - fits["dense"][0]).assign_attrs(
+            units=units, long_name=f"systematic error of {q} from the dt law (exponent 1/2 against 0.4)")
+        out[f"{q}_dt_chi2"] = chi2.assign_attrs(units="1", long_name=f"chi^2 of the dt^1/2 fit of {q} (1 dof)")
+        out[f"{q}_at_dt"] = runs[q].assign_attrs(units=units, long_name=f"{q} of each hard-disk run, by its dt")
+    out["hard_disk"] = xr.full_like(out[next(q for q in names if q in out)], True, dtype=bool).assign_attrs(
+        long_name="point from hard disks (heyes_melrose) at dt -> 0, not soft contacts")
+    return out
+
+
 def grid(inputs, key: str, names=SUMMARY) -> xr.Dataset:
-    """The summary grid of a sweep, or of a Pe scan split by pe_scan (its parts joined along Pe)."""
+    """The summary grid of a sweep, or of a Pe scan split by pe_scan (its parts joined along Pe;
+    hard-disk parts, one sweep per dt, taken to dt -> 0 by :func:`hard_disk_limit`). A scan with
+    a hard-disk part has ``hard_disk`` (False on its soft-contact points)."""
     keys = [k for k in inputs.keys() if k == key or k in (f"{key}_lowpe", f"{key}_highpe")]
-    if not keys:
+    hard = sorted((k for k in inputs.keys() if k.startswith(f"{key}_{shared.HARD_PART}")),
+                  key=lambda k: int(k.rsplit(shared.HARD_PART, 1)[1]))
+    if not keys and not hard:
         raise KeyError(f"no sweep {key!r} among {inputs.keys()}")
     parts = [pick(inputs.grid(k), names) for k in keys]
+    if hard:
+        parts = [p.assign(hard_disk=xr.full_like(p[next(iter(p.data_vars))], False, dtype=bool)) for p in parts]
+        limit = hard_disk_limit(inputs, hard, names)
+        extra = [v for v in limit.data_vars if v not in parts[0]] if parts else []
+        parts.append(limit.drop_vars(extra))
     out = xr.concat(parts, dim="Pe").sortby("Pe") if len(parts) > 1 else parts[0]
+    if hard and len(parts) > 1:
+        out = xr.merge([out, limit[extra]], join="outer", combine_attrs="drop_conflicts")
     out.attrs = {}
     return out
 

@@ -9,7 +9,10 @@ The three systems (SPEC 1):
   same system between walls under an imposed P = 1, so that its label is J itself.
 
 Every sheared sweep runs under Lees-Edwards shear with the stiffness rule k_n = 10^4 P
-(``[stiffness] kn_over_P``, calibrated per point by short runs; dt = dt_fraction zeta/k_n follows).
+(``[stiffness] kn_over_P``, calibrated per point by short runs; dt = dt_fraction zeta/k_n follows),
+except the Brownian points at Pe <= 1 in modes with ``hard_dts`` (full, smoke): hard disks
+(``hard_core`` + ``heyes_melrose``) at three dt, one sweep each, taken to dt -> 0 by
+figure_data.grid (docs/figures.md, "Hard disks at Pe <= 1").
 
 The cut-off of the analogue. The paper's Figs. 2, 4 and 5 use an analogue whose results "are
 independent of eps_c provided eps_c > d/10" (its intermediate regime is then not interrupted at
@@ -36,7 +39,8 @@ brownian_gk_<phi>  brownian at Pe = 0, Green-Kubo eta_B         fig 1, 3
 
 A Pe scan is stored as two sweeps, ``<key>_lowpe`` (Pe <= 1) and ``<key>_highpe`` (Pe > 1),
 which start the stiffness calibration from different k_n and sample the stress at different
-intervals (see :func:`sheared_base`); :func:`grid` joins them along Pe.
+intervals (see :func:`sheared_base`), or, for a hard-disk Brownian scan, as ``<key>_lowpe_hd<i>``
+(one per dt) and ``<key>_highpe``; figure_data.grid joins them along Pe.
 """
 from __future__ import annotations
 
@@ -92,6 +96,12 @@ class Params:
     # run.checkpoint_every: a point of hours checkpoints every this many steps, so that a sweep killed
     # (or a batch job's wall time ending) loses at most that much of it (None: no checkpoints)
     checkpoint_every: int | None = None
+    # the Brownian Pe scans' points at Pe <= 1 as hard disks (hard_core + heyes_melrose, no
+    # stiffness) at these dt [zeta d^2/kT], one sweep each, stored at their limit dt -> 0
+    # (figure_data.grid); () keeps soft contacts at k_n = 1e4 P there. Pe > 1 stays soft (the
+    # collision step is validated at Pe = 0.1 and 1: docs/validation.md, "Brownian hard disks")
+    hard_dts: tuple[float, ...] = ()
+    hard_sample_time: float = 0.05      # time between their stress samples [zeta d^2/kT]
 
 
 def _half_decades(lo: int, hi: int) -> tuple[float, ...]:
@@ -116,7 +126,9 @@ PARAMS = {
                    stress_every=500, stress_every_high=50,
                    gk_phi=(0.50, 0.60, 0.65, 0.70, 0.73, 0.76, 0.79, 0.82), gk_time=3000.0, gk_equilibration=200.0,
                    precision={"observable": "tau", "rel_error": 0.02, "max_strain": 40.0, "check_strain": 2.0},
-                   continuation_strain=1.0, checkpoint_every=50_000_000),  # ~25 min at N = 1000 (~30 ns/disk-step)
+                   continuation_strain=1.0, checkpoint_every=50_000_000,  # ~25 min at N = 1000 (~30 ns/disk-step)
+                   # the dense ladder of the hard-disk validation (phi = 0.82); 0.05: 20 samples per strain at Pe = 1
+                   hard_dts=(1e-3, 2.5e-4, 6.25e-5), hard_sample_time=0.05),
     # N = 100, Pe from 0.01 (the low-Pe plateau at phi = 0.73 lies below: not reached),
     # strain 1 after 0.3, a looser calibration: every figure in under 15 minutes on 2 cores
     "quick": Params(n=100, pe=_half_decades(-2, 2), phi_pair=(0.73, 0.82), phi_map=(0.60, 0.67),
@@ -134,7 +146,8 @@ PARAMS = {
                                "strain": 0.05, "equilibration_strain": 0.02},
                     j_pressure=(3e-3, 1e-2), pressure_settle_strain=0.02,
                     kn_start=1.0e5, stress_every=5, stress_every_high=5, chunk=20_000,
-                    gk_phi=(0.73,), gk_time=1.0, gk_equilibration=0.2),
+                    gk_phi=(0.73,), gk_time=1.0, gk_equilibration=0.2,
+                    hard_dts=(2e-3, 1e-3, 5e-4), hard_sample_time=0.005),
 }
 
 
@@ -155,6 +168,26 @@ def brownian(p: Params) -> dict:
 def analogue(p: Params, eps_c: float, kn: float | None = None) -> dict:
     """Variant: the generalized entropic potential with cut-off eps_c, no noise."""
     return {"set": {"potentials": [entropic(kn or p.kn_start, eps_c)]}}
+
+
+def hard_disk_base(p: Params, dt: float, n: int | None = None) -> dict:
+    """The base scene of a hard-disk Brownian sweep at time step ``dt``: the hard core kept by
+    the heyes_melrose collision step, Lees-Edwards shear, no stiffness; the stress sampled every
+    hard_sample_time (so at the same times whatever dt)."""
+    every = max(1, round(p.hard_sample_time / dt))
+    return {
+        "system": {"n": n or p.n, "phi": p.phi_pair[0], "kT": 1.0, "Pe": 1.0, "seed": p.seed},
+        "potentials": [{"kind": "hard_core"}],
+        "boundary": {"kind": "lees_edwards"},
+        # the first step parts the random packing's overlaps: thousands of sweeps at phi = 0.82
+        "integrator": {"kind": "heyes_melrose", "dt": dt, "max_sweeps": 100_000},
+        "observers": [{"kind": "stress", "every": every}, {"kind": "contacts", "every": 10 * every}],
+        "run": {"equilibration_strain": p.equilibration_strain, "strain": p.strain, "chunk": p.chunk,
+                **({"checkpoint_every": p.checkpoint_every} if p.checkpoint_every else {})},
+    }
+
+
+HARD_PART = "lowpe_hd"  # the hard-disk sweeps' keys: <key>_lowpe_hd<i>, i along Params.hard_dts
 
 
 def rigid(p: Params) -> dict:
@@ -197,21 +230,26 @@ def continuation(p: Params) -> dict | None:
     return {"axis": "system.Pe", "order": "descending", "equilibration_strain": p.continuation_strain}
 
 
-def pe_scan(key: str, p: Params, systems, phis, pes=None, n: int | None = None) -> dict:
+def pe_scan(key: str, p: Params, systems, phis, pes=None, n: int | None = None, hard: bool = False) -> dict:
     """A Pe scan as two sweeps, ``<key>_lowpe`` (Pe <= 1) and ``<key>_highpe`` (Pe > 1), which
     differ only in the calibration's starting k_n and the stress sampling interval (see
     sheared_base). ``systems``: label -> variant, or a function (p, high_pe) -> that dict.
-    Read them back as one grid with :func:`grid`."""
+    ``hard`` (a Brownian scan, in a mode with ``hard_dts``): the Pe <= 1 part is one hard-disk
+    sweep per dt instead, ``<key>_lowpe_hd<i>`` (hard_disk_base). Read them back as one grid with
+    :func:`figure_data.grid`, which takes the hard-disk points to dt -> 0."""
     pes = list(p.pe if pes is None else pes)
     out = {}
     for part, high, values in (("lowpe", False, [v for v in pes if v <= 1]), ("highpe", True, [v for v in pes if v > 1])):
-        if values:
-            sys_ = systems(p, high) if callable(systems) else systems
-            base = sheared_base(p, n, high)
+        if not values:
+            continue
+        sys_ = systems(p, high) if callable(systems) else systems
+        hard_here = hard and not high and bool(p.hard_dts)
+        bases = ({f"{key}_{HARD_PART}{i}": hard_disk_base(p, dt, n) for i, dt in enumerate(p.hard_dts)}
+                 if hard_here else {f"{key}_{part}": sheared_base(p, n, high)})
+        for name, base in bases.items():
             if p.precision:  # each point stops at its target error (run.strain: the least production)
                 base["precision"] = dict(p.precision)
-            out[f"{key}_{part}"] = sweep(f"{key}_{part}", base, sys_,
-                                         {"system.phi": list(phis), "system.Pe": values}, continuation(p))
+            out[name] = sweep(name, base, sys_, {"system.phi": list(phis), "system.Pe": values}, continuation(p))
     return out
 
 
@@ -222,7 +260,7 @@ def _analogue_variant(eps_c):
 # ----------------------------------------------------------------------------- shared sweeps
 def brownian_pair(mode: str) -> dict:
     p = PARAMS[mode]
-    return pe_scan("brownian_pair", p, {"brownian": brownian(p)}, p.phi_pair)
+    return pe_scan("brownian_pair", p, {"brownian": brownian(p)}, p.phi_pair, hard=True)
 
 
 def analogue_pair(mode: str) -> dict:
@@ -232,7 +270,7 @@ def analogue_pair(mode: str) -> dict:
 
 def brownian_map(mode: str) -> dict:
     p = PARAMS[mode]
-    return pe_scan("brownian_map", p, {"brownian": brownian(p)}, p.phi_map)
+    return pe_scan("brownian_map", p, {"brownian": brownian(p)}, p.phi_map, hard=True)
 
 
 def rigid_reference(mode: str) -> dict:

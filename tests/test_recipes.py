@@ -11,7 +11,10 @@ from __future__ import annotations
 import json
 import shutil
 
+import types
+
 import numpy as np
+
 import pytest
 import xarray as xr
 from rheosim.analysis.fits import get_fit
@@ -22,7 +25,8 @@ from rheosim.recipes import shared as shared_mod
 RECIPES = ["fig1", "fig2", "fig3", "fig4", "fig5", "fig6"]
 DATA_VARS = {
     "fig1": ["eta_s", "eta_s_err", "eta_s_B", "eta_s_H", "eta_s_H_law", "eta_s_B_law", "fit_value", "eta_s_B_gk"],
-    "fig2": ["eta", "eta_err", "regime", "Pe_low_plateau_end", "Pe_high_plateau_start"],
+    "fig2": ["eta", "eta_err", "regime", "Pe_low_plateau_end", "Pe_high_plateau_start", "hard_disk", "eta_at_dt",
+             "eta_sys", "P_dt_chi2"],
     "fig3": ["eta_B", "eta_B_err", "eta_H", "eta_H_err", "eps_c", "eta_H_law", "eta_B_eq4", "fit_value",
              "eta_B_gk", "eta_B_gk_err", "eta_B_used", "eta_B_source", "eps_c_gk"],
     "fig4": ["mu", "mu_err", "J", "J_err", "mu_reduced", "mu_c_phi", "a_phi", "fit_value", "fit_error"],
@@ -48,23 +52,81 @@ def _commits(store) -> int:
     return n
 
 
+class _HardInputs:
+    """Three hard-disk sweeps (dt = 4e-3, 1e-3, 2.5e-4) whose P follows P0 + c dt^(1/2) exactly."""
+
+    DTS = (4e-3, 1e-3, 2.5e-4)
+
+    def __init__(self, p0, c, err, noise=None):
+        self.p0, self.c, self.err, self.noise = np.asarray(p0), c, err, noise
+
+    def keys(self):
+        return [f"b_{shared.HARD_PART}{i}" for i in range(3)]
+
+    def store(self, key):
+        dt = self.DTS[int(key.rsplit(shared.HARD_PART, 1)[1])]
+        return types.SimpleNamespace(sweep=types.SimpleNamespace(base={"integrator": {"dt": dt}}))
+
+    def grid(self, key):
+        i = int(key.rsplit(shared.HARD_PART, 1)[1])
+        p = self.p0 + self.c * self.DTS[i] ** 0.5 + (0 if self.noise is None else self.noise[i])
+        shape = ("system", "phi", "Pe")
+        coords = {"system": ["brownian"], "phi": [0.73, 0.82], "Pe": [0.1]}
+        return xr.Dataset({"P": (shape, p.reshape(1, 2, 1)), "P_err": (shape, np.full((1, 2, 1), self.err)),
+                           "wall_time_s": (shape, np.full((1, 2, 1), 10.0 * (i + 1)))}, coords=coords)
+
+
+def test_hard_disk_points_are_taken_to_dt_zero_by_the_square_root_law():
+    """Exact data on P0 + c dt^(1/2): the limit is P0, chi^2 = 0, and the law's systematic error
+    is the distance to the dt^0.4 limit (analytic: the 0.4 fit through the same three points)."""
+    from rheosim.analysis.rigid_limit import fit_dt_limit
+    from rheosim.recipes import figure_data
+    p0, c = np.array([14.5, 120.0]), -40.0
+    out = figure_data.grid(_HardInputs(p0, c, 0.1), "b").squeeze()
+    np.testing.assert_allclose(out.P, p0, rtol=1e-12)
+    np.testing.assert_allclose(out.P_dt_chi2, 0.0, atol=1e-18)
+    assert out.hard_disk.all() and float(out.wall_time_s[0]) == 60.0
+    dense = [fit_dt_limit(_HardInputs.DTS, p0[i] + c * np.sqrt(_HardInputs.DTS), [0.1] * 3, "dense").q_inf
+             for i in range(2)]
+    np.testing.assert_allclose(out.P_sys, np.abs(p0 - dense), rtol=1e-10)
+    assert (out.P_sys > 0.1).all()  # c dt^1/2 = -2.5 at dt = 4e-3: the two laws differ by 0.33
+    # the limit's error: sigma of the intercept of a weighted straight line in dt^1/2
+    x = np.sqrt(_HardInputs.DTS)
+    sxx = np.sum((x - x.mean()) ** 2)
+    np.testing.assert_allclose(out.P_err, 0.1 * np.sqrt(1 / 3 + x.mean() ** 2 / sxx), rtol=1e-10)
+    # a point with one run missing has no limit (never one from two runs)
+    noise = np.zeros((3, 2))
+    noise[1, 0] = np.nan
+    out = figure_data.grid(_HardInputs(p0, c, 0.1, noise), "b").squeeze()
+    assert np.isnan(float(out.P[0])) and np.isfinite(float(out.P[1]))
+
+
 def test_discovery_lists_every_figure_with_three_modes():
     recipes = available()
     assert list(recipes) == RECIPES
     for name, rec in recipes.items():
         assert rec.title and "\n" not in rec.title
         assert set(rec.module.MODES) == {"full", "quick", "smoke"}
-        assert 0 < rec.n_points("smoke") <= 12 < rec.n_points("full")
+        assert 0 < rec.n_points("smoke") <= 16 < rec.n_points("full")
 
 
 def test_full_mode_uses_the_papers_parameters():
+    """The paper's N and stiffness rule, except the Brownian Pe <= 1 points: hard disks (no
+    stiffness), one sweep per dt of the validation's dense ladder."""
+    hard_dts = shared.PARAMS["full"].hard_dts
     for name, rec in available().items():
         for key, sw in rec.sweeps("full").items():
             base = sw.base
             n = [v.set.get("system.n") for v in sw.systems.values()]
             sizes = [x for x in n if x] or [base["system"]["n"]]
             assert all(800 <= x <= 1800 for x in sizes), (name, key)
-            if base["system"]["Pe"] > 0:          # sheared: the k_n = 1e4 P rule
+            hard = f"_{shared.HARD_PART}" in key
+            if hard:                              # hard disks: the dt of the ladder, no stiffness
+                assert base["potentials"] == [{"kind": "hard_core"}] and "stiffness" not in base
+                assert base["integrator"]["kind"] == "heyes_melrose"
+                assert base["integrator"]["dt"] == hard_dts[int(key.rsplit(shared.HARD_PART, 1)[1])]
+                assert set(sw.systems) == {"brownian"} and max(sw.axes()["Pe"]) <= 1
+            elif base["system"]["Pe"] > 0:        # sheared: the k_n = 1e4 P rule
                 assert base["stiffness"]["kn_over_P"] == 1.0e4, (name, key)
             for label, var in sw.systems.items():
                 pots = var.set.get("potentials", base["potentials"])
@@ -72,14 +134,18 @@ def test_full_mode_uses_the_papers_parameters():
                 if label.startswith("analogue"):
                     assert pots[0]["kind"] == "generalized_entropic" and noise is None
                 elif label.startswith("brownian"):
-                    assert pots[0]["kind"] == "harmonic" and noise == {"kind": "brownian"}
+                    assert pots[0]["kind"] == ("hard_core" if hard else "harmonic") and noise == {"kind": "brownian"}
                 else:
                     assert pots[0]["kind"] == "harmonic" and noise is None
     parts = shared.brownian_pair("full")
-    assert set(parts) == {"brownian_pair_lowpe", "brownian_pair_highpe"}
+    assert set(parts) == {f"brownian_pair_{shared.HARD_PART}{i}" for i in range(3)} | {"brownian_pair_highpe"}
+    assert hard_dts == (1e-3, 2.5e-4, 6.25e-5)  # docs/validation.md, "Brownian hard disks", phi = 0.82
     pes = sum((sw.axes()["Pe"] for sw in parts.values()), [])
     assert all(sw.axes()["phi"] == [0.73, 0.82] for sw in parts.values())
-    assert min(pes) <= 1e-3 and max(pes) >= 100 and max(parts["brownian_pair_lowpe"].axes()["Pe"]) <= 1
+    assert min(pes) <= 1e-3 and max(pes) >= 100 and max(parts["brownian_pair_lowpe_hd0"].axes()["Pe"]) <= 1
+    # the stress is sampled at the same times whatever dt: 20 samples per strain at Pe = 1
+    times = [sw.base["observers"][0]["every"] * sw.base["integrator"]["dt"] for k, sw in parts.items() if "_hd" in k]
+    assert times == pytest.approx([0.05] * 3)
 
 
 @pytest.mark.parametrize("name", RECIPES)
@@ -114,9 +180,12 @@ def test_second_call_reuses_every_point(smoke, name):
 def test_store_grid_is_the_recipes_and_stresses_are_consistent(smoke):
     root, _ = smoke
     p = shared.PARAMS["smoke"]
-    for key, phis, pes in (("brownian_pair_lowpe", p.phi_pair, [0.3]), ("brownian_pair_highpe", p.phi_pair, [3.0]),
+    hard = [(f"{k}_{shared.HARD_PART}{i}", phis, [0.3]) for k, phis in (("brownian_pair", p.phi_pair),
+                                                                        ("brownian_map", p.phi_map))
+            for i in range(len(p.hard_dts))]
+    for key, phis, pes in (("brownian_pair_highpe", p.phi_pair, [3.0]),
                            ("analogue_pair_lowpe", p.phi_pair, [0.3]), ("analogue_pair_highpe", p.phi_pair, [3.0]),
-                           ("brownian_map_lowpe", p.phi_map, [0.3]), ("brownian_map_highpe", p.phi_map, [3.0])):
+                           ("brownian_map_highpe", p.phi_map, [3.0]), *hard):
         ds = xr.open_zarr(root / "fig2.zarr" / "sweeps" / key, consolidated=False, chunks=None).load()
         assert list(ds.phi.values) == list(phis) and list(ds.Pe.values) == list(pes)
         assert (ds.status == 1).all()
@@ -125,12 +194,32 @@ def test_store_grid_is_the_recipes_and_stresses_are_consistent(smoke):
         np.testing.assert_allclose(ds.mu, (ds.tau / ds.P).transpose(*dims), rtol=1e-9)
         np.testing.assert_allclose(ds.J, (ds.Pe * 1.0 / ds.P).transpose(*dims), rtol=1e-9)  # gammadot = Pe kT
         np.testing.assert_allclose(ds.eta, (ds.tau / ds.Pe).transpose(*dims), rtol=1e-9)
-        assert (ds.kn > 1e3 * ds.P).all()                                  # the stiffness rule was applied
+        if "_hd" in key:                                                   # hard disks: no stiffness
+            assert not np.isfinite(ds.kn).any()
+        else:
+            assert (ds.kn > 1e3 * ds.P).all()                              # the stiffness rule was applied
     rigid = xr.open_zarr(root / "fig4.zarr" / "sweeps" / "rigid", consolidated=False, chunks=None).load()
     assert list(rigid.phi.values) == list(p.phi_rigid) and list(rigid.system.values) == ["rigid"]
     assert (rigid.mu > 0).all()
     fig4d = xr.open_zarr(root / "fig4.zarr", group="figures/fig4", consolidated=False, chunks=None).load()
     np.testing.assert_allclose(fig4d.mu_reduced, (fig4d.mu - fig4d.mu_c_subtracted).transpose(*fig4d.mu_reduced.dims))
+
+
+def test_smoke_brownian_points_at_low_pe_are_hard_disks_at_dt_zero(smoke):
+    """fig2's Brownian Pe = 0.3 points come from the three hard-disk runs, taken to dt -> 0; the
+    Pe = 3 points and the analogue's are soft contacts; the runs' P rise towards the limit as
+    the collision step's bias says (resolved late, so low at large dt)."""
+    root, _ = smoke
+    d = xr.open_zarr(root / "fig2.zarr", group="figures/fig2", consolidated=False, chunks=None).load()
+    b = d.sel(system="brownian")
+    for phi in (0.65, 0.73):
+        hard, soft = b.sel(phi=phi, Pe=0.3), b.sel(phi=phi, Pe=3.0)
+        assert bool(hard.hard_disk) and not bool(soft.hard_disk)
+        runs = hard.eta_at_dt.values
+        assert np.isfinite(runs).all() and runs.size == len(shared.PARAMS["smoke"].hard_dts)
+        assert np.isfinite(float(hard.eta)) and float(hard.eta_err) > 0 and float(hard.eta_sys) >= 0
+        assert np.isfinite(float(soft.kn)) and not np.isfinite(float(hard.kn))
+    assert not np.nan_to_num(d.hard_disk.sel(system="analogue").values).any()
 
 
 def test_smoke_zero_shear_and_structure(smoke):
@@ -145,25 +234,24 @@ def test_smoke_zero_shear_and_structure(smoke):
     m = f6.msd.sel(system_gaps="brownian").values.ravel()
     m = m[np.isfinite(m)]
     assert m.size > 3 and m[-1] > m[0] > 0                                   # Brownian disks move
-    assert list(f6.system_sizes.values) == ["brownian_N32", "brownian_N48", "analogue_N32"]
-    # brownian_N32 is brownian_pair's own scan at phi = 0.73 (same N, seed, parameters): read, not rerun
+    assert sorted(f6.system_sizes.values) == ["analogue_N32", "brownian_N32", "brownian_N48"]
+    # brownian_pair runs hard disks at Pe <= 1 in smoke mode, so the size check runs its own soft
+    # N = 32 scan (soft against soft), and its two sizes differ in N only, point for point
     from rheosim.recipes import fig6
     sized = {name for k, sw in fig6.sweeps("smoke").items() if k.startswith("sizes") for name in sw.systems}
-    assert sized == {"brownian_N48", "analogue_N32"}
-    # the premise: brownian_pair's scene at phi = 0.73 is the size check's Brownian scene at N = 32
-    # (the N = 48 one with n = 32), point for point
+    assert sized == {"brownian_N32", "brownian_N48", "analogue_N32"}
     import copy
 
     from rheosim.sweep import expand
     for part in ("lowpe", "highpe"):
-        pair = {(pt.coords["phi"], pt.coords["Pe"]): pt.scene
-                for pt in expand(fig6.sweeps("smoke")[f"brownian_pair_{part}"])}
-        sized = [pt for pt in expand(fig6.sweeps("smoke")[f"sizes_{part}"]) if pt.coords["system"] == "brownian_N48"]
+        points = list(expand(fig6.sweeps("smoke")[f"sizes_{part}"]))
+        small = {(pt.coords["phi"], pt.coords["Pe"]): pt.scene for pt in points if pt.coords["system"] == "brownian_N32"}
+        sized = [pt for pt in points if pt.coords["system"] == "brownian_N48"]
         assert sized
         for pt in sized:
             scene = copy.deepcopy(pt.scene)
             scene["system"]["n"] = 32
-            assert scene == pair[(pt.coords["phi"], pt.coords["Pe"])]
+            assert scene == small[(pt.coords["phi"], pt.coords["Pe"])]
 
 
 def test_mode_mismatch_and_unknown_names_are_refused(smoke, tmp_path):

@@ -5,7 +5,9 @@ at stiffnesses k_i (any units; only ratios matter):
 
 * ``"sqrt"``:    g = k^(-1/2), thermal contacts (the overlap of a Brownian contact is ~ sqrt(kT/k));
 * ``"inverse"``: g = 1/k, athermal contacts (the overlap of a contact carrying a force F is F/k);
-* ``"power"``:   g = k^(-a) with the exponent a fitted too (the check of the other two).
+* ``"dense"``:   g = k^(-0.4), the hard-disk collision step's dt bias in dense states (exponent
+  measured 0.39-0.40 +- 0.03 at phi = 0.6 and 0.7: docs/hard_disks.md), fitted in k = 1/dt;
+* ``"power"``:   g = k^(-a) with the exponent a fitted too (the check of the others).
 
 The fit says whether its law holds (chi^2 and its p-value; for a stated law, the free exponent
 against the stated one) and gives each stiffness its systematic error q(k) - q_inf with the
@@ -19,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import optimize, stats
 
-EXPONENTS = {"sqrt": 0.5, "inverse": 1.0}
+EXPONENTS = {"sqrt": 0.5, "inverse": 1.0, "dense": 0.4}
 
 
 @dataclass
@@ -53,10 +55,10 @@ class RigidLimit:
 
 
 def fit_rigid_limit(k, q, q_err, law: str = "sqrt") -> RigidLimit:
-    """Fit q(k) = q_inf + c k^-a (a = 1/2 for 'sqrt', 1 for 'inverse', free for 'power')."""
+    """Fit q(k) = q_inf + c k^-a (a = 1/2 for 'sqrt', 1 for 'inverse', 0.4 for 'dense', free for 'power')."""
     k, q, s = (np.asarray(v, dtype=float) for v in (k, q, q_err))
-    if law not in ("sqrt", "inverse", "power"):
-        raise ValueError(f"law must be 'sqrt', 'inverse' or 'power', got {law!r}")
+    if law not in EXPONENTS and law != "power":
+        raise ValueError(f"law must be one of {sorted(EXPONENTS) + ['power']}, got {law!r}")
     npar = 3 if law == "power" else 2
     if k.size < npar or np.any(s <= 0) or np.any(k <= 0):
         raise ValueError(f"{law}: need at least {npar} points with positive stiffness and error bars")
@@ -89,7 +91,8 @@ def fit_rigid_limit(k, q, q_err, law: str = "sqrt") -> RigidLimit:
 
 def fit_dt_limit(dt, q, q_err, law: str = "sqrt") -> RigidLimit:
     """The limit dt -> 0 of q(dt) = q_0 + c dt^a, the same fit in the variable 1/dt (a = 1/2 for
-    'sqrt': the hard-disk collision step's bias; 1 for 'inverse'; free for 'power'); ``q_inf`` is q_0."""
+    'sqrt': the hard-disk collision step's bias; 0.4 for 'dense'; 1 for 'inverse'; free for
+    'power'); ``q_inf`` is q_0."""
     return fit_rigid_limit(1.0 / np.asarray(dt, dtype=float), q, q_err, law)
 
 
