@@ -39,10 +39,14 @@ DIMS = {"fig1": ["phi", "Pe"], "fig2": ["system", "phi", "Pe"], "fig3": ["phi"],
 
 @pytest.fixture(scope="module")
 def smoke(tmp_path_factory):
-    """Every recipe's smoke form, each into its own store, run once (in this process)."""
+    """Every recipe's smoke form, run once (in this process) into one store, as docs/figures.md
+    tells a user to: a sweep two figures share runs once (about half of the points here)."""
     root = tmp_path_factory.mktemp("recipes")
-    reports = {name: run_recipe(name, root / f"{name}.zarr", "smoke", workers=1) for name in RECIPES}
+    reports = {name: run_recipe(name, root / STORE, "smoke", workers=1) for name in RECIPES}
     return root, reports
+
+
+STORE = "smoke.zarr"
 
 
 def _commits(store) -> int:
@@ -153,11 +157,11 @@ def test_smoke_writes_picture_data_and_table(smoke, name):
     root, reports = smoke
     rep = reports[name]
     assert not rep.failed, rep.failed
-    assert rep.ran == rep.total > 0 and rep.done_before == 0
-    png, txt = output_paths(name, root / f"{name}.zarr")
+    assert rep.ran + rep.done_before == rep.total > 0 and (rep.done_before == 0 or name != RECIPES[0])
+    png, txt = output_paths(name, root / STORE)                       # smoke_<name>.png, .txt
     assert rep.png == png and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert rep.txt == txt and rep.table.strip() in txt.read_text()
-    data = xr.open_zarr(root / f"{name}.zarr", group=f"figures/{name}", consolidated=False, chunks=None)
+    data = xr.open_zarr(root / STORE, group=f"figures/{name}", consolidated=False, chunks=None)
     for v in DATA_VARS[name]:
         assert v in data.variables, (name, v, sorted(data.variables))
     for d in DIMS[name]:
@@ -168,9 +172,9 @@ def test_smoke_writes_picture_data_and_table(smoke, name):
 @pytest.mark.parametrize("name", RECIPES)
 def test_second_call_reuses_every_point(smoke, name):
     root, reports = smoke
-    store = root / f"{name}.zarr"
+    store = root / STORE
     before = _commits(store)
-    assert before == reports[name].total
+    assert before == sum(r.ran for r in reports.values())              # each distinct point once
     again = run_recipe(name, store, "smoke", workers=1)
     assert again.ran == 0 and again.done_before == again.total == reports[name].total
     assert _commits(store) == before
@@ -186,7 +190,7 @@ def test_store_grid_is_the_recipes_and_stresses_are_consistent(smoke):
     for key, phis, pes in (("brownian_pair_highpe", p.phi_pair, [3.0]),
                            ("analogue_pair_lowpe", p.phi_pair, [0.3]), ("analogue_pair_highpe", p.phi_pair, [3.0]),
                            ("brownian_map_highpe", p.phi_map, [3.0]), *hard):
-        ds = xr.open_zarr(root / "fig2.zarr" / "sweeps" / key, consolidated=False, chunks=None).load()
+        ds = xr.open_zarr(root / STORE / "sweeps" / key, consolidated=False, chunks=None).load()
         assert list(ds.phi.values) == list(phis) and list(ds.Pe.values) == list(pes)
         assert (ds.status == 1).all()
         assert (ds.eta > 0).all() and (ds.P > 0).all() and (ds.tau > 0).all()
@@ -198,10 +202,10 @@ def test_store_grid_is_the_recipes_and_stresses_are_consistent(smoke):
             assert not np.isfinite(ds.kn).any()
         else:
             assert (ds.kn > 1e3 * ds.P).all()                              # the stiffness rule was applied
-    rigid = xr.open_zarr(root / "fig4.zarr" / "sweeps" / "rigid", consolidated=False, chunks=None).load()
+    rigid = xr.open_zarr(root / STORE / "sweeps" / "rigid", consolidated=False, chunks=None).load()
     assert list(rigid.phi.values) == list(p.phi_rigid) and list(rigid.system.values) == ["rigid"]
     assert (rigid.mu > 0).all()
-    fig4d = xr.open_zarr(root / "fig4.zarr", group="figures/fig4", consolidated=False, chunks=None).load()
+    fig4d = xr.open_zarr(root / STORE, group="figures/fig4", consolidated=False, chunks=None).load()
     np.testing.assert_allclose(fig4d.mu_reduced, (fig4d.mu - fig4d.mu_c_subtracted).transpose(*fig4d.mu_reduced.dims))
 
 
@@ -210,7 +214,7 @@ def test_smoke_brownian_points_at_low_pe_are_hard_disks_at_dt_zero(smoke):
     Pe = 3 points and the analogue's are soft contacts; the runs' P rise towards the limit as
     the collision step's bias says (resolved late, so low at large dt)."""
     root, _ = smoke
-    d = xr.open_zarr(root / "fig2.zarr", group="figures/fig2", consolidated=False, chunks=None).load()
+    d = xr.open_zarr(root / STORE, group="figures/fig2", consolidated=False, chunks=None).load()
     b = d.sel(system="brownian")
     for phi in (0.65, 0.73):
         hard, soft = b.sel(phi=phi, Pe=0.3), b.sel(phi=phi, Pe=3.0)
@@ -224,9 +228,9 @@ def test_smoke_brownian_points_at_low_pe_are_hard_disks_at_dt_zero(smoke):
 
 def test_smoke_zero_shear_and_structure(smoke):
     root, _ = smoke
-    f5 = xr.open_zarr(root / "fig5.zarr", group="figures/fig5", consolidated=False, chunks=None).load()
+    f5 = xr.open_zarr(root / STORE, group="figures/fig5", consolidated=False, chunks=None).load()
     assert (f5.P0_reduced > 0).all()
-    f6 = xr.open_zarr(root / "fig6.zarr", group="figures/fig6", consolidated=False, chunks=None).load()
+    f6 = xr.open_zarr(root / STORE, group="figures/fig6", consolidated=False, chunks=None).load()
     g = f6.g.values
     assert np.isfinite(g).all() and (g >= 0).all() and g.sum() > 0
     assert (np.diff(f6.h.values) > 0).all()
@@ -257,23 +261,23 @@ def test_smoke_zero_shear_and_structure(smoke):
 def test_mode_mismatch_and_unknown_names_are_refused(smoke, tmp_path):
     root, _ = smoke
     with pytest.raises(RecipeError, match="another sweep|quick"):
-        run_recipe("fig2", root / "fig2.zarr", "quick")
+        run_recipe("fig2", root / STORE, "quick")
     with pytest.raises(RecipeError, match="no recipe"):
         run_recipe("fig9", tmp_path / "x.zarr", "smoke")
     with pytest.raises(RecipeError, match="mode"):
         run_recipe("fig2", tmp_path / "x.zarr", "fast")
 
 
-def test_figures_share_sweeps_in_one_store(smoke, tmp_path):
+def test_figures_share_sweeps_in_one_store(smoke):
+    """The fixture ran the six recipes into one store: fig 2 ran only its analogue scan after
+    fig 1 (the Brownian scans were there), fig 3 nothing (fig 1 ran its sweeps)."""
     root, reports = smoke
-    shared = tmp_path / "figs.zarr"
-    shutil.copytree(root / "fig2.zarr", shared)
-    rep = run_recipe("fig3", shared, "smoke", workers=1)          # fig 2's sweeps, and its own Green-Kubo ones
-    n_gk = len(shared_mod.brownian_gk("smoke"))
-    assert n_gk == 1 and rep.ran == n_gk and rep.total == reports["fig3"].total
-    assert output_paths("fig3", shared)[0].exists()             # figs_fig3.png
-    xr.open_zarr(shared, group="figures/fig3", consolidated=False)
-    xr.open_zarr(shared, group="figures/fig2", consolidated=False)
+    n_analogue = sum(len(sw.axes()["phi"]) * len(sw.axes()["Pe"]) for sw in shared_mod.analogue_pair("smoke").values())
+    assert reports["fig2"].ran == n_analogue and reports["fig2"].done_before == reports["fig2"].total - n_analogue
+    assert reports["fig3"].ran == 0 and reports["fig3"].done_before == reports["fig3"].total == reports["fig1"].total
+    for name in RECIPES:
+        assert output_paths(name, root / STORE)[0].exists()               # smoke_<name>.png
+        xr.open_zarr(root / STORE, group=f"figures/{name}", consolidated=False)
 
 
 def test_fig1_reads_another_store_and_overlays_a_csv(smoke, tmp_path):
@@ -282,19 +286,22 @@ def test_fig1_reads_another_store_and_overlays_a_csv(smoke, tmp_path):
     csv_phi.write_text("phi,eta_s,label\n# a comment\n0.40,4.1,mine\n0.50,9.0,mine\n")
     csv_pe = tmp_path / "pe.csv"
     csv_pe.write_text("Pe,eta_s\n0.01,30\n1,8\n")
-    rep = run_recipe("fig1", tmp_path / "f1.zarr", "smoke", source=str(root / "fig3.zarr"),
+    rep = run_recipe("fig1", tmp_path / "f1.zarr", "smoke", source=str(root / STORE),
                      csv=[str(csv_phi), str(csv_pe)])
     assert rep.ran == 0 and rep.png.exists()
     d = xr.open_zarr(tmp_path / "f1.zarr", group="figures/fig1", consolidated=False, chunks=None).load()
     assert list(d.csv_axis.values) == ["phi", "phi", "Pe", "Pe"] and list(d.csv_eta_s.values) == [4.1, 9.0, 30, 8]
-    np.testing.assert_allclose(d.eta_s, 1.0 + xr.open_zarr(root / "fig3.zarr", group="figures/fig3",
+    np.testing.assert_allclose(d.eta_s, 1.0 + xr.open_zarr(root / STORE, group="figures/fig3",
                                                            consolidated=False).eta.values)
     bad = tmp_path / "bad.csv"
     bad.write_text("x,y\n1,2\n")
     with pytest.raises(ValueError, match="header"):
         fig1.read_csv(bad)
+    partial = tmp_path / "partial.zarr"                                  # a store without fig 1's Green-Kubo sweep
+    shutil.copytree(root / STORE, partial)
+    shutil.rmtree(partial / "sweeps" / shared_mod.gk_key(0.73))
     with pytest.raises(RecipeError, match="no sweep"):
-        run_recipe("fig1", tmp_path / "f1b.zarr", "smoke", source=str(root / "fig5.zarr"))
+        run_recipe("fig1", tmp_path / "f1b.zarr", "smoke", source=str(partial))
 
 
 def test_cli_list_and_resume(smoke, tmp_path):
@@ -308,7 +315,7 @@ def test_cli_list_and_resume(smoke, tmp_path):
     for name in RECIPES:
         assert name in res.output
     store = tmp_path / "fig5.zarr"
-    shutil.copytree(root / "fig5.zarr", store)
+    shutil.copytree(root / STORE, store)
     res = runner.invoke(app, ["recipe", "fig5", "--smoke", "--out", str(store), "-j", "1", "--no-progress"])
     assert res.exit_code == 0, res.output
     assert "0 run now" in res.output and "P0 divergence" in res.output
@@ -347,7 +354,7 @@ def _grid(system, phis, pes, mu, J, rel=0.01, seed=0):
 def test_fig4_draws_its_points_when_its_fits_fail(smoke, monkeypatch):
     """The smoke runs are too short for any mu_c: panel (a) then draws mu itself, every finite point."""
     root, _ = smoke
-    data = xr.open_zarr(root / "fig4.zarr", group="figures/fig4", consolidated=False, chunks=None).load()
+    data = xr.open_zarr(root / STORE, group="figures/fig4", consolidated=False, chunks=None).load()
     no_mu_c = [s for s in data.system.values if not np.isfinite(float(data.mu_c_subtracted.sel(system=s)))]
     assert no_mu_c, "the smoke fits were expected to fail"
     shown = {}
