@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from rheosim.analysis.structure import (TrajectoryError, cage_time, first_peak, gap_distribution, local_slope,
-                                        msd, nonaffine_displacements, time_averaged_positions,
+                                        long_time_diffusion, msd, nonaffine_displacements, time_averaged_positions,
                                         trajectory_arrays, wrap_positions)
 from rheosim.io import open_results, results_dataset, write_dataset
 from rheosim.plugins.boundaries.lees_edwards import le_wrap
@@ -59,6 +59,21 @@ def test_free_brownian_nonaffine_msd_is_4Dt(free_runs, shear_rate):
         # and without the offsets the y-crossings are jumps of the offset: refused, not averaged
         with pytest.raises(TrajectoryError, match="too far apart"):
             nonaffine_displacements(a["positions"], a["times"], a["Lx"], a["Ly"], a["shear_rate"], None)
+
+
+@pytest.mark.parametrize("shear_rate", [0.0, 0.5])
+def test_long_time_diffusion_of_free_disks_is_kT_over_zeta(free_runs, shear_rate):
+    """D_L of the nearly free disks (sheared: of their non-affine motion) is D_0 = kT/zeta within
+    3 of its errors, and the error is small enough to mean something (< 5 %)."""
+    sim = free_runs[shear_rate]
+    a = trajectory_arrays(sim)
+    u = nonaffine_displacements(a["positions"], a["times"], a["Lx"], a["Ly"], a["shear_rate"], a["offsets"])
+    d, err = long_time_diffusion(u, a["times"])
+    d0 = 1.0 / sim.zeta
+    assert err < 0.05 * d0
+    assert abs(d - d0) < 3 * err, (d, err, d0)
+    with pytest.raises(TrajectoryError, match="segments"):
+        long_time_diffusion(u[:50], a["times"][:50])
 
 
 def _le_wrap_by_hand(X, Y, Lx, Ly, S):

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["AveragedFrames", "MSDResult", "TrajectoryError", "cage_time", "first_peak", "first_peak_with_error",
-           "gap_distribution",
+           "gap_distribution", "long_time_diffusion",
            "local_slope", "msd", "nonaffine_displacements", "time_averaged_positions", "trajectory_arrays",
            "wrap_positions"]
 
@@ -233,6 +233,34 @@ def local_slope(lags, msd_values, points_per_decade: int = 20, window_decades: f
         xs = grid[a:b] * math.log(10.0)
         alpha[k] = np.polyfit(xs, lg[a:b], 1)[0]
     return 10.0 ** grid, alpha
+
+
+def long_time_diffusion(disp, times, segments: int = 5, window=(0.1, 0.25)) -> tuple[float, float]:
+    """The long-time self-diffusion coefficient D_L [d^2/time] and its standard error.
+
+    The run is cut into ``segments`` consecutive pieces of equal length T_s, independent to the
+    extent that T_s is long against the structural relaxation. In each, the MSD (centre of mass
+    removed, :func:`msd`) is fitted by 4 D t + c over the lags ``window`` x T_s (long after the
+    cage, short enough to keep many time origins). D_L is the mean of the pieces' D, its error
+    their scatter / sqrt(segments): disks that move together do not shrink it, unlike the MSD's
+    per-disk error bar."""
+    u = np.asarray(disp, dtype=float)
+    t = np.asarray(times, dtype=float)
+    frames = u.shape[0] // segments
+    if segments < 2 or frames < 20:
+        raise TrajectoryError(f"{u.shape[0]} frames cannot make {segments} segments of at least 20")
+    ds = []
+    for k in range(segments):
+        piece = slice(k * frames, (k + 1) * frames)
+        res = msd(u[piece], t[piece], remove_drift=True)
+        span = t[piece][-1] - t[piece][0]
+        sel = (res.lags >= window[0] * span) & (res.lags <= window[1] * span)
+        if sel.sum() < 3:
+            raise TrajectoryError(f"the window {window} of T_s = {span:.3g} holds fewer than 3 lags: sample more often")
+        slope = np.polyfit(res.lags[sel], res.msd[sel], 1)[0]
+        ds.append(slope / 4.0)
+    ds = np.asarray(ds)
+    return float(ds.mean()), float(ds.std(ddof=1) / math.sqrt(segments))
 
 
 def cage_time(lags, msd_values, min_contrast: float = 0.05, points_per_decade: int = 20,
