@@ -35,16 +35,19 @@ FEATURES = {f.name: f for f in (
     Feature("pair_state", "observers whose pair fragment keeps per-disk state ({p}[i])"),
     Feature("explicit_sort", "an explicit run.sort"),
     Feature("parallel", "the parallel loop"),
+    Feature("bonds", "bonded potentials (springs between disks 2k and 2k + 1)"),
 )}
 
 # mode -> feature -> why the mode refuses it ({who}: the component that brings it)
 REFUSES: dict[str, dict[str, str]] = {
     "adaptive_loop": {
         "moving_walls": "{who} moves its walls in y, which needs a fixed-step integrator",
+        "bonds": "{who} is bonded: the bonds are summed in the fixed-step loops' force passes only",
     },
     "collision_step": {
         "moving_walls": ("{who} moves its walls in y under the load of the force pass, which does not see the "
                          "collisions: a hard core under an imposed pressure is not built"),
+        "bonds": "{who} is bonded: the collision step would part the bonded partners, which overlap freely",
     },
     "near": {
         "adaptive": "{who} is adaptive (its own loop retries steps; the near list serves fixed-step loops)",
@@ -55,6 +58,7 @@ REFUSES: dict[str, dict[str, str]] = {
         "gap_check": "the gap check (run.max_gap_closure) is on: its pass reads every listed pair at each step",
         "parallel": "the parallel loop (run.loop) has a pass of its own",
         "collisions": "{who} moves disks in its collision step, which the near list's displacement bound does not cover",
+        "bonds": "{who} is bonded: the bonds are summed in the Verlet-list passes, not in the near list's",
     },
     "parallel": {
         "adaptive": "{who}: the parallel loop runs one-stage fixed-step integrators (euler_maruyama, leimkuhler_matthews)",
@@ -67,6 +71,7 @@ REFUSES: dict[str, dict[str, str]] = {
         "foreign_images": ("{who} has images the cell lists do not follow (cell_images = False): its pairs are "
                            "found by testing all of them, which the threaded builds do not"),
         "collisions": "{who}: its collision step sweeps the pairs in order, which the parallel loop does not",
+        "bonds": "{who} is bonded: the parallel loop's force pass has no bonds",
     },
     "sort": {
         "adaptive": ("{who} keeps per-disk noise between attempts that the sort does not permute; use "
@@ -75,6 +80,8 @@ REFUSES: dict[str, dict[str, str]] = {
                        "the sort permutes; use run.sort = 'none' (or 'auto', which leaves such scenes unsorted)"),
         "foreign_images": ("{who} has images the cell lists do not follow (cell_images = False), and the sort "
                            "orders the disks by those cells; use run.sort = 'none' (or 'auto')"),
+        "bonds": ("{who} bonds disks 2k and 2k + 1 by their place in storage, which the sort permutes; use "
+                  "run.sort = 'none' (or 'auto', which leaves such scenes unsorted)"),
     },
     "cuda": {
         "explicit_sort": ("{who}: the CUDA backend orders the disks itself (one block: in id order; the large "
@@ -88,6 +95,7 @@ REFUSES: dict[str, dict[str, str]] = {
         "device_observer": "{who}: the CUDA backend runs observers of pair and finish fragments only (stress, contacts)",
         "pair_state": ("{who} keeps per-disk state in its pair fragment ({{p}}[i]), which the CUDA backend's "
                        "kernels do not pass to observers: use run.backend = 'cpu'"),
+        "bonds": "{who} is bonded: the CUDA backend's kernels have no bonds; use run.backend = 'cpu'",
     },
     "cuda_large": {
         "aperiodic_y": "{who}: the large path (one system of many disks) runs y-periodic boundaries only",
@@ -116,11 +124,14 @@ def _label(component) -> str:
 
 
 def features(integrator=None, boundary=None, observers=(), *, gap_check: bool = False, sort: str = "none",
-             parallel: bool = False) -> dict[str, str]:
+             parallel: bool = False, potentials=()) -> dict[str, str]:
     """Feature name -> the component (label) or run setting that brings it, from the components'
     own declarations (Integrator.adaptive, force_evaluations; Boundary.walls(), moves_walls_y,
-    periodic_y, cell_images; Observer.particle_code, kernels, keeps_rows, needs)."""
+    periodic_y, cell_images; Observer.particle_code, kernels, keeps_rows, needs; Potential.bonded)."""
     out: dict[str, str] = {}
+    for pot in potentials:
+        if getattr(pot, "bonded", False):
+            out.setdefault("bonds", _label(pot))
     if integrator is not None:
         if integrator.adaptive:
             out["adaptive"] = _label(integrator)

@@ -71,6 +71,12 @@ class Potential(Component):
     family: ClassVar[str] = "rigid"  # "analogue": an entropic stand-in for Brownian contacts (the system label)
     stiffness_field: ClassVar[str | None] = None  # the field that is its contact stiffness k_n ([stiffness] sets it)
     needs_collisions: ClassVar[bool] = False  # a hard core: only an integrator with collisions keeps it
+    # bonded: the force acts between bond partners only, the mobile disks 2k and 2k + 1 (ideal
+    # dumbbells), at any distance, through the boundary's minimum image; ``kernel(r, dij, p)`` as
+    # for pairs (f > 0 repulsive). It runs alone (no pair potential beside it: the partners would
+    # interact as a pair too), in the serial fixed-step loops (rheosim.capabilities); reach() is 0
+    # (it adds nothing to the pair lists) and the overlap bound does not apply (nothing to overlap)
+    bonded: ClassVar[bool] = False
 
     def parameters(self, ctx: Context) -> tuple[float, ...]:
         """Kernel parameters (a tuple of floats, passed as ``p``)."""
@@ -321,6 +327,9 @@ class Observer(Component):
 
     component: ClassVar[str] = "observer"
     n_accumulators: ClassVar[int] = 0
+    # its pair_code also runs for each bond of a bonded potential (a force-weighted sum, the stress):
+    # in the bond pass the locals are those of a pair (i, j, dx, dy, r, dij, f, fx, fy, w, yi)
+    bond_pairs: ClassVar[bool] = False
     pair_code: ClassVar[str] = ""
     particle_code: ClassVar[str] = ""
     finish_code: ClassVar[str] = ""

@@ -28,7 +28,7 @@ def parallel_mode(spec, n: int, gap_check: bool) -> tuple[bool, int]:
                         f"give at most {available}, or set NUMBA_NUM_THREADS before starting")
     if run.loop == "serial" or run.backend != "cpu":
         return False, threads
-    why = parallel_unsupported(spec.integrator, spec.boundary, spec.observers, gap_check)
+    why = parallel_unsupported(spec.integrator, spec.boundary, spec.observers, gap_check, spec.potentials)
     if run.loop == "auto":
         # an explicit run.near_list = "on" asks for the serial loop's near list: auto keeps it
         on = (why is None and n >= PARALLEL_AUTO_MIN_N and auto_threads >= PARALLEL_AUTO_MIN_THREADS

@@ -36,6 +36,8 @@ def reach_violation(state, boundary, potentials, params, reaches, margin: float 
             dij = 0.5 * (diam[i] + diam[j])
             gap = r - dij
             for q, (pot, p, reach) in enumerate(zip(potentials, params, reaches)):
+                if getattr(pot, "bonded", False):  # acts between bond partners, at any distance
+                    continue
                 if reach * (1 + 1e-9) + 1e-12 < gap <= reach + margin:
                     f = type(pot).kernel(r, dij, p)
                     if f != 0.0:

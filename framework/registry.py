@@ -20,6 +20,7 @@ _BUILTIN_MODULES = (
     "rheosim.plugins.potentials.harmonic",
     "rheosim.plugins.potentials.entropic",
     "rheosim.plugins.potentials.hard_core",
+    "rheosim.plugins.potentials.hookean_bond",
     "rheosim.plugins.noise.brownian",
     "rheosim.plugins.boundaries.lees_edwards",
     "rheosim.plugins.boundaries.walls",

@@ -157,8 +157,9 @@ class Simulation:
         self.parallel, self.threads = parallel_mode(spec, n, gap)
         # run.sort: the loop reorders the disks in space at list rebuilds (its own working arrays,
         # ``ids[k]`` the permanent id of the disk stored at k); self.state stays in id order
-        found = features(spec.integrator, boundary=spec.boundary, observers=spec.observers)
-        keep_order = {k: found[k] for k in ("pair_state", "foreign_images", "collisions") if k in found}
+        found = features(spec.integrator, boundary=spec.boundary, observers=spec.observers,
+                         potentials=spec.potentials)
+        keep_order = {k: found[k] for k in ("pair_state", "foreign_images", "collisions", "bonds") if k in found}
         self.sort = (sort_mode(spec.run, n, self.adaptive, self.parallel, keep_order) if spec.run.backend == "cpu"
                      else "none")
         # run.near_list: the near list compiled into the loop, where it pays (see compose/near.py)
@@ -529,7 +530,8 @@ class Simulation:
             "force": self._force, "start": self._start, "nbr": self._nbr, "delta": self._delta,
             "ref_y": self._ref_y, "box": self.loop_box, "nl": self._nl, "gdot": self.gamma_dot, "dt": self.dt,
             "skin": spec.run.skin, "reach": self.reach, "r_list": self.r_list, "max_step": spec.run.max_step,
-            "min_ratio": 1.0 - spec.run.max_overlap,
+            # bonded potentials alone: no pair force, so nothing to overlap (the overlap bound is off)
+            "min_ratio": 0.0 if all(p.bonded for p in spec.potentials) else 1.0 - spec.run.max_overlap,
             "wall_layer": spec.boundary.wall_layer if isinstance(spec.boundary, WalledBoundary) else 0.0,
             "noise_key": self.noise_key, "noise_amp": self.noise_amp, "every": self._every, "rows": rows,
             "max_closure": self.max_gap_closure, "gap_diag": self.gap_diagnostics, "r2hist": self._r2hist,

@@ -24,9 +24,9 @@ class BoundaryCode:
 
 def boundary_code(plan) -> BoundaryCode:
     b = plan.boundary
-    why = refusal("adaptive_loop", features(boundary=b)) if plan.adaptive else None
+    why = refusal("adaptive_loop", features(boundary=b, potentials=plan.potentials)) if plan.adaptive else None
     if plan.collisions and not why:
-        why = refusal("collision_step", features(boundary=b))
+        why = refusal("collision_step", features(boundary=b, potentials=plan.potentials))
     if why:
         raise ValueError(why)
 

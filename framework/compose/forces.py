@@ -72,9 +72,33 @@ def {name}({forces_args}):
             force[j, 1] -= fy
 {indent(obs.pair_obs, 3)}
         force[i, 0] += fxi
-        force[i, 1] += fyi
+        force[i, 1] += fyi{bond_loop(plan, obs.bond_obs)}
     return ({acc_ret},)
 """
+
+
+def bond_loop(plan, bond_obs: str) -> str:
+    """The bonds of a bonded potential (Potential.bonded): mobile disks 2k and 2k + 1, through the
+    boundary's minimum image, Newton's third law, and the observers' code for bonds (``bond_obs``:
+    those with Observer.bond_pairs, on sample steps); '' without bonds."""
+    if not plan.bond_expr:
+        return ""
+    body = f"""
+i = 2 * b
+j = i + 1
+yi = pos[i, 1]
+dx, dy = {plan.mi}(pos[i, 0] - pos[j, 0], yi - pos[j, 1], Lx, Ly, off)
+dij = 0.5 * (diam[i] + diam[j])
+r = math.sqrt(dx * dx + dy * dy)
+{pair_force(plan.bond_expr)}
+force[i, 0] += fx
+force[i, 1] += fy
+force[j, 0] -= fx
+force[j, 1] -= fy"""
+    if bond_obs:
+        body += "\n" + bond_obs
+    return ("\n    # bonds: disks 2k and 2k + 1 (Potential.bonded)\n    for b in range(n_mobile // 2):\n"
+            + indent(body, 2))
 
 
 def pair_sum(force_expr: str, after_rmin: str = "") -> str:
@@ -161,6 +185,6 @@ def {name}({", ".join(args)}):
     for t in range(m):
 {indent(pair_sum(plan.force_expr, h2), 2)}
     force[cu, 0] += fxi
-    force[cu, 1] += fyi{end}
+    force[cu, 1] += fyi{bond_loop(plan, "")}{end}
     return {ret}
 """

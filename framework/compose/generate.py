@@ -151,6 +151,10 @@ def build(potentials: list[Potential], noise: Noise | None, boundary: Boundary, 
     if hard and not integrator.collisions:
         raise ValueError(f"{hard[0]} is a hard core, which only an integrator with a collision step keeps "
                          f"(Integrator.collisions); {label(integrator)} has none")
+    bonded = [label(p) for p in potentials if p.bonded]
+    if bonded and len(bonded) < len(potentials):
+        raise ValueError(f"{bonded[0]} is bonded and runs alone: beside a pair potential its partners (disks "
+                         "2k and 2k + 1) would also interact as a pair, which no exclusion prevents")
     plan = Plan(list(potentials), noise, boundary, integrator, list(observers), gap_check=gap_check, sort=sort,
                 parallel=parallel)
     check_sort(plan)

@@ -240,17 +240,17 @@ def forces_near({args}):
 """
 
 
-def near_unsupported(integrator, boundary, gap_check: bool, parallel: bool) -> str | None:
+def near_unsupported(integrator, boundary, gap_check: bool, parallel: bool, potentials=()) -> str | None:
     """Why a loop of these components cannot take its steps from the near list (None: it can).
     The near list serves the fixed one-stage loops, serial, without the gap check, with walls that
     do not move in y (its displacement bound covers those and no others)."""
-    return refusal("near", features(integrator, boundary, gap_check=gap_check, parallel=parallel))
+    return refusal("near", features(integrator, boundary, gap_check=gap_check, parallel=parallel, potentials=potentials))
 
 
 def check_near(plan) -> None:
     """Refuse a near list for a plan it cannot serve, naming why (the composer's own guard;
     run.near_list is checked before, by :func:`near_mode`)."""
-    why = near_unsupported(plan.integrator, plan.boundary, plan.gap_check, plan.parallel)
+    why = near_unsupported(plan.integrator, plan.boundary, plan.gap_check, plan.parallel, plan.potentials)
     if why:
         raise ValueError(f"the near list cannot be compiled into this loop: {why}")
 
@@ -263,7 +263,7 @@ def near_mode(spec, n: int, gap_check: bool, parallel: bool) -> bool:
     if mode == "off":
         return False
     why = ("run.backend = 'cuda' (the near list is the CPU loop's)" if spec.run.backend != "cpu" else
-           near_unsupported(spec.integrator, spec.boundary, gap_check, parallel))
+           near_unsupported(spec.integrator, spec.boundary, gap_check, parallel, spec.potentials))
     if mode == "auto":
         return why is None and spec.noise is None and n >= NEAR_AUTO_MIN_N
     if why:

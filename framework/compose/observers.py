@@ -21,6 +21,7 @@ class ObserverCode:
     particle_blocks: list[tuple[int, str]] = field(default_factory=list)
     finish_blocks: list[tuple[int, str]] = field(default_factory=list)
     pair_obs: str = ""
+    bond_obs: str = ""  # the pair code of the observers that also sum over bonds (Observer.bond_pairs)
 
     @property
     def all_accs(self) -> list[str]:
@@ -62,6 +63,9 @@ def observer_code(plan) -> ObserverCode:
     out.pair_obs = "\n".join(f"if samp{k}:\n{indent(code, 1)}" for k, code in out.pair_blocks)
     if out.pair_blocks:
         out.pair_obs = weight + "\n" + out.pair_obs
+    bond_blocks = [(k, code) for k, code in out.pair_blocks if plan.observers[k].bond_pairs]
+    if plan.bond_expr and bond_blocks:
+        out.bond_obs = weight + "\n" + "\n".join(f"if samp{k}:\n{indent(code, 1)}" for k, code in bond_blocks)
     return out
 
 

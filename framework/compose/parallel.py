@@ -38,14 +38,14 @@ PARALLEL_AUTO_MIN_N = 4000
 PARALLEL_AUTO_MIN_THREADS = 2
 
 
-def parallel_unsupported(integrator, boundary, observers, gap_check: bool) -> str | None:
+def parallel_unsupported(integrator, boundary, observers, gap_check: bool, potentials=()) -> str | None:
     """Why the parallel loop cannot run these components (None if it can)."""
-    return refusal("parallel", features(integrator, boundary, observers, gap_check=gap_check))
+    return refusal("parallel", features(integrator, boundary, observers, gap_check=gap_check, potentials=potentials))
 
 
 def check_parallel(plan) -> None:
     """Refuse a scene the parallel loop does not run, naming the component."""
-    why = parallel_unsupported(plan.integrator, plan.boundary, plan.observers, plan.gap_check)
+    why = parallel_unsupported(plan.integrator, plan.boundary, plan.observers, plan.gap_check, plan.potentials)
     if why:
         raise ValueError(why)
 

@@ -75,9 +75,16 @@ class Plan:
         self.image_shift = (self.use(self.boundary.image_shift, "bnd_image_shift") if self.boundary.cell_images
                             else None)
         self.wrap = self.use(self.boundary.wrap, "bnd_wrap")
+        # the potentials' arguments of the force passes: their parameters (and n_mobile for bonds)
         self.pot_args = [f"P{k}" for k in range(len(self.potentials))]
-        calls = [f"{self.use(p.kernel, f'pot{k}_kernel')}(r, dij, P{k})" for k, p in enumerate(self.potentials)]
+        calls = [f"{self.use(p.kernel, f'pot{k}_kernel')}(r, dij, P{k})" for k, p in enumerate(self.potentials)
+                 if not p.bonded]
         self.force_expr = " + ".join(calls) if calls else "0.0"
+        bonds = [f"{self.use(p.kernel, f'pot{k}_kernel')}(r, dij, P{k})" for k, p in enumerate(self.potentials)
+                 if p.bonded]
+        self.bond_expr = " + ".join(bonds)  # '' without bonds (the passes then have no bond loop)
+        if bonds:
+            self.pot_args.append("n_mobile")
         self.moves_walls_y = bool(self.boundary.moves_walls_y)
         for name in CORE_ARGS:
             self.declare(name, "framework")

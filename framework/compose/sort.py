@@ -23,7 +23,7 @@ def check_sort(plan) -> None:
     """Refuse a sort this loop cannot honour, naming the field."""
     if plan.sort not in ("none",) + MODES:
         raise ValueError(f"run.sort must be 'none', 'cell' or 'hilbert' here, got {plan.sort!r}")
-    why = refusal("sort", features(plan.integrator)) if plan.sorted else None
+    why = refusal("sort", features(plan.integrator, potentials=plan.potentials)) if plan.sorted else None
     if why:
         raise ValueError(f"run.sort = {plan.sort!r} needs a fixed-step integrator: {why}")
 

@@ -31,7 +31,7 @@ _KERNELS: dict[str, object] = {}
 def unsupported(spec, gap_check: bool) -> str | None:
     """Why the CUDA backend cannot run this scene (None if it can)."""
     return refusal("cuda", features(spec.integrator, spec.boundary, spec.observers, gap_check=gap_check,
-                                    sort=spec.run.sort))
+                                    sort=spec.run.sort, potentials=spec.potentials))
 
 
 # One system of this many disks or more runs on the large path (rheosim.gpu.large: many blocks,

@@ -27,6 +27,7 @@ class Stress(Observer):
 
     kind: Literal["stress"] = "stress"
     n_accumulators = 3
+    bond_pairs = True  # the bonds' virial is stress too
     time_average = True  # adaptive sub-steps: the time average over the macro step (Observer)
     pair_code = """
 {acc0} += w * fx * dx

@@ -27,6 +27,7 @@ class StressCorrelation(Observer):
     """Shear-stress autocorrelation (multiple-tau correlator) and the Green-Kubo eta_B at Pe = 0."""
 
     kind: Literal["stress_correlation"] = "stress_correlation"
+    bond_pairs = True  # the bonds' virial is stress too
     every: int = Field(1, ge=1, description="sampling period [steps]; resolve the contact relaxation zeta/k_n "
                                             "(about 20 steps at the default dt)")
     points: int = Field(16, ge=4, le=1024, description="lags per level of the correlator p [1]")
