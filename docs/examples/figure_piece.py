@@ -14,7 +14,7 @@ time limit (``timeout 2h python ...``) loses only the points in flight.
 ``summary`` writes, per sweep, ``<out>/<recipe>_<mode>_<key>.json``: per done point the
 coordinates, tau, P, mu, J, eta with their statistical errors and stiffness systematic
 estimates, k_n, dt, steps and wall time; and the sweep's cost in core-hours and its longest
-point. On a fresh machine these records are what survives.
+point; ``--png`` draws mu against J. On a fresh machine these records are what survives.
 """
 from __future__ import annotations
 
@@ -87,6 +87,28 @@ def summary(args) -> None:
         stem.with_suffix(".json").write_text(json.dumps(record, indent=1, default=str) + "\n")
         print(f"{key}: {len(rows)}/{len(store.points)} points, {record['core_hours']} core-hours, longest "
               f"{record['longest_point_hours']} h -> {stem}.json")
+        if args.png and all("mu" in r and "J" in r for r in rows) and rows:
+            _plot_mu_j(rows, f"{args.recipe} {args.mode}: {key} (N = {store.sweep.base['system']['n']})", args.png)
+
+
+def _plot_mu_j(rows: list[dict], title: str, png: str) -> None:
+    """mu against J (log J) with error bars, each point labelled by its phi."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(5, 3.6))
+    ax.errorbar([r["J"] for r in rows], [r["mu"] for r in rows], xerr=[r.get("J_err", 0) for r in rows],
+                yerr=[r.get("mu_err", 0) for r in rows], fmt="o", color="tab:green", ms=4, capsize=2)
+    for r in rows:
+        if "phi" in r:
+            ax.annotate(f"{r['phi']:g}", (r["J"], r["mu"]), textcoords="offset points", xytext=(4, 4), fontsize=7)
+    ax.set_xscale("log")
+    ax.set_xlabel("J = eta_f gamma_dot / P")
+    ax.set_ylabel("mu = tau / P")
+    ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(png, dpi=120)
+    plt.close(fig)
 
 
 def main(argv=None) -> None:
@@ -102,6 +124,7 @@ def main(argv=None) -> None:
             p.add_argument("--workers", type=int, default=1)
         else:
             p.add_argument("--out", default="docs/figure_pieces")
+            p.add_argument("--png", default=None, help="mu against J of the sweep's points (when they have both)")
     args = ap.parse_args(argv)
     if args.store is None:
         args.store = f"runs/{args.recipe}_{args.mode}.zarr"
