@@ -105,6 +105,7 @@ class Simulation:
         if images:
             raise SpecError(images)
         zeta_i = self._set_physics()
+        self._check_bonds()
         self._set_modes()
         self._set_arrays(zeta_i)
         self._set_box()
@@ -148,6 +149,12 @@ class Simulation:
         self.noise_amp = spec.noise.amplitude(noise_ctx) if spec.noise is not None else 0.0
         self.noise_key = np.uint64(seed_key(system.seed))
         return zeta_i
+
+    def _check_bonds(self) -> None:
+        """A bonded potential pairs the mobile disks 2k and 2k + 1: an odd count would leave one alone."""
+        if any(p.bonded for p in self.spec.potentials) and self.state.n_mobile % 2:
+            raise SpecError(f"system.n = {self.state.n_mobile}: a bonded potential pairs the mobile disks 2k and "
+                            "2k + 1, so their number must be even")
 
     def _set_modes(self) -> None:
         """The loop variant (parallel, sort, near list, backend) and its composition."""
@@ -602,8 +609,10 @@ class Simulation:
                 break
             nbr = np.zeros(count + 64, dtype=np.int64)
         force = np.zeros((n, 2))
+        bonds = (st.n_mobile,) if any(p.bonded for p in self.spec.potentials) else ()  # Plan.pot_args
         res = self._probe.forces(st.positions, st.diameters, start, nbr, force, st.Lx, st.Ly,
-                                 st.offset, self.loop_box[Box.band_half], self.reach, *self.potential_params, True)
+                                 st.offset, self.loop_box[Box.band_half], self.reach, *self.potential_params,
+                                 *bonds, True)
         area = st.Lx * 2 * self.loop_box[Box.band_half]
         s = np.array([[res[1], res[2]], [res[2], res[3]]]) / area
         return force, s

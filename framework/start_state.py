@@ -31,5 +31,20 @@ def initial_state(spec) -> State:
             rest = rest.replace("; lower phi or raise max_overlap", "; lower system.phi, or pass a State")
             raise SpecError(f"{_PACKING_FIELDS[name]}: {rest}") from None
         raise SpecError(f"system: the initial packing failed: {err}") from None
-    return State(positions=np.array(p.positions), diameters=np.array(p.diameters), wall=np.array(p.wall),
+    positions = np.array(p.positions)
+    if any(pot.bonded for pot in spec.potentials):
+        positions = _partners_side_by_side(positions, p.Lx)
+    return State(positions=positions, diameters=np.array(p.diameters), wall=np.array(p.wall),
                  Lx=p.Lx, Ly=p.Ly, area=p.area)
+
+
+def _partners_side_by_side(positions: np.ndarray, Lx: float) -> np.ndarray:
+    """Bonded scenes (Potential.bonded): each partner 2k + 1 starts 0.5 d to the right of disk
+    2k, not where the packing put it (about L/2 away, which would stretch every bond to the box
+    size and blow the first steps up); a bonded potential has no pair force, so overlaps do not
+    matter. The bonds then relax from a length of 0.5 d."""
+    out = positions.copy()
+    n = out.shape[0] // 2 * 2
+    out[1:n:2, 0] = (out[0:n:2, 0] + 0.5 + 0.5 * Lx) % Lx - 0.5 * Lx
+    out[1:n:2, 1] = out[0:n:2, 1]
+    return out

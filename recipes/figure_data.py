@@ -23,24 +23,28 @@ def pick(ds: xr.Dataset, names=SUMMARY) -> xr.Dataset:
     return ds[keep]
 
 
-HARD_DIM = "hd_dt"  # the time steps of a hard-disk point's runs [zeta d^2/kT]
+HARD_DIM = "hd_dt"  # the time steps of a hard-disk point's runs [eta_f d^3/kT]
 ADDED = {"wall_time_s": "sum", "max_overlap": "max"}  # summaries of a point's runs that are not extrapolated
 
 
 def _dt_limit(values, errors, dts, law):
-    """(limit, its error, chi^2) of one point's runs at ``dts`` (NaN where a run is missing)."""
+    """(limit, its error, chi^2) of one point's runs at ``dts`` (NaN where a run is missing). The
+    error is scaled by sqrt(chi^2/dof) where that exceeds 1: runs that scatter beyond their errors
+    about the law widen the limit's error instead of passing unnoticed."""
     ok = np.isfinite(values) & np.isfinite(errors) & (errors > 0)
     if ok.sum() < 3:
         return math.nan, math.nan, math.nan
     fit = fit_dt_limit(np.asarray(dts)[ok], values[ok], errors[ok], law)
-    return fit.q_inf, fit.q_inf_err, fit.chi2
+    scale = math.sqrt(max(1.0, fit.chi2 / fit.dof)) if fit.dof > 0 else 1.0
+    return fit.q_inf, fit.q_inf_err * scale, fit.chi2
 
 
 def hard_disk_limit(inputs, keys: list[str], names=SUMMARY) -> xr.Dataset:
     """The points of the hard-disk sweeps ``keys`` (one per dt, shared.pe_scan) at dt -> 0.
 
     Each summary q with an error is fitted by q(dt) = q_0 + c dt^(1/2) (fit_dt_limit 'sqrt', the
-    collision step's bias: docs/hard_disks.md) through the point's runs: q = q_0, q_err its error.
+    collision step's bias: docs/hard_disks.md) through the point's runs: q = q_0, q_err its error
+    (scaled by sqrt(chi^2/dof) where that exceeds 1).
     q_sys is |q_0(1/2) - q_0(0.4)|, the spread between the exponent 1/2 and the 0.4 measured in
     dense states at rest: the law's systematic error. q_dt_chi2 is the fit's chi^2 (1 dof), and
     q_at_dt the runs themselves along ``hd_dt``. wall_time_s is the runs' sum, max_overlap

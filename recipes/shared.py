@@ -97,11 +97,11 @@ class Params:
     # (or a batch job's wall time ending) loses at most that much of it (None: no checkpoints)
     checkpoint_every: int | None = None
     # the Brownian Pe scans' points at Pe <= 1 as hard disks (hard_core + heyes_melrose, no
-    # stiffness) at these dt [zeta d^2/kT], one sweep each, stored at their limit dt -> 0
+    # stiffness) at these dt [eta_f d^3/kT], one sweep each, stored at their limit dt -> 0
     # (figure_data.grid); () keeps soft contacts at k_n = 1e4 P there. Pe > 1 stays soft (the
     # collision step is validated at Pe = 0.1 and 1: docs/validation.md, "Brownian hard disks")
     hard_dts: tuple[float, ...] = ()
-    hard_sample_time: float = 0.05      # time between their stress samples [zeta d^2/kT]
+    hard_sample_time: float = 0.05      # time between their stress samples [eta_f d^3/kT]
 
 
 def _half_decades(lo: int, hi: int) -> tuple[float, ...]:
@@ -174,7 +174,7 @@ def hard_disk_base(p: Params, dt: float, n: int | None = None) -> dict:
     """The base scene of a hard-disk Brownian sweep at time step ``dt``: the hard core kept by
     the heyes_melrose collision step, Lees-Edwards shear, no stiffness; the stress sampled every
     hard_sample_time (so at the same times whatever dt)."""
-    every = max(1, round(p.hard_sample_time / dt))
+    every = max(1, math.floor(p.hard_sample_time / dt + 0.5))  # half up (round() would take 2.5 to 2)
     return {
         "system": {"n": n or p.n, "phi": p.phi_pair[0], "kT": 1.0, "Pe": 1.0, "seed": p.seed},
         "potentials": [{"kind": "hard_core"}],

@@ -91,8 +91,28 @@ def test_the_viscositys_error_bar_matches_the_scatter_over_seeds(exact):
     assert abs(values.mean() - exact["eta"]) < 3 * values.std(ddof=1) / math.sqrt(len(values))
 
 
+def test_the_stress_probe_is_the_bonds_virial_and_partners_start_side_by_side():
+    """Simulation.stress() of a bonded scene is -k sum Q Q / A (Q = r_2k - r_2k+1, minimum
+    image), and the bonds start 0.5 d long along x (not where the packing put the partners)."""
+    sim = rheosim.Simulation(_scene(0.0, 0.01, 1, steps=10))
+    st = sim.state
+    q = st.positions[0::2] - st.positions[1::2]
+    q[:, 0] -= st.Lx * np.round(q[:, 0] / st.Lx)
+    np.testing.assert_allclose(np.abs(q[:, 0]), 0.5, rtol=1e-9)
+    np.testing.assert_array_equal(q[:, 1], 0.0)
+    s = sim.stress()
+    np.testing.assert_allclose(s, -K * (q.T @ q) / (st.Lx * st.Ly), rtol=1e-12, atol=1e-15)
+    f = sim.forces()
+    np.testing.assert_allclose(f[0::2], -K * q, rtol=1e-12)      # the spring pulls each pair together
+    np.testing.assert_array_equal(f[1::2], -f[0::2])              # Newton's third law
+
+
 def test_bonds_run_alone_in_the_serial_loop():
     base = _scene(0.0, 0.01, 1, steps=10)
+    with pytest.raises(SpecError, match="must be even"):
+        rheosim.Simulation({**base, "system": {**base["system"], "n": N_BEADS + 1}})
+    with pytest.raises((SpecError, ValueError), match="wall disks"):
+        rheosim.Simulation({**base, "boundary": {"kind": "walls"}})
     with pytest.raises((SpecError, ValueError), match="bonded and runs alone"):
         rheosim.Simulation({**base, "potentials": base["potentials"] + [{"kind": "harmonic", "kn": 100.0}]})
     for run, words in (({"sort": "cell"}, "storage"), ({"loop": "parallel"}, "bonded"),

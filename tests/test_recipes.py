@@ -211,8 +211,8 @@ def test_store_grid_is_the_recipes_and_stresses_are_consistent(smoke):
 
 def test_smoke_brownian_points_at_low_pe_are_hard_disks_at_dt_zero(smoke):
     """fig2's Brownian Pe = 0.3 points come from the three hard-disk runs, taken to dt -> 0; the
-    Pe = 3 points and the analogue's are soft contacts; the runs' P rise towards the limit as
-    the collision step's bias says (resolved late, so low at large dt)."""
+    Pe = 3 points and the analogue's are soft contacts (the smoke numbers mean nothing, so only the
+    bookkeeping is checked here; the limit itself is test_hard_disk_points_are_taken_to_dt_zero...)."""
     root, _ = smoke
     d = xr.open_zarr(root / STORE, group="figures/fig2", consolidated=False, chunks=None).load()
     b = d.sel(system="brownian")

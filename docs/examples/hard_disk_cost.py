@@ -13,7 +13,12 @@ An estimate, not a run: the rates are the hard-disk validation's sheared runs
 * each point runs its least strain: 2 + 4 fresh (the highest Pe of a chain), 1 + 4 continued;
   the [precision] rule (tau to 2 %) may run a point longer (at most 40 strains).
 
-steps of a point = strain / (Pe dt) (gamma_dot = Pe kT/(zeta d^2), kT = zeta = d = 1).
+steps of a point = strain / (Pe dt) (gamma_dot = Pe kT/(eta_f d^3), eta_f = kT = d = 1; dt in
+eta_f d^3/kT, the validation's runs at the default drag zeta = 3 pi eta_f d/(1 - phi)).
+
+A lower bound on the whole: the least strain (the precision rule may run a point up to 40
+strains), brownian_pair only (brownian_map's six phi add their own), and at phi = 0.73 the
+rates of the validation's dt nearest to the recipe's (a larger dt: fewer sweeps per step).
 """
 from __future__ import annotations
 
@@ -42,7 +47,8 @@ def rate_at(r: dict, phi: float, pe: float, dt: float) -> float:
     if (phi, pe_ref, dt) in r:
         return r[(phi, pe_ref, dt)]
     # a dt the validation did not run at this phi: the nearest measured one, scaled by nothing
-    # (the sweeps per step fall with dt, so a smaller measured dt gives an upper bound)
+    # (the sweeps per step fall with dt, so a larger measured dt overstates the cost of a step
+    # and a smaller one understates it)
     near = min((k for k in r if k[0] == phi and k[1] == pe_ref), key=lambda k: abs(k[2] - dt))
     return r[near]
 
@@ -70,7 +76,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     rows = estimate(args.n)
     if args.markdown:
-        print("| φ | dt [ζd²/kT] | core-hours (7 Pe ≤ 1) | longest point [h] (Pe) |")
+        print("| φ | dt [η_f d³/kT] | core-hours (7 Pe ≤ 1) | longest point [h] (Pe) |")
         print("|---|---|---|---|")
         for row in rows:
             print(f"| {row['phi']} | {row['dt']:g} | {row['core_hours']:.1f} | "

@@ -9,7 +9,9 @@ about 50 Brownian times d^2 zeta/kT; the fit window, 20-50, lies 1-2.6 of them a
 five segments of T_run/5 (rheosim.analysis.structure.long_time_diffusion: the slope of the MSD
 over lags 0.1-0.25 T_s, error from the segments' scatter), in units of D_0 = kT/zeta.
 
-* hard disks at dt = 4e-4, 1e-4, 2.5e-5 zeta d^2/kT (the equation of state's ladder at rest),
+* hard disks at dt = 4e-4, 1e-4, 2.5e-5 eta_f d^3/kT at the default drag (zeta = 19 eta_f d
+  here, so 2e-5 ... 1.3e-6 Brownian times zeta d^2/kT: far finer than the equation of state's
+  ladder, which ran at drag 1),
   and D_L's limit dt -> 0 by the collision step's dt^1/2 law (fit_dt_limit; chi^2 with 1 dof);
 * soft harmonic contacts at k_n = 10^3 and 10^4 P_0 (P_0 = 1.66 kT/d^2 at phi = 0.5, the recipes'
   P_ZERO_SHEAR), Euler-Maruyama at dt = 0.05 zeta/k_n, and their limit k_n -> infinity by the

@@ -155,6 +155,9 @@ def build(potentials: list[Potential], noise: Noise | None, boundary: Boundary, 
     if bonded and len(bonded) < len(potentials):
         raise ValueError(f"{bonded[0]} is bonded and runs alone: beside a pair potential its partners (disks "
                          "2k and 2k + 1) would also interact as a pair, which no exclusion prevents")
+    if bonded and boundary.walls():
+        raise ValueError(f"{bonded[0]} is bonded and runs alone, so nothing would keep its disks from the "
+                         f"wall disks of {label(boundary)}: use lees_edwards")
     plan = Plan(list(potentials), noise, boundary, integrator, list(observers), gap_check=gap_check, sort=sort,
                 parallel=parallel)
     check_sort(plan)

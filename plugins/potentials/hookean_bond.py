@@ -7,7 +7,13 @@ is the spring virial tau = n k <Q_x Q_y> (n dumbbells per area). Its linear Smol
 equation gives, in steady shear and at any rate, tau = eta_p gamma_dot with eta_p = n kT lambda
 = n kT zeta / (4 k), N1 = 2 n kT lambda^2 gamma_dot^2, and at rest the relaxation modulus
 G(t) = n kT exp(-t / lambda) (Bird et al., Dynamics of Polymeric Liquids, vol. 2, ch. 13), in
-two dimensions as in three.
+two dimensions as in three. zeta is the bead's drag (system.drag: 'uniform' gives every bead
+the same; with 'per_size' the beads differ and lambda is not zeta/(4 k)).
+
+The bonds start 0.5 d long (rheosim.start_state). Give integrator.dt explicitly, at most
+lambda/100: Euler-Maruyama biases <Q^2> (so G_inf) by k dt/zeta = dt/(4 lambda), and the default
+dt = 0.05 zeta/k = lambda/5 would bias it by 5 %. Two partners at the same point (r = 0) give a
+NaN force, which stops the run.
 """
 from __future__ import annotations
 
@@ -32,7 +38,8 @@ class HookeanBond(Potential):
 
     kind: Literal["hookean_bond"] = "hookean_bond"
     bonded = True
-    k: float = Field(..., gt=0, le=1e8, description="spring stiffness k [E/d^2]; relaxation time zeta/(4 k)")
+    k: float = Field(..., gt=0, le=1e8, description="spring stiffness k [E/d^2]; relaxation time zeta/(4 k); "
+                                                   "give integrator.dt <= zeta/(400 k)")
     kernel = hookean_force
 
     def parameters(self, ctx: Context) -> tuple[float, ...]:
