@@ -199,3 +199,27 @@ def test_scenes_it_cannot_run_are_refused(make_scene, change, match):
     spec.update(change)
     with pytest.raises((SpecError, ValueError), match=match):
         Simulation(spec)
+
+
+def test_record_regression_long_time_diffusion_of_hard_disks_matches_the_soft_limit():
+    """docs/validation_diffusion.json (docs/examples/make_validation_diffusion.py, 19 min of one
+    core): the analysis of the fixed record, re-run: the hard disks' dt -> 0 limit and the soft
+    contacts' k_n -> infinity limit of D_L/D_0 at phi = 0.5, and their agreement (a regression
+    test of the analysis on the record, not a replication)."""
+    import importlib.util
+    import json
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    record = json.loads((root / "docs" / "validation_diffusion.json").read_text())
+    spec = importlib.util.spec_from_file_location("make_validation_diffusion",
+                                                  root / "docs" / "examples" / "make_validation_diffusion.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    again = mod.limits(record["runs"])
+    for side in ("hard", "soft"):
+        assert again[side]["limit"] == pytest.approx(record[side]["limit"], rel=1e-12)
+    assert abs(again["deviation_sigma"]) < 2.0                  # agrees (the record: -1.0 sigma)
+    assert again["hard"]["err"] < 0.03 * again["hard"]["limit"]  # resolved to 3 %
+    soft = sorted((r for r in record["runs"] if r["kind"] == "soft"), key=lambda r: r["value"])
+    assert soft[0]["D_over_D0"] > soft[1]["D_over_D0"]          # softer contacts diffuse faster
