@@ -50,7 +50,7 @@ def refusal(**sections) -> str:
     ({"run": {"strain": 0.1, "max_gap_closure": 3}}, "run.max_gap_closure: must be less than or equal to 1, got 3"),
     ({"boundary": {"kind": "pressure_walls"}}, "boundary.pressure: required field missing"),
     ({"potentials": [{"kidn": "harmonic"}]},
-     "potentials[0].kind: missing; give one of harmonic, entropic_log, generalized_entropic, hard_core ('kidn': a misspelling of 'kind'?)"),
+     "potentials[0].kind: missing; give one of harmonic, entropic_log, generalized_entropic, hard_core, hookean_bond ('kidn': a misspelling of 'kind'?)"),
     ({"system": {"phi": 0.95}}, "system.phi: must be less than 0.9, got 0.95"),
     ({"system": {"Pe": 0.0}}, "run.strain needs a non-zero shear (system.Pe = 0); give run.steps for an unsheared scene"),
 ])
