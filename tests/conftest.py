@@ -173,7 +173,7 @@ def toy_plugin_module():
 LONG_FILES = ("test_golden.py", "test_exit_codes.py", "test_stability.py", "test_checkpoint.py",
               "test_gpu_large.py", "test_sweep.py", "test_recipes.py", "test_gpu.py", "test_boundary_images.py",
               "test_parallel.py", "test_integrators.py", "test_error_coverage.py", "test_adaptive.py",
-              "test_pressure_walls.py", "test_third_party.py")
+              "test_pressure_walls.py", "test_third_party.py", "test_dumbbells.py", "test_hard_disks.py")
 
 
 def pytest_collection_modifyitems(session, config, items):

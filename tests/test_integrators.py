@@ -201,10 +201,16 @@ def test_deterministic_trajectory_error_converges_at_each_schemes_order(toy, mak
 
 
 # --------------------------------------------------------------------------- chunking and composition
+# the golden cases' observers (tests/test_golden.py OBS_ALL): these runs then share the golden
+# cases' compiled loops (lm_le_harm_noise, heun_le_harm_noise, em_le_harm_noise_all) instead of
+# compiling three of their own; the chunking checks read stress and contacts
+DENSE_OBSERVERS = [{"kind": "stress", "every": 3}, {"kind": "contacts", "every": 7},
+                   {"kind": "velocity_profile", "every": 5, "bins": 4}, {"kind": "trajectory", "every": 50}]
+
+
 def _dense(make_scene, integrator, chunk, noise=True, seed=7, steps=700):
     spec = make_scene([{"kind": "harmonic", "kn": 1e4}], n=120, phi=0.8, Pe=0.5, noise=noise,
-                      observers=[{"kind": "stress", "every": 3}, {"kind": "contacts", "every": 11}],
-                      steps=steps, chunk=chunk, integrator={"kind": integrator})
+                      observers=DENSE_OBSERVERS, steps=steps, chunk=chunk, integrator={"kind": integrator})
     spec["system"]["seed"] = seed
     return Simulation(spec)
 

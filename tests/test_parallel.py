@@ -29,8 +29,7 @@ CASES = {"le_em": {}, "walls_lm": {"boundary": "walls", "integrator": "leimkuhle
          "walls_em_auto": {"boundary": "walls", "sort": "auto"}}
 
 
-# CI runs one of the four (the sorted bulk; the walls with Leimkuhler-Matthews are the chunking
-# test's scene, in CI too); RHEOSIM_FULL=1 all
+# CI runs one of the four (the sorted bulk, also the chunking test's scene there); RHEOSIM_FULL=1 all
 SHORT = ("le_em_sorted",)
 # steps of the thread-count and chunking runs: 120 in CI (one chunk, against chunks of 37 in the
 # chunking test), 300 with RHEOSIM_FULL=1 (the parallel loop's threads contend with the other test
@@ -186,11 +185,17 @@ def test_sorted_disks_make_strips_of_consecutive_disks(periodic):
     assert np.array_equal(kfirst, spair[sbase[:-1]])
 
 
+# the chunking test's scene: in CI the thread-count test's (its parallel loop is compiled once for
+# both; a parallel loop costs about 30 s of a core to compile), with RHEOSIM_FULL=1 the walls with
+# Leimkuhler-Matthews (whose parallel loop the thread-count test also runs there)
+CHUNKING_CASE = "walls_lm" if os.environ.get("RHEOSIM_FULL") == "1" else SHORT[0]
+
+
 def test_the_parallel_loop_is_independent_of_the_chunking():
     if not TWO:
         pytest.skip("Numba has one thread here")
-    a = rheosim.Simulation(scene("parallel", 2, **CASES["walls_lm"])).run(steps=STEPS)
-    spec = scene("parallel", 2, **CASES["walls_lm"])
+    a = rheosim.Simulation(scene("parallel", 2, **CASES[CHUNKING_CASE])).run(steps=STEPS)
+    spec = scene("parallel", 2, **CASES[CHUNKING_CASE])
     spec["run"]["chunk"] = 37
     b = rheosim.Simulation(spec).run(steps=STEPS)
     assert np.array_equal(a.state.positions, b.state.positions)
