@@ -13,6 +13,7 @@ Euler-Maruyama at dt = lambda/100: the connector's stationary variance is biased
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 import pytest
@@ -23,7 +24,13 @@ from rheosim.specs import SpecError
 N_BEADS = 400          # 200 dumbbells
 K = 2.0                # kT/d^2
 WI = 0.5               # Weissenberg number lambda gamma_dot of the sheared runs
-T_RUN = 1500.0         # in lambda
+FULL = os.environ.get("RHEOSIM_FULL") == "1"
+# run lengths in lambda: the long form (RHEOSIM_FULL=1, the record in docs/validation.md) and
+# the CI short form (errors about 1.6 times larger; the precision bounds below hold for both)
+T_RUN = 1500.0 if FULL else 600.0      # sheared
+T_GK = 3000.0 if FULL else 1200.0      # Green-Kubo at rest
+T_SEED = 300.0 if FULL else 150.0      # each of the eight seeds
+GK_PRECISION = 0.1 if FULL else 0.15   # the Green-Kubo eta's error, at most this fraction of eta_p
 
 
 def _zeta() -> float:
@@ -69,21 +76,21 @@ def test_sheared_dumbbells_have_the_exact_viscosity_and_normal_stress(exact):
 
 
 def test_green_kubo_of_dumbbells_at_rest_is_the_exact_viscosity(exact):
-    steps = int(3000 * 100)
+    steps = int(T_GK * 100)
     obs = [{"kind": "stress_correlation", "every": 5}, {"kind": "stress", "every": 100}]
     sim = rheosim.Simulation(_scene(0.0, exact["dt"], 2, steps, observers=obs, eq=3000)).run_scene()
     ds = rheosim.results_dataset(sim)
     eta, err = float(ds.eta_gk.values.ravel()[0]), float(ds.eta_gk_err.values.ravel()[0])
-    assert err < 0.1 * exact["eta"]
+    assert err < GK_PRECISION * exact["eta"]
     assert abs(eta - exact["eta"]) < 3 * err, (eta, err, exact["eta"])
     g, g_err = float(ds.G_inf.values.ravel()[0]), float(ds.G_inf_err.values.ravel()[0])
     assert abs(g - exact["G"]) < 3 * g_err + 0.01 * exact["G"], (g, g_err, exact["G"])
 
 
 def test_the_viscositys_error_bar_matches_the_scatter_over_seeds(exact):
-    """Eight seeds of a shorter run: the scatter of eta against the mean reported error, two-sided
+    """Eight seeds of shorter runs: the scatter of eta against the mean reported error, two-sided
     (with 8 seeds the sample standard deviation itself is uncertain by about 25 %)."""
-    runs = [_sheared(exact, seed=s, t_run=300.0)["eta"] for s in range(10, 18)]
+    runs = [_sheared(exact, seed=s, t_run=T_SEED)["eta"] for s in range(10, 18)]
     values = np.array([v for v, _ in runs])
     errors = np.array([e for _, e in runs])
     ratio = values.std(ddof=1) / errors.mean()
