@@ -235,8 +235,11 @@ def test_a_tolerance_that_never_binds_is_heun_bitwise(toy, make_scene, make_snap
 def _dense(make_scene, chunk, noise=True, steps=300, kind=AD, tolerance=1e-3):
     """The dense Brownian scene of the fixed-step tests at dt = zeta/k_n (Euler's limit), so that the
     controller works below dt: rejections, sub-steps, list rebuilds inside macro steps."""
+    # the observers of the golden cases (tests/test_golden.py OBS_ALL, sampled at other steps):
+    # the Brownian scene then shares the compiled loop of the golden adaptive_le_harm_noise
     spec = make_scene([{"kind": "harmonic", "kn": 1e4}], n=120, phi=0.8, Pe=0.5, noise=noise, steps=steps,
                       observers=[{"kind": "stress", "every": 3}, {"kind": "contacts", "every": 11},
+                                 {"kind": "velocity_profile", "every": 5, "bins": 4},
                                  {"kind": "trajectory", "every": 7}], chunk=chunk,
                       integrator={"kind": kind, "dt_fraction": 1.0, "tolerance": tolerance})
     return Simulation(spec)
