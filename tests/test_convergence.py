@@ -130,3 +130,23 @@ def test_the_summary_prints_a_bound_as_a_bound():
     text = summary(an)
     assert "euler_maruyama         largest dt_fraction for < 1 % systematic error: in P at least 0.0032 (a bound" in text, text
     assert "heun                   largest dt_fraction for < 1 % systematic error: in P 0.1; in tau 0.1" in text, text
+
+
+def test_a_log_axis_with_one_power_of_ten_gets_four_labels():
+    """0.051-0.716 spans more than a decade but holds one power of ten (0.1): matplotlib would
+    label only that one (the range a CI run of the converge command drew, 2026-12-24)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from rheosim.validation.convergence import _label_log_axis
+    for lo, hi, labels in ((0.0509, 0.716, 4), (0.2, 0.9, 4), (0.01, 2.0, 3)):
+        fig, ax = plt.subplots()
+        ax.set_yscale("log")
+        ax.set_ylim(lo, hi)
+        _label_log_axis(ax.yaxis, lo, hi)
+        fig.canvas.draw()
+        shown = [t.get_text() for t, v in zip(ax.yaxis.get_ticklabels(), ax.yaxis.get_ticklocs())
+                 if lo <= v <= hi and t.get_text()]
+        plt.close(fig)
+        assert len(shown) == labels, (lo, hi, shown)

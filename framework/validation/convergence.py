@@ -241,11 +241,15 @@ def plot(an: xr.Dataset, png: str | Path, title: str = "") -> Path:
 
 
 def _label_log_axis(axis, lo: float, hi: float) -> None:
-    """A log axis spanning less than a decade would show one label or none: give it four
-    labelled ticks spread over (lo, hi) instead (wider axes keep matplotlib's decades)."""
+    """A log axis holding fewer than two powers of ten (less than a decade, or 0.05-0.7) would
+    show one label or none: give it four labelled ticks spread over (lo, hi) instead (axes with
+    two decades' labels or more keep matplotlib's)."""
     from matplotlib.ticker import FixedLocator, FormatStrFormatter, NullFormatter, NullLocator
 
-    if not (0 < lo < hi) or hi / lo >= 10:
+    if not (0 < lo < hi):
+        return
+    decades = math.floor(math.log10(hi) + 1e-12) - math.ceil(math.log10(lo) - 1e-12) + 1
+    if decades >= 2:
         return
     axis.set_major_locator(FixedLocator(np.geomspace(lo, hi, 6)[1:-1]))
     axis.set_major_formatter(FormatStrFormatter("%.2g"))
