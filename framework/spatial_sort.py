@@ -43,7 +43,7 @@ def sort_mode(run, n: int, adaptive: bool, parallel: bool = False, keep_order: d
         found = {"adaptive": "an adaptive integrator"} if adaptive else keep_order
         why = refusal("sort", found)
         need = ("a fixed-step integrator" if adaptive else "the disks in a fixed order"
-                if "pair_state" in found or "collisions" in found else "images the cell lists follow")
+                if {"pair_state", "collisions", "bonds"} & set(found) else "images the cell lists follow")
         raise SpecError(f"run.sort = {run.sort!r} needs {need}: {why}")
     return run.sort
 
