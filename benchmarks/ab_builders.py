@@ -26,7 +26,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def module_at(rev: str, name: str):
-    src = subprocess.run(["git", "-C", str(ROOT), "show", f"{rev}:framework/neighbours.py"], check=True,
+    src = subprocess.run(["git", "-C", str(ROOT), "show", f"{rev}:framework/geometry/neighbours.py"], check=True,
                          capture_output=True, text=True).stdout
     path = Path(tempfile.mkdtemp()) / f"{name}.py"
     path.write_text(src)
@@ -42,8 +42,7 @@ def main(argv=None) -> None:
     ap.add_argument("--n", type=int, default=10_000)
     ap.add_argument("--rounds", type=int, default=25)
     args = ap.parse_args(argv)
-    from rheosim import neighbours as new
-
+    from rheosim.geometry import neighbours as new
     old = module_at(args.rev, "neighbours_old")
     rng = np.random.default_rng(1)
     n = args.n

@@ -33,8 +33,8 @@ os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-from rheosim.simulation import Simulation, initial_state  # noqa: E402
-from rheosim.specs import parse_scene  # noqa: E402
+from rheosim.runtime.simulation import Simulation, initial_state  # noqa: E402
+from rheosim.scene.specs import parse_scene  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_core import Hand, scene  # noqa: E402
@@ -42,7 +42,7 @@ from bench_core import Hand, scene  # noqa: E402
 _SOURCE = r"""
 import json, sys
 from rheosim.compose import compose
-from rheosim.specs import parse_scene
+from rheosim.scene.specs import parse_scene
 spec = parse_scene(json.loads(sys.argv[1]))
 c = compose(list(spec.potentials), spec.noise, spec.boundary, spec.integrator, list(spec.observers))
 sys.stdout.write(c.source)
@@ -108,8 +108,8 @@ _COLD = r"""
 import json, os, sys, time
 sys.path.insert(0, sys.argv[4])
 from bench_core import scene
-from rheosim.simulation import Simulation, initial_state
-from rheosim.specs import parse_scene
+from rheosim.runtime.simulation import Simulation, initial_state
+from rheosim.scene.specs import parse_scene
 n, noise, mode = int(sys.argv[1]), sys.argv[2], sys.argv[3]
 spec = scene(n, noise)
 spec["run"] = {**spec["run"], "near_list": mode}

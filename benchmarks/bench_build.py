@@ -1,4 +1,4 @@
-"""Neighbour-list build: ns per disk of the builders of rheosim.neighbours against the
+"""Neighbour-list build: ns per disk of the builders of rheosim.geometry.neighbours against the
 implementation they replaced (2026-12-18, kept below as ``old_build_pairs`` /
 ``old_build_pairs_half``), serial and threaded.
 
@@ -6,7 +6,7 @@ implementation they replaced (2026-12-18, kept below as ``old_build_pairs`` /
 
 Scenes: the packings of bench_scaling.py (phi = 0.8, diameters uniform in [0.5, 1.5] d; N >= 200 000
 a 62 500-disk packing tiled), ``extra`` = reach + skin = 0.3 d, a Lees-Edwards offset of 0.37 Lx;
-"sorted": the disks in the order run.sort = "cell" gives them (rheosim.spatial_sort.spatial_order at
+"sorted": the disks in the order run.sort = "cell" gives them (rheosim.geometry.spatial_sort.spatial_order at
 the list's width d_max + extra), "unsorted": the packing's order. ``nbr`` is sized as Simulation sizes
 it, and reused between builds (as in the loop). Per N and order, every builder runs once per round,
 all interleaved (old, new, threaded at 1 and 2 threads, for both stencils), so that they see the same
@@ -30,10 +30,10 @@ os.environ.setdefault("NUMBA_NUM_THREADS", "2")
 import numba
 import numpy as np
 from numba import njit
-from rheosim import neighbours as nb
-from rheosim import neighbours_par as nbp
-from rheosim.neighbours import _cell_grid, _cell_x, general_minimum_image
-from rheosim.spatial_sort import spatial_order
+from rheosim.geometry import neighbours as nb
+from rheosim.geometry import neighbours_par as nbp
+from rheosim.geometry.neighbours import _cell_grid, _cell_x, general_minimum_image
+from rheosim.geometry.spatial_sort import spatial_order
 
 EXTRA = 0.3
 OFFSET = 0.37  # Lees-Edwards offset [Lx]

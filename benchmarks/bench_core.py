@@ -40,9 +40,9 @@ os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-from rheosim.simulation import Simulation, initial_state  # noqa: E402
-from rheosim.specs import parse_scene  # noqa: E402
-from rheosim.state import State  # noqa: E402
+from rheosim.runtime.simulation import Simulation, initial_state  # noqa: E402
+from rheosim.scene.specs import parse_scene  # noqa: E402
+from rheosim.core.state import State  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from hand_fused import run_hand  # noqa: E402
@@ -114,8 +114,8 @@ class Hand:
 _START_CODE = r"""
 import json, sys, time
 import numpy as np
-from rheosim.simulation import Simulation
-from rheosim.state import State
+from rheosim.runtime.simulation import Simulation
+from rheosim.core.state import State
 spec = json.loads(sys.argv[1])
 state = State.load(sys.argv[2])
 t0 = time.perf_counter()

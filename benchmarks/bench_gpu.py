@@ -5,7 +5,7 @@
 
 Scene: the scene of bench_core.py (phi = 0.8, Lees-Edwards at Pe = 0.1, harmonic k_n = 1e4,
 Euler-Maruyama, Brownian noise, stress every 100 steps), N = 1000 disks per system, run as an
-ensemble of 1, 32 and 256 systems (other seeds) in one launch per chunk (rheosim.gpu.ensemble),
+ensemble of 1, 32 and 256 systems (other seeds) in one launch per chunk (rheosim.runtime.gpu_ensemble),
 after a warm-up chunk that compiles the kernel. One JSON line per case: systems, N, steps,
 seconds, particle-steps/s, ns per particle-step (of the whole ensemble), and the same scene's CPU
 rate on one core for comparison. Then one large system of each --large N (default 1e5 and 1e6),
@@ -51,7 +51,7 @@ def main() -> int:
     args = ap.parse_args()
     import rheosim
     from numba import cuda
-    from rheosim.gpu.ensemble import run_ensemble
+    from rheosim.runtime.gpu_ensemble import run_ensemble
 
     if os.environ.get("NUMBA_ENABLE_CUDASIM") == "1" or not cuda.is_available():
         print(json.dumps({"measured": False, "reason": "no CUDA GPU here (or the simulator): GPU rates not measured"}))

@@ -33,8 +33,8 @@ os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-from rheosim.simulation import Simulation, initial_state  # noqa: E402
-from rheosim.specs import parse_scene  # noqa: E402
+from rheosim.runtime.simulation import Simulation, initial_state  # noqa: E402
+from rheosim.scene.specs import parse_scene  # noqa: E402
 
 
 def scene(n: int, phi: float, noise: bool = True, sort: str = "none") -> dict:
@@ -51,7 +51,7 @@ TILE_BASE = 62_500  # disks of the packing tiled for N >= 200 000
 
 def packing(n: int, phi: float):
     """(state, seconds): the start state of the scene with n disks."""
-    from rheosim.state import State
+    from rheosim.core.state import State
 
     t = time.perf_counter()
     k = int(round(np.sqrt(n / TILE_BASE)))
@@ -84,7 +84,7 @@ def bench(n: int, phi: float, seconds: float, noise: bool = True, sort: str = "n
         sim.run(steps=steps)
         times.append((time.perf_counter() - t) / steps)
     per = float(np.median(times))
-    from rheosim.spatial_sort import locality
+    from rheosim.geometry.spatial_sort import locality
 
     return {"N": n, "phi": phi, "noise": noise, "sort": sim.sort, "ns_per_particle_step": round(per / n * 1e9, 2),
             "steps_per_s": round(1 / per, 1), "timed_steps": 3 * steps,
@@ -114,7 +114,7 @@ class _Case:
         return self.times[-1]
 
     def row(self) -> dict:
-        from rheosim.spatial_sort import locality
+        from rheosim.geometry.spatial_sort import locality
 
         sim = self.sim
         per = float(np.median(self.times))

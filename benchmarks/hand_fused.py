@@ -1,9 +1,9 @@
 """The benchmark scene written by hand, in one Numba function, without the framework.
 
 Scene: N disks in a Lees-Edwards cell sheared at gamma_dot, harmonic contacts k_n (d_ij - r),
-uniform drag zeta, Euler-Maruyama with the counter-based noise ``rheosim.rng.normal_pairs``
+uniform drag zeta, Euler-Maruyama with the counter-based noise ``rheosim.core.rng.normal_pairs``
 (or no noise), the stress tensor sampled every ``every`` steps. It uses the same half pair
-list (``rheosim.neighbours.build_pairs``) and the same rebuild criterion as the framework,
+list (``rheosim.geometry.neighbours.build_pairs``) and the same rebuild criterion as the framework,
 and the same arithmetic in the same order, so from the same state it gives the same
 positions, bit for bit. Everything else (minimum image, force, integration, wrapping, box
 motion, stress) is written out inline, the straightforward way: one pass over every listed
@@ -20,8 +20,8 @@ import math
 import numpy as np
 from numba import njit
 
-from rheosim.neighbours import build_pairs
-from rheosim.rng import normal_pairs
+from rheosim.geometry.neighbours import build_pairs
+from rheosim.core.rng import normal_pairs
 
 
 @njit(cache=True)

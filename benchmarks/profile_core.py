@@ -19,7 +19,7 @@ often a step makes them, and ``move_and_rest`` (the update, the list's displacem
 the wrap, the rebuild test) the remainder. ``chunk_call_overhead_us``: the Python around one
 ``run_chunk`` call (``run(steps=1)`` minus one step). Then the machine: a copy kernel (bytes/ns,
 L1-resident), sqrt + divide per element (scalar and vectorized), and one normal pair of
-``rheosim.rng.normal_pairs`` (Threefry-2x64-13 + ziggurat, drawn as a batch of 1000). The
+``rheosim.core.rng.normal_pairs`` (Threefry-2x64-13 + ziggurat, drawn as a batch of 1000). The
 one-minute load average comes with each line: on a shared machine only the ratios measured in
 the same process mean much.
 """
@@ -38,10 +38,10 @@ os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 from numba import njit  # noqa: E402
 
-from rheosim.neighbours import build_pairs, pair_owners  # noqa: E402
-from rheosim.rng import normal_pairs  # noqa: E402
-from rheosim.simulation import Simulation, initial_state  # noqa: E402
-from rheosim.specs import parse_scene  # noqa: E402
+from rheosim.geometry.neighbours import build_pairs, pair_owners  # noqa: E402
+from rheosim.core.rng import normal_pairs  # noqa: E402
+from rheosim.runtime.simulation import Simulation, initial_state  # noqa: E402
+from rheosim.scene.specs import parse_scene  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_core import Hand, scene  # noqa: E402

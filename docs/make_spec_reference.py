@@ -19,8 +19,8 @@ from pathlib import Path
 from pydantic import BaseModel
 
 import rheosim
-from rheosim.registry import origin
-from rheosim.specs import scene_model
+from rheosim.core.registry import origin
+from rheosim.scene.specs import scene_model
 
 REFERENCE = Path(__file__).with_name("spec-reference.md")
 

@@ -48,7 +48,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from rheosim.sweep import parse_sweep
+from rheosim.scene.sweep import parse_sweep
 
 EPS_C_LONG = 0.1     # d: the analogue of Figs. 2, 4, 5 (docs/validation.md, "The analogue's cut-off")
 EPS_C_FIG6 = 0.055   # d: the analogue of Fig. 6 (paper: eps_c = 0.055 d at phi = 0.73)

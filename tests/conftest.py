@@ -15,7 +15,7 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from rheosim.state import State  # noqa: E402
+from rheosim.core.state import State  # noqa: E402
 
 
 def scene(potentials, *, n=2, phi=0.5, kT=1.0, Pe=None, shear_rate=None, noise=False,
@@ -66,8 +66,8 @@ from typing import Literal
 from numba import njit
 from pydantic import Field
 
-from rheosim.components import Potential
-from rheosim.registry import register
+from rheosim.core.components import Potential
+from rheosim.core.registry import register
 
 
 @njit
@@ -146,8 +146,8 @@ def toy_plugin_module():
     import importlib
     import sys
 
-    from rheosim import registry
-    from rheosim.specs import scene_model
+    from rheosim.core import registry
+    from rheosim.scene.specs import scene_model
 
     @contextlib.contextmanager
     def make(tmp_dir, module_name: str, source: str, registered):

@@ -11,9 +11,9 @@ import xarray as xr  # noqa: E402
 
 import rheosim  # noqa: E402,F401  (registers ds.rheo)
 from rheosim.analysis.sweep_fits import fit_dataset  # noqa: E402
-from rheosim.store import SweepStore  # noqa: E402
-from rheosim.sweep import parse_sweep  # noqa: E402
-from rheosim.sweep_runner import run_sweep  # noqa: E402
+from rheosim.results.store import SweepStore  # noqa: E402
+from rheosim.scene.sweep import parse_sweep  # noqa: E402
+from rheosim.sweeps.runner import run_sweep  # noqa: E402
 
 PHI = np.array([0.70, 0.74, 0.78, 0.80])
 PE = np.logspace(-3, 3, 13)

@@ -23,10 +23,10 @@ import numpy as np
 import pytest
 from scipy import integrate, stats
 
-from rheosim import registry
-from rheosim.simulation import Simulation, SimulationError
-from rheosim.specs import scene_model
-from rheosim.state import State
+from rheosim.core import registry
+from rheosim.runtime.simulation import Simulation, SimulationError
+from rheosim.scene.specs import scene_model
+from rheosim.core.state import State
 
 TOY = '''
 """A stiff confining well and a nonlinear spring (test plugins)."""
@@ -35,8 +35,8 @@ from typing import Literal
 from numba import njit
 from pydantic import Field
 
-from rheosim.components import Potential
-from rheosim.registry import register
+from rheosim.core.components import Potential
+from rheosim.core.registry import register
 
 
 @njit

@@ -20,8 +20,8 @@ import numpy as np
 import pytest
 
 import rheosim
-from rheosim.specs import SpecError
-from rheosim.state import State
+from rheosim.scene.specs import SpecError
+from rheosim.core.state import State
 
 TOYS = '''
 import math
@@ -29,8 +29,8 @@ from typing import Literal
 
 from numba import njit
 
-from rheosim.components import Boundary
-from rheosim.registry import register
+from rheosim.core.components import Boundary
+from rheosim.core.registry import register
 
 TILT = 0.3    # the image above sits TILT Lx further along x
 SHIFT = 0.25  # the image to the right sits SHIFT Ly further along y
@@ -212,10 +212,10 @@ def test_lists_hold_the_pairs_of_the_boundarys_own_images(toys, kind, modes):
 
 
 def test_the_threaded_builders_take_the_shift_from_the_boundary(toys):
-    """The parallel loop's list builders (rheosim.neighbours_par, both stencils), given the tilted
+    """The parallel loop's list builders (rheosim.geometry.neighbours_par, both stencils), given the tilted
     cell's image_shift as the loop gives it, hold the reference pairs (the parallel loop itself is
     checked bit for bit against these builders in test_parallel.py)."""
-    from rheosim.neighbours_par import build_pairs_half_par, build_pairs_par
+    from rheosim.geometry.neighbours_par import build_pairs_half_par, build_pairs_par
 
     st = _state(toys, "toy_tilted")
     want = _reference(toys.tilted_minimum_image, st, SKIN)
@@ -247,7 +247,7 @@ def test_images_declared_wrongly_are_refused_before_anything_runs(toys):
 
 
 def test_the_first_forces_use_the_boundarys_images(toys):
-    """Simulation.forces (outside the loop, rheosim.pair_lists) against a direct pair sum under the toy's
+    """Simulation.forces (outside the loop, rheosim.geometry.pair_lists) against a direct pair sum under the toy's
     images: each disk's harmonic force k (d_ij - r) r_hat over its overlapping pairs."""
     st = _state(toys, "toy_yshift")
     st.positions[1] = st.positions[0] + [0.9, 0.0]  # one overlapping pair (may cross the shifted edge below)

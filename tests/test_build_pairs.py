@@ -1,4 +1,4 @@
-"""The neighbour-list builders (rheosim.neighbours) against a plain reference of their documented
+"""The neighbour-list builders (rheosim.geometry.neighbours) against a plain reference of their documented
 output, bit for bit: ``start``, ``nbr[:start[n]]`` (the order of the pairs in each row included), the
 returned count, and with ``nbr`` too small the clamped ``start``, the first pairs and nothing written
 past the end. Random states: Lees-Edwards at random offsets, walls, polydisperse, dense and dilute,
@@ -13,9 +13,9 @@ import numba
 import numpy as np
 import pytest
 
-from rheosim.neighbours import build_pairs, build_pairs_half
-from rheosim.neighbours_par import build_pairs_half_par, build_pairs_par
-from rheosim.spatial_sort import spatial_order
+from rheosim.geometry.neighbours import build_pairs, build_pairs_half
+from rheosim.geometry.neighbours_par import build_pairs_half_par, build_pairs_par
+from rheosim.geometry.spatial_sort import spatial_order
 
 
 def _reference(pos, diam, Lx, Ly, offset, periodic_y, extra, half):
@@ -156,7 +156,7 @@ def test_threaded_builders_match_serial(threads):
     numba.set_num_threads(threads)
     try:
         big = list(_states(7, 4, (4200, 7000), sized=True))
-        from rheosim.neighbours_par import _BLOCK
+        from rheosim.geometry.neighbours_par import _BLOCK
 
         assert all(s[0].shape[0] > 2 * _BLOCK for s in big)  # three or four blocks, every kind of state
         assert {(s[5], bool(s[4])) for s in big} >= {(True, True), (False, False)}

@@ -11,8 +11,8 @@ import textwrap
 KERNEL = '''
 from typing import Literal
 from numba import njit
-from rheosim.components import Potential
-from rheosim.registry import register
+from rheosim.core.components import Potential
+from rheosim.core.registry import register
 from toy_cache_helper import scale
 
 
@@ -38,8 +38,8 @@ class ToyCache(Potential):
 RUN = '''
 import json, time
 import toy_cache_kernel
-from rheosim.simulation import Simulation
-from rheosim.state import State
+from rheosim.runtime.simulation import Simulation
+from rheosim.core.state import State
 spec = {"system": {"n": 2, "phi": 0.1, "Pe": 0.0}, "potentials": [{"kind": "toy_cache"}],
         "observers": [], "run": {"steps": 5}}
 st = State(positions=[[0.0, 0.0], [0.9, 0.0]], diameters=[1.0, 1.0], Lx=10.0, Ly=10.0)

@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 
 from rheosim import Simulation
-from rheosim.analysis.errors import mean_with_error
-from rheosim.calibration import calibrated_scene
-from rheosim.specs import SpecError, parse_scene
-from rheosim.sweep import parse_sweep
-from rheosim.sweep_runner import run_sweep
+from rheosim.core.statistics import mean_with_error
+from rheosim.runtime.calibration import calibrated_scene
+from rheosim.scene.specs import SpecError, parse_scene
+from rheosim.scene.sweep import parse_sweep
+from rheosim.sweeps.runner import run_sweep
 
 SCENE = {"system": {"n": 100, "phi": 0.8, "kT": 0.0, "shear_rate": 0.01, "seed": 2},
          "potentials": [{"kind": "harmonic", "kn": 100.0}], "observers": [{"kind": "stress", "every": 20}],
@@ -63,7 +63,7 @@ def test_sweep_points_record_the_calibrated_stiffness(tmp_path):
     sw = parse_sweep({"base": base, "grid": {"system.shear_rate": [0.01, 0.02]}})
     out = tmp_path / "cal.zarr"
     assert run_sweep(sw, out, workers=1).ran == 2
-    from rheosim.store import SweepStore
+    from rheosim.results.store import SweepStore
 
     st = SweepStore.open(out)
     ds = st.dataset().load()
@@ -79,7 +79,7 @@ def test_the_calibration_comes_before_the_simulation_is_built():
     """Simulation(spec) refuses a rule not yet applied (naming the way to apply it); calibrated_simulation
     runs the calibration, builds the run at the calibrated k_n and keeps the scene as given."""
     import rheosim
-    from rheosim.specs import SpecError, scene_json
+    from rheosim.scene.specs import SpecError, scene_json
 
     given = parse_scene({**SCENE, "stiffness": {**SCENE["stiffness"], "max_iterations": 1}})
     with pytest.raises(SpecError, match="calibrated_simulation"):

@@ -1,4 +1,4 @@
-"""The capability table (rheosim.capabilities): every refusal of a loop mode comes from it, is
+"""The capability table (rheosim.core.capabilities): every refusal of a loop mode comes from it, is
 triggered by what a component declares, and names the component."""
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from rheosim.capabilities import FEATURES, REFUSES, features, refusal, refused_text, refuses
-from rheosim.registry import components, load_plugins
+from rheosim.core.capabilities import FEATURES, REFUSES, features, refusal, refused_text, refuses
+from rheosim.core.registry import components, load_plugins
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -46,8 +46,8 @@ def test_table_refusals_hold_through_implications(mode, feature):
 def test_no_check_branches_on_a_component_name():
     """The modes' checks read the table, not component kinds (no `.kind ==` or `kind in (` tests)."""
     files = ["framework/compose/near.py", "framework/compose/parallel.py", "framework/compose/sort.py",
-             "framework/gpu/backend.py", "framework/gpu/large.py", "framework/parallel_mode.py",
-             "framework/spatial_sort.py", "framework/compose/boundaries.py", "framework/capabilities.py"]
+             "framework/gpu/backend.py", "framework/gpu/large.py", "framework/runtime/parallel_mode.py",
+             "framework/geometry/spatial_sort.py", "framework/compose/boundaries.py", "framework/core/capabilities.py"]
     rx = re.compile(r"\.kind\s*(==|!=|in\s*\()")
     found = [f for f in files if rx.search((ROOT / f).read_text())]
     assert not found, found

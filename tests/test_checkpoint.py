@@ -1,4 +1,4 @@
-"""Periodic checkpoints and resuming (rheosim.checkpoint, run.checkpoint_every): a run stopped by a
+"""Periodic checkpoints and resuming (rheosim.runtime.checkpoint, run.checkpoint_every): a run stopped by a
 real SIGTERM and resumed from its last checkpoint gives the uninterrupted run's Dataset bit for
 bit; so does a Python resume in the sorted loop and with the two other fixed-step integrators; a
 checkpoint of another scene, or one that would be written over, is refused."""
@@ -14,7 +14,7 @@ import pytest
 import xarray as xr
 
 import rheosim
-from rheosim.checkpoint import read_meta
+from rheosim.runtime.checkpoint import read_meta
 
 SCENE = """[system]
 n = 200
@@ -145,7 +145,7 @@ def test_a_sweep_killed_mid_point_resumes_the_point_bit_for_bit(tmp_path):
     an uninterrupted sweep bit for bit; the checkpoint is removed when the point commits."""
     import os
 
-    from rheosim.store import SweepStore
+    from rheosim.results.store import SweepStore
 
     (tmp_path / "s.toml").write_text(SWEEP)
     cmd = [sys.executable, "-m", "rheosim", "sweep", "s.toml", "--out", "{}", "-j", "1", "--no-progress"]

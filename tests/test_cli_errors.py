@@ -11,7 +11,7 @@ import pytest
 import xarray as xr
 from typer.testing import CliRunner
 
-from rheosim.cli import app
+from rheosim.cli.app import app
 
 SCENE = """[system]
 n = 16
@@ -214,8 +214,8 @@ def test_a_store_of_another_recipe_mode_or_sweep_says_which(ws):
 
 
 def test_status_prints_whole_point_names(tmp_path):
-    from rheosim.store import SweepStore
-    from rheosim.sweep import parse_sweep
+    from rheosim.results.store import SweepStore
+    from rheosim.scene.sweep import parse_sweep
 
     sweep = parse_sweep({"name": "seeds", "base": {"system": {"n": 16, "phi": 0.7, "Pe": 0.05, "seed": 1},
                                                     "potentials": [{"kind": "harmonic"}], "run": {"strain": 0.01}},

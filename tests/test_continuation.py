@@ -9,10 +9,10 @@ import shutil
 import numpy as np
 import pytest
 
-from rheosim.specs import SpecError
-from rheosim.store import SweepStore
-from rheosim.sweep import expand, parse_sweep
-from rheosim.sweep_runner import run_sweep
+from rheosim.scene.specs import SpecError
+from rheosim.results.store import SweepStore
+from rheosim.scene.sweep import expand, parse_sweep
+from rheosim.sweeps.runner import run_sweep
 
 PES = [3.0, 1.0, 0.3]
 

@@ -15,7 +15,7 @@ from typing import Literal
 import numpy as np
 import pytest
 import rheosim
-from rheosim.components import Observer
+from rheosim.core.components import Observer
 from rheosim.compose import CompileError, FragmentError, compose
 from rheosim.plugins.boundaries.lees_edwards import LeesEdwards
 from rheosim.plugins.integrators.adaptive_heun import AdaptiveHeun
@@ -23,7 +23,7 @@ from rheosim.plugins.integrators.euler_maruyama import EulerMaruyama
 from rheosim.plugins.noise.brownian import Brownian
 from rheosim.plugins.observers.stress import Stress
 from rheosim.plugins.potentials.harmonic import Harmonic
-from rheosim.specs import SpecError
+from rheosim.scene.specs import SpecError
 
 FRAMEWORK = Path(rheosim.__file__).parent
 
@@ -83,8 +83,8 @@ def test_a_template_field_typo_names_the_component_the_slot_and_the_field():
 def test_a_compile_error_names_the_plugin_the_file_and_the_line(tmp_path, make_scene):
     (tmp_path / "contract_bad_observer.py").write_text(textwrap.dedent('''
         from typing import Literal
-        from rheosim.components import Observer
-        from rheosim.registry import register
+        from rheosim.core.components import Observer
+        from rheosim.core.registry import register
 
         @register
         class Bad(Observer):
@@ -145,7 +145,7 @@ strain = 0.1
 
 
 def test_rheosim_run_honours_the_stiffness_rule_and_records_it(tmp_path):
-    from rheosim.cli import app
+    from rheosim.cli.app import app
     from typer.testing import CliRunner
 
     scene = tmp_path / "stiff.toml"
@@ -212,7 +212,7 @@ def test_progress_without_a_terminal_writes_log_lines():
     """A batch job's log (stdout not a terminal) gets periodic lines, not a bar."""
     import io
 
-    from rheosim.progress import Progress
+    from rheosim.runtime.progress import Progress
 
     out = io.StringIO()
     bar = Progress(300, 0.01, interval=0.0, stream=out)
@@ -234,9 +234,9 @@ def test_a_full_gap_closure_is_refused_for_the_adaptive_integrator(make_scene):
 UNDECLARED_WALLS = '''
 from typing import Literal
 
-from rheosim.components import Boundary
+from rheosim.core.components import Boundary
 from rheosim.plugins.boundaries.walls import Walls, wall_minimum_image, wall_wrap
-from rheosim.registry import register
+from rheosim.core.registry import register
 
 
 @register
@@ -261,7 +261,7 @@ def test_walled_boundaries_declare_their_fields_through_the_base_classes(tmp_pat
     """The fields the framework reads from walled boundaries (wall_layer; pressure, wall_drag_value)
     are declared on WalledBoundary and ImposedStressWalls, which the built-ins derive from; a plugin
     that says walls() without deriving is refused, naming it; one that derives gets its wall_layer."""
-    from rheosim.components import ImposedStressWalls, WalledBoundary
+    from rheosim.core.components import ImposedStressWalls, WalledBoundary
     from rheosim.plugins.boundaries.pressure_walls import PressureWalls
     from rheosim.plugins.boundaries.walls import Walls
 
@@ -272,7 +272,7 @@ def test_walled_boundaries_declare_their_fields_through_the_base_classes(tmp_pat
                            [("boundary", "says_walls"), ("boundary", "thick_walls")]):
         scene = {"system": {"n": 30, "phi": 0.6, "kT": 1.0, "Pe": 1.0, "seed": 1},
                  "potentials": [{"kind": "harmonic", "kn": 1000.0}], "run": {"steps": 1}}
-        with pytest.raises(SpecError, match="says_walls.*does not derive from rheosim.components.WalledBoundary"):
+        with pytest.raises(SpecError, match="says_walls.*does not derive from rheosim.core.components.WalledBoundary"):
             rheosim.Simulation({**scene, "boundary": {"kind": "says_walls"}})
         rows = {}
         for layer in (1.5, 3.0):

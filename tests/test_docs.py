@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 import rheosim
-from rheosim import registry
-from rheosim.specs import SpecError, parse_scene, scene_model
+from rheosim.core import registry
+from rheosim.scene.specs import SpecError, parse_scene, scene_model
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 MARK = "# plugin-guide-example"
@@ -126,18 +126,18 @@ def test_the_plugin_guides_scene_runs_clean_as_printed(guide_example):
 
 
 def test_plugin_guide_loop_interface_tables_are_generated():
-    """The box-field and stop-code tables of the plugin guide are those of rheosim.loop_interface."""
-    from rheosim.loop_interface import box_table, stop_table
+    """The box-field and stop-code tables of the plugin guide are those of rheosim.core.loop_interface."""
+    from rheosim.core.loop_interface import box_table, stop_table
 
     text = (DOCS / "plugin-guide.md").read_text()
     for name, table in (("box", box_table()), ("stops", stop_table())):
         m = re.search(rf"<!-- loop-interface:{name} -->\n(.*?)\n<!-- /loop-interface:{name} -->", text, re.S)
-        assert m and m.group(1) == table, f"regenerate the {name} table from rheosim.loop_interface"
+        assert m and m.group(1) == table, f"regenerate the {name} table from rheosim.core.loop_interface"
 
 
 def test_plugin_guide_capability_table_is_generated():
-    from rheosim.capabilities import table_markdown
+    from rheosim.core.capabilities import table_markdown
 
     text = (DOCS / "plugin-guide.md").read_text()
     m = re.search(r"<!-- capabilities -->\n(.*?)\n<!-- /capabilities -->", text, re.S)
-    assert m and m.group(1) == table_markdown(), "regenerate the capability table from rheosim.capabilities"
+    assert m and m.group(1) == table_markdown(), "regenerate the capability table from rheosim.core.capabilities"

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 import rheosim
-from rheosim.specs import SpecError
+from rheosim.scene.specs import SpecError
 
 N_BEADS = 400          # 200 dumbbells
 K = 2.0                # kT/d^2

@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from rheosim.simulation import Simulation
-from rheosim.state import State
+from rheosim.runtime.simulation import Simulation
+from rheosim.core.state import State
 
 TINY = [{"kind": "harmonic", "kn": 1.0}]
 

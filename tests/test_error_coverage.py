@@ -13,7 +13,7 @@ docs/examples/error_bar_study.py, the numbers are in docs/accuracy.md).
   run can see: pool seeds (a sweep's seed axis) for an error bar that includes it.
 
 * mu = tau/P (issue 21 item 10), from its own estimator (the linearised ratio series,
-  :func:`~rheosim.analysis.errors.ratio_with_error`), in the three scenes above and in two the
+  :func:`~rheosim.core.statistics.ratio_with_error`), in the three scenes above and in two the
   tau/P checks did not use: rigid athermal disks under Lees-Edwards (N = 100, phi = 0.80) and
   Brownian disks between walls (N = 100, phi = 0.75). The estimator (blocking without the
   envelope) was chosen on seeds 1000-1063 (docs/accuracy.md); these tests use seeds 0-63.

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from scipy.signal import lfilter
 
-from rheosim.analysis.errors import MeanEstimate, autocorr_estimate, block_average, mean_with_error
+from rheosim.core.statistics import MeanEstimate, autocorr_estimate, block_average, mean_with_error
 
 N = 2**17
 SEEDS = range(16)  # averaged over seeds: a single a = 0.99 series has ~10 % scatter in stderr
@@ -188,7 +188,7 @@ def test_mean_estimate_is_frozen():
 def test_ratio_error_is_the_delta_method_and_keeps_the_correlation():
     """mu = tau/P of correlated white series: the error equals the delta-method value
     sqrt(var(num - R den)/n)/mean(den), far below the one from independent errors."""
-    from rheosim.analysis.errors import ratio_with_error
+    from rheosim.core.statistics import ratio_with_error
 
     rng = np.random.default_rng(3)
     common = rng.standard_normal(4096)

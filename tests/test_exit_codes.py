@@ -13,7 +13,7 @@ import numpy as np
 from typer.testing import CliRunner
 
 import rheosim
-from rheosim.cli import app
+from rheosim.cli.app import app
 
 # soft contacts, a tight overlap bound: the overlap exceeds 3 % at step 143 (chunks of 50 steps)
 SCENE = """[system]
@@ -89,7 +89,7 @@ def test_sweep_with_a_failed_point_exits_1_and_keeps_the_other(tmp_path):
 
 def test_recipe_with_failed_points_exits_1_naming_them(tmp_path, monkeypatch):
     """The recipe verb's exit code follows its report (the runner is replaced by one whose point failed)."""
-    import rheosim.recipe_runner as rr
+    import rheosim.sweeps.recipe_runner as rr
 
     def fake(name, out, mode, **kw):
         return SimpleNamespace(table="point  tau\n", total=2, ran=2, done_before=0, wall_time_s=0.1,
@@ -264,8 +264,8 @@ def test_the_bound_and_the_estimate_line_are_measured_not_guessed(tmp_path):
     run estimated above a minute, in a batch log (no terminal) as on one."""
     import io
 
-    from rheosim.progress import Progress
-    from rheosim.specs import SpecError
+    from rheosim.runtime.progress import Progress
+    from rheosim.scene.specs import SpecError
 
     scene = {"system": {"n": 40, "phi": 0.6, "kT": 1.0, "Pe": 1.0, "seed": 2},
              "potentials": [{"kind": "harmonic", "kn": 300.0}], "observers": [],
@@ -287,8 +287,8 @@ BAD_KERNEL = '''from typing import Literal
 from numba import njit
 from pydantic import Field
 
-from rheosim.components import Potential
-from rheosim.registry import register
+from rheosim.core.components import Potential
+from rheosim.core.registry import register
 
 
 @njit

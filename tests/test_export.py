@@ -12,8 +12,8 @@ import json
 import numpy as np
 import pytest
 
-from rheosim.export import Frames, frames_of, write_gsd, write_xyz
-from rheosim.io import open_results
+from rheosim.results.export import Frames, frames_of, write_gsd, write_xyz
+from rheosim.results.io import open_results
 from rheosim.plugins.boundaries.lees_edwards import le_minimum_image, le_wrap
 
 gsd_hoomd = pytest.importorskip("gsd.hoomd")
@@ -134,7 +134,7 @@ def test_xyz_lattice_holds_the_tilt(tmp_path):
 def run_store(tmp_path_factory):
     from typer.testing import CliRunner
 
-    from rheosim.cli import app
+    from rheosim.cli.app import app
 
     tmp = tmp_path_factory.mktemp("export")
     (tmp / "s.toml").write_text(SCENE)
@@ -146,7 +146,7 @@ def run_store(tmp_path_factory):
 def test_cli_export_of_a_run_reads_back(run_store, tmp_path):
     from typer.testing import CliRunner
 
-    from rheosim.cli import app
+    from rheosim.cli.app import app
 
     out = tmp_path / "traj.gsd"
     res = CliRunner().invoke(app, ["export", str(run_store), "-o", str(out)])
@@ -177,7 +177,7 @@ def test_cli_export_of_a_run_reads_back(run_store, tmp_path):
 def test_export_a_sweep_point_by_name_or_path(tmp_path):
     from typer.testing import CliRunner
 
-    from rheosim.cli import app
+    from rheosim.cli.app import app
 
     sweep = tmp_path / "sw.toml"
     base = SCENE.replace("[system]", "[base.system]").replace("[[potentials]]", "[[base.potentials]]") \
@@ -207,7 +207,7 @@ def test_a_run_without_trajectory_is_refused(tmp_path):
     import xarray as xr
     from typer.testing import CliRunner
 
-    from rheosim.cli import app
+    from rheosim.cli.app import app
 
     store = tmp_path / "r.zarr"
     xr.Dataset({"tau": ("phi", [1.0])}, attrs={"spec": json.dumps({"boundary": {"kind": "lees_edwards"}})}

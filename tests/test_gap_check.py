@@ -16,9 +16,9 @@ import re
 import numpy as np
 import pytest
 
-from rheosim.simulation import Simulation, SimulationError
-from rheosim.specs import SpecError
-from rheosim.state import State
+from rheosim.runtime.simulation import Simulation, SimulationError
+from rheosim.scene.specs import SpecError
+from rheosim.core.state import State
 
 KT, EPS_C, GDOT, L = 1e-3, 0.1, 1.0, 10.0
 LOG = [{"kind": "entropic_log", "eps_c": EPS_C}]

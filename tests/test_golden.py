@@ -112,7 +112,7 @@ def _digest(*arrays) -> str:
 def fingerprint(case: dict) -> dict:
     """Hashes of a case's final positions, samples and summary after STEPS steps."""
     import rheosim
-    from rheosim.simulation import SimulationError
+    from rheosim.runtime.simulation import SimulationError
 
     sim = rheosim.Simulation(scene(case))
     try:
@@ -206,7 +206,7 @@ def test_recording_refuses_under_ci_and_on_a_dirty_tree():
     rec = _recorder()
 
     assert "CI" in rec.refusal({"CI": "true"}, "")
-    assert "differs from its commit" in rec.refusal({}, " M framework/simulation.py\n")
+    assert "differs from its commit" in rec.refusal({}, " M framework/runtime/simulation.py\n")
     assert "differs from its commit" in rec.refusal({}, "?? new_module.py\n")
     assert rec.refusal({}, f" M {rec.RECORD}\n") is None
     assert rec.refusal({"CI": "false"}, "") is None

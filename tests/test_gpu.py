@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 import rheosim
-from rheosim.specs import SpecError
+from rheosim.scene.specs import SpecError
 
 CHECKS = Path(__file__).parent / "gpu_checks" / "compare.py"
 FULL = os.environ.get("RHEOSIM_FULL") == "1"

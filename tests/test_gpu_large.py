@@ -22,7 +22,7 @@ import pytest
 
 pytest.importorskip("numba.cuda")
 
-from rheosim.components import Observer
+from rheosim.core.components import Observer
 from rheosim.gpu.large import large_unsupported
 from rheosim.gpu.large_source import combine_rules
 from rheosim.plugins.boundaries.lees_edwards import LeesEdwards

@@ -8,7 +8,7 @@ import math
 import numpy as np
 
 from rheosim.analysis.equation_of_state import z_mixture
-from rheosim.simulation import Simulation
+from rheosim.runtime.simulation import Simulation
 from rheosim.validation.hard_disk_mc import mc_sweeps, sample_counts, smallest_ratio, virtual_pressure
 
 

@@ -19,10 +19,10 @@ import pytest
 
 import rheosim
 from rheosim.analysis.equation_of_state import z_mixture
-from rheosim.analysis.errors import mean_with_error
+from rheosim.core.statistics import mean_with_error
 from rheosim.analysis.rigid_limit import fit_dt_limit
-from rheosim.simulation import Simulation, SimulationError
-from rheosim.specs import SpecError
+from rheosim.runtime.simulation import Simulation, SimulationError
+from rheosim.scene.specs import SpecError
 
 HARD = [{"kind": "hard_core"}]
 

@@ -20,15 +20,15 @@ import sys
 import numpy as np
 import pytest
 
-from rheosim import registry
-from rheosim.simulation import Simulation, SimulationError
-from rheosim.specs import scene_model
+from rheosim.core import registry
+from rheosim.runtime.simulation import Simulation, SimulationError
+from rheosim.scene.specs import scene_model
 
 TOY_NOISE = '''
 from typing import Callable, ClassVar, Literal
 
 from rheosim.plugins.noise.brownian import Brownian
-from rheosim.registry import register
+from rheosim.core.registry import register
 
 
 @register
@@ -327,7 +327,7 @@ def test_integrator_contract_is_checked_when_composed():
     from typing import Literal
 
     from rheosim.compose import compose
-    from rheosim.components import Integrator
+    from rheosim.core.components import Integrator
     from rheosim.plugins.boundaries.lees_edwards import LeesEdwards
     from rheosim.plugins.potentials.harmonic import Harmonic
 

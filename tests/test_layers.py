@@ -80,9 +80,9 @@ def test_cycle_finder_sees_a_cycle():
 
 def test_no_import_cycle_in_the_package():
     known = modules()
-    assert "rheosim.simulation" in known and "rheosim.plugins.integrators.heun" in known
+    assert "rheosim.runtime.simulation" in known and "rheosim.plugins.integrators.heun" in known
     graph = {name: imports_of(name, path, known) for name, path in known.items()}
-    assert "rheosim.simulation" in graph["rheosim.calibration"]  # the finder reads the imports
+    assert "rheosim.runtime.simulation" in graph["rheosim.runtime.calibration"]  # the finder reads the imports
     assert cycles(graph) == []
 
 
@@ -90,7 +90,78 @@ def test_no_module_uses_a_simulations_private_members():
     rx = re.compile(r"\bsim\._[a-z]\w*")
     found = []
     for name, path in modules().items():
-        if name == "rheosim.simulation":
+        if name == "rheosim.runtime.simulation":
             continue
         found += [f"{path.relative_to(ROOT)}: {m}" for m in rx.findall(path.read_text())]
     assert found == []
+
+
+def layer_of(name: str) -> str:
+    """A module's layer: the folder under rheosim it lives in ("plugins", or "top" for the package's
+    own __init__, __main__ and layout)."""
+    from rheosim.layout import LAYERS
+
+    parts = name.split(".")
+    if len(parts) > 1 and parts[1] in {"plugins", *(folder for folder, _ in LAYERS)}:
+        return parts[1]
+    return "top"
+
+
+def upward_imports(known: dict) -> list[str]:
+    """Every import of a module from a layer above its own, as 'module -> target'."""
+    from rheosim.layout import LAYERS, PLUGIN_LAYERS
+
+    rank = {folder: i for i, (folder, _) in enumerate(LAYERS)}
+    bad = []
+    for name, path in known.items():
+        here = layer_of(name)
+        for target in imports_of(name, path, known):
+            there = layer_of(target)
+            if here == "top" or (here == "plugins" and there in (*PLUGIN_LAYERS, "plugins")):
+                continue
+            if here == "plugins" or there in ("top", "plugins") or rank[there] > rank[here]:
+                bad.append(f"{name} -> {target}")
+    return bad
+
+
+def test_every_module_lives_in_a_declared_layer():
+    from rheosim.layout import LAYERS
+
+    folders = {folder for folder, _ in LAYERS}
+    stray = [n for n in modules() if layer_of(n) not in folders | {"plugins", "top"}]
+    assert stray == []
+    top = sorted(n for n in modules() if layer_of(n) == "top")
+    assert top == ["rheosim", "rheosim.__main__", "rheosim.layout"]
+    assert {p.name for p in (ROOT / "framework").iterdir() if p.is_dir() and p.name != "__pycache__"} == folders
+
+
+def test_no_module_imports_from_a_layer_above_it():
+    assert upward_imports(modules()) == []
+
+
+def test_the_layer_check_sees_an_upward_import(tmp_path):
+    """A core module importing the Simulation, and a plugin importing the composer, are both found."""
+    core = tmp_path / "bad_core.py"
+    core.write_text("from rheosim.runtime.simulation import Simulation\n")
+    plugin = tmp_path / "bad_plugin.py"
+    plugin.write_text("def f():\n    from rheosim.compose.plan import label\n")
+    known = dict(modules())
+    known["rheosim.core.bad_core"] = core
+    known["rheosim.plugins.potentials.bad_plugin"] = plugin
+    bad = upward_imports(known)
+    assert "rheosim.core.bad_core -> rheosim.runtime.simulation" in bad
+    assert "rheosim.plugins.potentials.bad_plugin -> rheosim.compose.plan" in bad
+    assert len(bad) == 2
+
+
+def test_the_old_flat_paths_name_the_moved_modules():
+    """``rheosim.simulation`` and the other pre-layer paths import the very module of the new path."""
+    import importlib
+
+    from rheosim.layout import MOVED
+
+    for old, new in MOVED.items():
+        assert importlib.import_module(old) is importlib.import_module(new), old
+    from rheosim.runtime.simulation import Simulation
+    assert Simulation.__module__ == "rheosim.runtime.simulation"
+    assert importlib.import_module("rheosim.simulation").__spec__.name == "rheosim.runtime.simulation"

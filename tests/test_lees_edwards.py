@@ -4,9 +4,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rheosim.packing import periodic_packing
+from rheosim.geometry.packing import periodic_packing
 from rheosim.plugins.potentials.entropic_math import generalized_entropic_force
-from rheosim.simulation import Simulation
+from rheosim.runtime.simulation import Simulation
 
 KN = 1.0e3
 EPS = 0.15

@@ -1,4 +1,4 @@
-"""The loop interface (rheosim.loop_interface): box fields by name, stop codes from one table."""
+"""The loop interface (rheosim.core.loop_interface): box fields by name, stop codes from one table."""
 from __future__ import annotations
 
 import re
@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rheosim.loop_interface import FATAL, STOPS, Box, Stop, box_loads, box_stores, new_box
-from rheosim.stops import STATUS_MESSAGES
+from rheosim.core.loop_interface import FATAL, STOPS, Box, Stop, box_loads, box_stores, new_box
+from rheosim.runtime.stops import STATUS_MESSAGES
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -53,7 +53,7 @@ def _sources():
 
 
 def test_no_bare_box_index_or_status_code_in_the_sources():
-    """The box is indexed and the status set only through rheosim.loop_interface."""
+    """The box is indexed and the status set only through rheosim.core.loop_interface."""
     bare_box = re.compile(r"\bbox\[(?:s, )?\d\]")
     bare_status = re.compile(r"^\s*status = [1-9]\s*$|ctl\[1\] = \d\.0", re.M)
     found = [f"{p.relative_to(ROOT)}: {m.group(0).strip()}" for p, text in _sources()
@@ -64,7 +64,7 @@ def test_no_bare_box_index_or_status_code_in_the_sources():
 def _boundary_plan(**fragments):
     """A Plan whose boundary is Lees-Edwards with the given fragments replaced."""
     from rheosim.compose.plan import Plan
-    from rheosim.specs import parse_scene
+    from rheosim.scene.specs import parse_scene
 
     spec = parse_scene({"system": {"n": 16, "phi": 0.5, "Pe": 1.0, "seed": 1},
                         "potentials": [{"kind": "harmonic", "kn": 100.0}], "run": {"steps": 10}})
@@ -91,7 +91,7 @@ def test_boundary_fragments_are_checked_like_the_others():
 
 def test_shared_loop_pieces_are_written_once():
     """The pair force, the move's bound, the displacement record and the skin criterion are
-    written in rheosim.loop_pieces only: no loop variant or boundary spells them out again."""
+    written in rheosim.core.loop_pieces only: no loop variant or boundary spells them out again."""
     spelled = {"pair force": re.compile(r"\bfr = f / r\b"),
                "move bound": re.compile(r"< max_step and abs\(ddy\)"),
                "displacement record": re.compile(r"gdot \* ref_y\["),

@@ -24,9 +24,9 @@ import pytest
 import rheosim
 from rheosim.compose import build, generate_source
 from rheosim.compose.near import NEAR_AUTO_MIN_N, near_mode
-from rheosim.neighbours import build_pairs, pair_owners
-from rheosim.registry import components
-from rheosim.specs import SpecError, parse_scene
+from rheosim.geometry.neighbours import build_pairs, pair_owners
+from rheosim.core.registry import components
+from rheosim.scene.specs import SpecError, parse_scene
 
 NEAR_NAMES = ("forces_near", "near_refresh", "near_on", "NEAR_")
 SLOW = [pytest.mark.slow, pytest.mark.skipif(os.environ.get("RHEOSIM_FULL") != "1", reason="long form: RHEOSIM_FULL=1")]

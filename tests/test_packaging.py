@@ -21,7 +21,7 @@ def test_module_importable_under_package_name(name):
 
 
 def test_no_module_loaded_under_folder_names():
-    import rheosim.simulation  # noqa: F401
+    import rheosim.runtime.simulation  # noqa: F401
 
     assert "framework" not in sys.modules and "plugins" not in sys.modules
     assert importlib.import_module("rheosim.plugins").__name__ == "rheosim.plugins"

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from rheosim.packing import Packing, draw_diameters, periodic_packing, wall_packing
+from rheosim.geometry.packing import Packing, draw_diameters, periodic_packing, wall_packing
 
 
 def largest_overlap(pos, diam, Lx, Ly=None, rows=None, cols=None):
@@ -206,8 +206,8 @@ def test_bad_wall_layer_and_rng():
 
 def test_a_scene_above_jamming_is_refused_naming_its_field():
     """Through a scene the packing's refusal is a SpecError on system.phi, before anything runs."""
-    from rheosim.simulation import Simulation
-    from rheosim.specs import SpecError
+    from rheosim.runtime.simulation import Simulation
+    from rheosim.scene.specs import SpecError
 
     scene = {"system": {"n": 64, "phi": 0.88, "kT": 1.0, "Pe": 1.0}, "potentials": [{"kind": "harmonic"}],
              "run": {"strain": 1.0}}

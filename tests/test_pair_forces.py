@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from rheosim.plugins.potentials.entropic_math import generalized_entropic_force
-from rheosim.simulation import Simulation
+from rheosim.runtime.simulation import Simulation
 
 KN = 1.0e4
 POTENTIALS = {
@@ -98,7 +98,7 @@ def test_stress_of_two_and_three_disks(make_scene, make_snapshot):
 def test_wall_band_stress_counts_the_part_of_each_bond_inside_the_band(make_scene, make_snapshot):
     """Walls average the stress over |y| < b/2: a bond crossing the band edge counts by the
     fraction of its length inside (Irving-Kirkwood slab average)."""
-    from rheosim.state import State
+    from rheosim.core.state import State
 
     L, band_fraction = 8.0, 0.25  # band |y| < 1.0
     overlap = 0.02

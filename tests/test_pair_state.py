@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import rheosim
-from rheosim.specs import SpecError
+from rheosim.scene.specs import SpecError
 
 TOY = '''
 from typing import Literal
@@ -16,8 +16,8 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
-from rheosim.components import Observer
-from rheosim.registry import register
+from rheosim.core.components import Observer
+from rheosim.core.registry import register
 
 
 @register

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import rheosim
-from rheosim.specs import SpecError
+from rheosim.scene.specs import SpecError
 
 TWO = numba.config.NUMBA_NUM_THREADS >= 2
 
@@ -90,8 +90,8 @@ def test_auto_is_serial_below_its_threshold_and_for_scenes_it_cannot_run():
 def _listed_state(n=400, offset=3.7, periodic=True, sort=False):
     """A packing at phi = 0.8 (sorted as the loop sorts it, if ``sort``) and its half pair list
     (list radius r_list) at a Lees-Edwards offset."""
-    from rheosim.neighbours import build_pairs
-    from rheosim.spatial_sort import spatial_order
+    from rheosim.geometry.neighbours import build_pairs
+    from rheosim.geometry.spatial_sort import spatial_order
 
     spec = scene("serial")
     spec["system"]["n"] = n
@@ -115,7 +115,7 @@ def _listed_state(n=400, offset=3.7, periodic=True, sort=False):
 def test_strips_of_one_colour_share_no_disk(periodic):
     """The race-freedom of the parallel force pass: the disks of a listed pair lie in one strip or
     adjacent ones (across y = +-Ly/2 when periodic), so strips s and s + 3 touch disjoint disks."""
-    from rheosim.strips import build_strips
+    from rheosim.geometry.strips import build_strips
 
     pos, Ly, start, nbr, r_list = _listed_state(periodic=periodic)
     n = pos.shape[0]
@@ -144,8 +144,8 @@ def test_strips_stay_disjoint_with_wall_disks_beyond_the_mobile_band():
     """Between walls the strips' rows span the mobile disks' band; the wall disks, stored after the
     mobile ones and lying beyond it, are clamped into the first and last strips, whose pairs with
     them stay within adjacent strips: strips of one colour still touch disjoint disks."""
-    from rheosim.neighbours import build_pairs
-    from rheosim.strips import build_strips
+    from rheosim.geometry.neighbours import build_pairs
+    from rheosim.geometry.strips import build_strips
 
     pos, Ly, start, nbr, r_list = _listed_state(periodic=False)
     n_mobile = pos.shape[0]
@@ -175,7 +175,7 @@ def test_strips_stay_disjoint_with_wall_disks_beyond_the_mobile_band():
 def test_sorted_disks_make_strips_of_consecutive_disks(periodic):
     """Sorted as the loop's spatial sort sorts them (the same rows of cells), each strip's disks
     are consecutive and its pairs one range of the list, read without the indirection."""
-    from rheosim.strips import build_strips
+    from rheosim.geometry.strips import build_strips
 
     pos, Ly, start, nbr, r_list = _listed_state(periodic=periodic, sort=True)
     n = pos.shape[0]
@@ -208,8 +208,8 @@ def test_auto_threads_a_large_scene_but_a_sweep_worker_only_with_its_share(monke
     cores // workers) keeps to its share, so two workers on 2 cores stay serial instead of
     oversubscribing them. The default stays 'serial' (the same bits on every machine)."""
     from rheosim.compose.parallel import PARALLEL_AUTO_MIN_N
-    from rheosim.parallel_mode import WORKER_THREADS_ENV, parallel_mode
-    from rheosim.specs import parse_scene
+    from rheosim.runtime.parallel_mode import WORKER_THREADS_ENV, parallel_mode
+    from rheosim.scene.specs import parse_scene
 
     if not TWO:
         pytest.skip("Numba has one thread here")

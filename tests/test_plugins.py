@@ -27,7 +27,7 @@ def toy_site(tmp_path):
 
 def _cli(args, site):
     env = {**os.environ, "PYTHONPATH": str(site)}
-    code = "import sys; from rheosim.cli import app; sys.argv = ['rheosim'] + sys.argv[1:]; app()"
+    code = "import sys; from rheosim.cli.app import app; sys.argv = ['rheosim'] + sys.argv[1:]; app()"
     return subprocess.run([sys.executable, "-c", code, *args], env=env, capture_output=True, text=True,
                           timeout=300)
 
@@ -66,9 +66,9 @@ steps = 10
     assert out.returncode == 2 and "potentials[0].k: must be greater than 0, got -1.0" in out.stdout
     code = f"""
 import numpy as np
-from rheosim.specs import load_scene
-from rheosim.simulation import Simulation
-from rheosim.state import State
+from rheosim.scene.specs import load_scene
+from rheosim.runtime.simulation import Simulation
+from rheosim.core.state import State
 spec = load_scene({str(scene)!r})
 st = State(positions=[[0.0, 0.0], [0.95, 0.0]], diameters=[1.0, 1.0], Lx=10.0, Ly=10.0)
 sim = Simulation(spec, state=st)

@@ -6,7 +6,7 @@ import math
 import pytest
 
 from rheosim import Simulation, results_dataset
-from rheosim.specs import SpecError, parse_scene
+from rheosim.scene.specs import SpecError, parse_scene
 
 SCENE = {"system": {"n": 60, "phi": 0.75, "kT": 1.0, "Pe": 1.0, "seed": 4},
          "potentials": [{"kind": "harmonic", "kn": 1000.0}], "noise": {"kind": "brownian"},
@@ -24,7 +24,7 @@ def test_runs_until_the_target_is_reached_and_the_error_scales_as_one_over_root_
     assert 0.5 < strain < 400
     # the same scene run for a quarter of that strain has about twice the error (1/sqrt(T))
     short = Simulation(parse_scene({**SCENE, "run": {**SCENE["run"], "strain": strain / 4}})).run_scene()
-    from rheosim.precision import estimate
+    from rheosim.scene.precision import estimate
 
     m, e, n_short, _ = estimate(short, "P")
     m_full, e_full, n_full, _ = estimate(sim, "P")

@@ -10,11 +10,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rheosim.analysis.errors import mean_with_error
-from rheosim.io import results_dataset
-from rheosim.simulation import Simulation
-from rheosim.specs import SpecError
-from rheosim.state import State
+from rheosim.core.statistics import mean_with_error
+from rheosim.results.io import results_dataset
+from rheosim.runtime.simulation import Simulation
+from rheosim.scene.specs import SpecError
+from rheosim.core.state import State
 
 KN, P, N = 1e3, 1.0, 100  # k_n / P = 1e3
 
@@ -143,8 +143,8 @@ def test_what_the_moving_walls_do_not_support_is_refused():
 
 
 def test_the_stiffness_rule_takes_the_imposed_pressure_without_a_run():
-    from rheosim.calibration import calibrated_scene
-    from rheosim.specs import parse_scene
+    from rheosim.runtime.calibration import calibrated_scene
+    from rheosim.scene.specs import parse_scene
 
     spec = parse_scene({**_spec(0.01, boundary={"kind": "pressure_walls", "pressure": 2.5}),
                         "stiffness": {"kn_over_P": 1e4}})

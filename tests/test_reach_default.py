@@ -8,15 +8,15 @@ import numpy as np
 import pytest
 
 import rheosim
-from rheosim.simulation import SimulationError
+from rheosim.runtime.simulation import SimulationError
 
 TOY = '''
 from typing import Literal
 
 from numba import njit
 
-from rheosim.components import Potential
-from rheosim.registry import register
+from rheosim.core.components import Potential
+from rheosim.core.registry import register
 
 
 @njit
@@ -79,7 +79,7 @@ def _lattice_scene(**run):
 
 
 def _lattice():
-    from rheosim.state import State
+    from rheosim.core.state import State
 
     g = (np.arange(8) - 3.5) * 2.4
     x, y = np.meshgrid(g, g)

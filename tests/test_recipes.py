@@ -1,4 +1,4 @@
-"""Figure recipes (recipes/, rheosim.recipe_runner, `rheosim recipe`): every recipe's smoke form
+"""Figure recipes (recipes/, rheosim.sweeps.recipe_runner, `rheosim recipe`): every recipe's smoke form
 runs, writes its picture, its data Dataset and its table, and a second call reuses every point.
 
 The smoke runs (N = 32, two points per sweep, hundredths of a strain) check the software, not
@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 import xarray as xr
 from rheosim.analysis.fits import get_fit
-from rheosim.recipe_runner import RecipeError, available, output_paths, run_recipe
+from rheosim.sweeps.recipe_runner import RecipeError, available, output_paths, run_recipe
 from rheosim.recipes import fig1, fig3, fig4, figure_data, shared
 from rheosim.recipes import shared as shared_mod
 
@@ -246,7 +246,7 @@ def test_smoke_zero_shear_and_structure(smoke):
     assert sized == {"brownian_N32", "brownian_N48", "analogue_N32"}
     import copy
 
-    from rheosim.sweep import expand
+    from rheosim.scene.sweep import expand
     for part in ("lowpe", "highpe"):
         points = list(expand(fig6.sweeps("smoke")[f"sizes_{part}"]))
         small = {(pt.coords["phi"], pt.coords["Pe"]): pt.scene for pt in points if pt.coords["system"] == "brownian_N32"}
@@ -305,7 +305,7 @@ def test_fig1_reads_another_store_and_overlays_a_csv(smoke, tmp_path):
 
 
 def test_cli_list_and_resume(smoke, tmp_path):
-    from rheosim.cli import app
+    from rheosim.cli.app import app
     from typer.testing import CliRunner
 
     root, _ = smoke

@@ -1,4 +1,4 @@
-"""Statistical and reproducibility tests for the counter-based RNG (rheosim.rng)."""
+"""Statistical and reproducibility tests for the counter-based RNG (rheosim.core.rng)."""
 
 import math
 
@@ -7,7 +7,7 @@ import pytest
 from numba import njit
 from scipy import special, stats
 
-from rheosim.rng import normal_pair, seed_key, threefry2x64, uniform_pair
+from rheosim.core.rng import normal_pair, seed_key, threefry2x64, uniform_pair
 
 N_DRAWS = 10**6  # per statistic
 KEY = seed_key(20240611)
@@ -184,7 +184,7 @@ def test_uniforms():
 
 
 def test_uniform_never_zero_even_for_extreme_words():
-    from rheosim.rng import _unit
+    from rheosim.core.rng import _unit
 
     lo = _unit(np.uint64(0))
     hi = _unit(np.uint64(2**64 - 1))
@@ -214,7 +214,7 @@ def test_batch_normals_are_the_scalar_stream():
     """normal_pairs (vectorized, in blocks of 1024) gives exactly normal_pair row by row,
     across block edges and from any starting index; the Brownian batch kernel likewise."""
     from rheosim.plugins.noise.brownian import brownian_kick, brownian_kicks
-    from rheosim.rng import normal_pairs
+    from rheosim.core.rng import normal_pairs
 
     key = seed_key(17)
     for step, index0, n in [(0, 0, 1), (5, 0, 2500), (123456789, 77, 1030)]:

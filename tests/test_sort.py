@@ -16,11 +16,11 @@ import pytest
 
 import rheosim
 from rheosim.compose import build
-from rheosim.neighbours import build_pairs, build_pairs_half
-from rheosim.registry import components
-from rheosim.rng import normal_pair, normal_pairs, normal_pairs_at, seed_key
-from rheosim.spatial_sort import SORT_AUTO_MIN_N, locality, sort_mode
-from rheosim.specs import SpecError, parse_scene
+from rheosim.geometry.neighbours import build_pairs, build_pairs_half
+from rheosim.core.registry import components
+from rheosim.core.rng import normal_pair, normal_pairs, normal_pairs_at, seed_key
+from rheosim.geometry.spatial_sort import SORT_AUTO_MIN_N, locality, sort_mode
+from rheosim.scene.specs import SpecError, parse_scene
 
 STEPS = 200
 OBS_LE = [{"kind": "stress", "every": 10}, {"kind": "trajectory", "every": 40},

@@ -24,9 +24,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from rheosim.spec_errors import path_text
-from rheosim.specs import SpecError, parse_scene, scene_json
-from rheosim.sweep import SweepSpec, parse_sweep
+from rheosim.scene.spec_errors import path_text
+from rheosim.scene.specs import SpecError, parse_scene, scene_json
+from rheosim.scene.sweep import SweepSpec, parse_sweep
 
 FULL = os.environ.get("RHEOSIM_FULL") == "1"
 EXAMPLES = Path(__file__).resolve().parents[1] / "docs" / "examples"
@@ -296,7 +296,7 @@ def test_mutated_converge_scene_is_valid_or_refused_naming_the_field(case):
 
 
 def test_every_recipe_sweep_passes_the_strict_specs_and_round_trips():
-    from rheosim.recipe_runner import MODES, available
+    from rheosim.sweeps.recipe_runner import MODES, available
 
     count = 0
     for recipe in available().values():

@@ -8,10 +8,10 @@ import math
 import pytest
 import xarray as xr
 
-from rheosim.registry import register
-from rheosim.specs import SpecError, parse_scene
-from rheosim.store import StoreError, SweepStore, check_store_sweep
-from rheosim.sweep import parse_sweep
+from rheosim.core.registry import register
+from rheosim.scene.specs import SpecError, parse_scene
+from rheosim.results.store import StoreError, SweepStore, check_store_sweep
+from rheosim.scene.sweep import parse_sweep
 
 BASE = {"system": {"n": 50, "phi": 0.7, "kT": 1.0, "Pe": 0.1},
         "potentials": [{"kind": "harmonic", "kn": 1e4}],
@@ -95,9 +95,9 @@ def test_a_third_party_component_is_as_strict_as_a_built_in_one():
 
     from pydantic import Field
 
-    from rheosim.components import Potential
-    from rheosim import registry
-    from rheosim.specs import scene_model
+    from rheosim.core.components import Potential
+    from rheosim.core import registry
+    from rheosim.scene.specs import scene_model
 
     @register
     class Strictest(Potential):
@@ -211,7 +211,7 @@ def test_a_run_store_is_not_taken_for_a_sweep_store(tmp_path):
 
 def test_a_one_letter_unknown_field_is_named():
     """Found by the fuzz test: a top-level field 'u' was not named, since 'unknown field' starts with u."""
-    from rheosim.specs import SpecError, parse_scene
+    from rheosim.scene.specs import SpecError, parse_scene
 
     with pytest.raises(SpecError, match=r"u: unknown field"):
         parse_scene({"system": {"n": 10, "phi": 0.5}, "potentials": [{"kind": "harmonic", "kn": 10.0}],

@@ -3,8 +3,8 @@ from __future__ import annotations
 
 import pytest
 
-from rheosim.simulation import Simulation
-from rheosim.specs import SpecError, load_scene, parse_scene, scene_schema
+from rheosim.runtime.simulation import Simulation
+from rheosim.scene.specs import SpecError, load_scene, parse_scene, scene_schema
 
 
 def _base():

@@ -10,9 +10,9 @@ import pytest
 from rheosim.analysis.structure import (TrajectoryError, cage_time, first_peak, gap_distribution, local_slope,
                                         long_time_diffusion, msd, nonaffine_displacements, time_averaged_positions,
                                         trajectory_arrays, wrap_positions)
-from rheosim.io import open_results, results_dataset, write_dataset
+from rheosim.results.io import open_results, results_dataset, write_dataset
 from rheosim.plugins.boundaries.lees_edwards import le_wrap
-from rheosim.simulation import Simulation
+from rheosim.runtime.simulation import Simulation
 
 
 def _free_scene(shear_rate: float) -> dict:
@@ -238,7 +238,7 @@ def test_series_only_observer_without_a_layout_keeps_its_raw_table():
     from types import SimpleNamespace
     from typing import ClassVar, Literal
 
-    from rheosim.components import Observer
+    from rheosim.core.components import Observer
 
     class Probe(Observer):
         kind: Literal["probe"] = "probe"

@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from rheosim.specs import SpecError
-from rheosim.store import StoreError, SweepStore
-from rheosim.sweep import expand, parse_sweep
-from rheosim.sweep_runner import run_sweep
+from rheosim.scene.specs import SpecError
+from rheosim.results.store import StoreError, SweepStore
+from rheosim.scene.sweep import expand, parse_sweep
+from rheosim.sweeps.runner import run_sweep
 
 BASE = {
     "system": {"n": 40, "phi": 0.7, "kT": 1.0, "Pe": 0.5, "seed": 3},
@@ -279,7 +279,7 @@ def test_two_concurrent_sweeps_share_one_store(tmp_path):
 def test_fit_command_stores_fits_in_the_store(tmp_path):
     from typer.testing import CliRunner
 
-    from rheosim.cli import app
+    from rheosim.cli.app import app
 
     sw = parse_sweep(small_sweep())
     out = tmp_path / "fit.zarr"

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from rheosim.analysis import equation_of_state as eos
-from rheosim.packing import periodic_packing
+from rheosim.geometry.packing import periodic_packing
 
 FULL = os.environ.get("RHEOSIM_FULL") == "1"
 DRIVER = Path(__file__).resolve().parents[1] / "docs" / "examples" / "make_validation_eos.py"

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import rheosim
-from rheosim.analysis.errors import block_average
+from rheosim.core.statistics import block_average
 
 
 def _bulk_slope(boundary: str, noise: bool, strain: float = 20.0):

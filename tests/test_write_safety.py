@@ -12,11 +12,11 @@ import pytest
 import xarray as xr
 from typer.testing import CliRunner
 
-from rheosim import outputs
-from rheosim.cli import app
-from rheosim.io import open_results, write_dataset
-from rheosim.store import SweepStore
-from rheosim.sweep import parse_sweep
+from rheosim.results import outputs
+from rheosim.cli.app import app
+from rheosim.results.io import open_results, write_dataset
+from rheosim.results.store import SweepStore
+from rheosim.scene.sweep import parse_sweep
 
 SCENE = """[system]
 n = 16
@@ -57,7 +57,7 @@ def test_kill_9_at_the_rename_leaves_the_old_store_whole(tmp_path):
     write_dataset(_ds(1.0), out)
     code = textwrap.dedent(f"""
         import os, signal, numpy as np, xarray as xr
-        from rheosim.io import write_dataset
+        from rheosim.results.io import write_dataset
         os.replace = lambda *a: os.kill(os.getpid(), signal.SIGKILL)   # die the moment the new store is whole
         write_dataset(xr.Dataset({{"tau": ("sample", np.full(1000, 2.0))}}), {str(out)!r})
     """)

@@ -16,7 +16,7 @@ import sys
 import numpy as np
 
 import rheosim
-from rheosim.analysis.errors import autocorr_estimate
+from rheosim.core.statistics import autocorr_estimate
 
 SEEDS = 64
 

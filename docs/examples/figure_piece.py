@@ -30,7 +30,7 @@ QUANTITIES = ("tau", "P", "mu", "J", "eta")
 
 
 def _sweeps(recipe: str, mode: str, keys: list[str]) -> dict:
-    from rheosim import recipe_runner
+    from rheosim.sweeps import recipe_runner
     sweeps = recipe_runner.get(recipe).sweeps(mode)
     unknown = [k for k in keys if k not in sweeps]
     if unknown:
@@ -39,7 +39,7 @@ def _sweeps(recipe: str, mode: str, keys: list[str]) -> dict:
 
 
 def run(args) -> None:
-    from rheosim.sweep_runner import run_sweep
+    from rheosim.sweeps.runner import run_sweep
     for key, spec in _sweeps(args.recipe, args.mode, args.sweep).items():
         path = Path(args.store) / "sweeps" / key
         report = run_sweep(spec, path, workers=args.workers, progress=False)
@@ -55,7 +55,7 @@ def _scalar(ds, name: str) -> float | None:
 
 
 def summary(args) -> None:
-    from rheosim.store import SweepStore
+    from rheosim.results.store import SweepStore
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     for key in _sweeps(args.recipe, args.mode, args.sweep):

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import rheosim
 from rheosim import validation as stab
-from rheosim.simulation import Simulation
+from rheosim.runtime.simulation import Simulation
 
 # the scans' case runners: the module (rheosim.validation.cases is also the name of a function)
 stab_cases = importlib.import_module("rheosim.validation.cases")
@@ -110,7 +110,7 @@ def log_threshold(eps_c, lo, hi, strain=0.2, steps=6):
 def adaptive_check():
     """entropic_log analogue (phi 0.8, Pe 0.1, N 64, strain 0.2 after 0.1) with each integrator: mean P and
     tau, and the mean accepted sub-step of adaptive_heun. eps_c 0.005 holds pairs at the cut-off."""
-    from rheosim.analysis.errors import mean_with_error
+    from rheosim.core.statistics import mean_with_error
 
     rows = []
     for eps, runs in (

@@ -18,8 +18,8 @@ import numpy as np  # noqa: E402
 import xarray as xr  # noqa: E402
 
 from rheosim.analysis.sweep_fits import fit_dataset, format_fits  # noqa: E402
-from rheosim.sweep import load_sweep  # noqa: E402
-from rheosim.sweep_runner import run_sweep  # noqa: E402
+from rheosim.scene.sweep import load_sweep  # noqa: E402
+from rheosim.sweeps.runner import run_sweep  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 

@@ -24,8 +24,8 @@ from pathlib import Path
 import numpy as np
 
 from rheosim.analysis import equation_of_state as eos
-from rheosim.analysis.errors import mean_with_error
-from rheosim.simulation import Simulation
+from rheosim.core.statistics import mean_with_error
+from rheosim.runtime.simulation import Simulation
 
 HERE = Path(__file__).resolve().parent
 DEFAULT_OUT = HERE.parent / "validation_eos.json"
@@ -151,7 +151,7 @@ def jobs() -> list[tuple[float, float, float, float]]:
 
 
 def _state(data: dict, phi: float):
-    from rheosim.state import State
+    from rheosim.core.state import State
 
     s = data["states"][f"phi={phi:g}"]
     return State(positions=np.array(s["positions"]), diameters=np.array(s["diameters"]), Lx=s["Lx"], Ly=s["Ly"],

@@ -31,11 +31,11 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from rheosim.analysis.errors import mean_with_error
-from rheosim.io import results_dataset
+from rheosim.core.statistics import mean_with_error
+from rheosim.results.io import results_dataset
 from rheosim.recipes import shared
-from rheosim.calibration import calibrated_simulation
-from rheosim.specs import parse_scene
+from rheosim.runtime.calibration import calibrated_simulation
+from rheosim.scene.specs import parse_scene
 
 HERE = Path(__file__).resolve().parent
 DEFAULT_OUT = HERE.parent / "validation_epsc.json"

@@ -23,10 +23,10 @@ from pathlib import Path
 
 import numpy as np
 
-from rheosim.analysis.errors import mean_with_error
+from rheosim.core.statistics import mean_with_error
 from rheosim.analysis.green_kubo import cost_at_equal_error, green_kubo
 from rheosim.plugins.observers.multiple_tau import correlator_result, pooled_result
-from rheosim.simulation import Simulation
+from rheosim.runtime.simulation import Simulation
 
 HERE = Path(__file__).resolve().parent
 DEFAULT_OUT = HERE.parent / "validation_gk.json"

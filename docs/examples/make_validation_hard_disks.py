@@ -29,7 +29,7 @@ import numpy as np
 
 import rheosim
 from rheosim.analysis.equation_of_state import z_mixture
-from rheosim.analysis.errors import mean_with_error
+from rheosim.core.statistics import mean_with_error
 from rheosim.analysis.rigid_limit import fit_dt_limit
 
 RECORD = Path(__file__).resolve().parents[1] / "validation_hard_disks.json"

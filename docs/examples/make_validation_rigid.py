@@ -31,11 +31,11 @@ from pathlib import Path
 
 import numpy as np
 
-from rheosim.io import results_dataset
+from rheosim.results.io import results_dataset
 from rheosim.recipes import shared
-from rheosim.simulation import Simulation
-from rheosim.specs import parse_scene
-from rheosim.sweep import expand
+from rheosim.runtime.simulation import Simulation
+from rheosim.scene.specs import parse_scene
+from rheosim.scene.sweep import expand
 
 HERE = Path(__file__).resolve().parent
 DEFAULT_OUT = HERE.parent / "validation_rigid.json"

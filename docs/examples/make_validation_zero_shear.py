@@ -32,9 +32,9 @@ from pathlib import Path
 import numpy as np
 
 from rheosim.analysis.equation_of_state import contact_pressure, sample_moments, soft_z, z_henderson, z_shy_one
-from rheosim.analysis.errors import mean_with_error
-from rheosim.io import results_dataset
-from rheosim.simulation import Simulation
+from rheosim.core.statistics import mean_with_error
+from rheosim.results.io import results_dataset
+from rheosim.runtime.simulation import Simulation
 
 import make_validation_eos as eos
 import make_validation_epsc as epsc

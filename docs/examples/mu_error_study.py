@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 import rheosim
-from rheosim.analysis.errors import block_average, mean_with_error
+from rheosim.core.statistics import block_average, mean_with_error
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "tests"))
 from test_error_coverage import SCENES, STRESS  # noqa: E402

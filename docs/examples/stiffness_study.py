@@ -136,8 +136,8 @@ def recorded_points(json_path) -> dict:
 
 
 def run(args) -> None:
-    from rheosim.sweep import parse_sweep
-    from rheosim.sweep_runner import run_sweep
+    from rheosim.scene.sweep import parse_sweep
+    from rheosim.sweeps.runner import run_sweep
 
     out_dir = Path(args.out_dir)
     done = recorded_points(args.json)

@@ -9,7 +9,7 @@ from dataclasses import replace
 import numpy as np
 import xarray as xr
 
-from .rheology import HB, LINEAR, FitError, FitResult, pm
+from rheosim.analysis.rheology import HB, LINEAR, FitError, FitResult, pm
 
 def failed(label: str, model: str, why) -> FitResult:
     """A fit that could not be made, and why."""

@@ -25,7 +25,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..components import system_label
+from rheosim.core.components import system_label
 
 TABLE = Path(__file__).with_name("stiffness_shifts.json")
 PHI_TOL = 0.05        # a corner serves points within this packing fraction of its own

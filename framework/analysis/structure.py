@@ -49,7 +49,7 @@ def _frames_of(sim):
     ``frame``), with the cell's attributes; an empty Dataset when none does."""
     import xarray as xr
 
-    from ..dataset_parts import DatasetParts
+    from rheosim.core.dataset_parts import DatasetParts
 
     for obs in sim.spec.observers:
         parts = DatasetParts()

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
-from .rheology import (_NAMES, DIV, HB, PARAMETERS, POOL_DIMS, FitError, FitResult, classify_regimes,
+from rheosim.analysis.rheology import (_NAMES, DIV, HB, PARAMETERS, POOL_DIMS, FitError, FitResult, classify_regimes,
                        eps_c_from_viscosity, herschel_bulkley, pm, viscosity_divergence)
 
 __all__ = ["derived", "fit_dataset", "format_fits"]

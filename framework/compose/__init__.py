@@ -15,10 +15,10 @@ Modules: :mod:`.plan` (components, imports, declared arguments), :mod:`.forces` 
 :mod:`.fixed_loop`, :mod:`.substep_loop` (an adaptive integrator's, with :mod:`.path_noise`),
 :mod:`.generate` (assembly), :mod:`.cache` (files, hashing, import).
 """
-from .cache import Composition, cache_dir, compose
-from .generate import build, generate_source
-from .errors import CompileError
-from .names import FragmentError
-from .plan import Arg
+from rheosim.compose.cache import Composition, cache_dir, compose
+from rheosim.compose.generate import build, generate_source
+from rheosim.compose.errors import CompileError
+from rheosim.compose.names import FragmentError
+from rheosim.compose.plan import Arg
 
 __all__ = ["Arg", "CompileError", "Composition", "FragmentError", "build", "cache_dir", "compose", "generate_source"]

@@ -6,10 +6,10 @@ from __future__ import annotations
 import textwrap
 from dataclasses import dataclass
 
-from ..capabilities import features, refusal
-from .names import BOUNDARY_SLOTS, check_fragment, fill_fragment, own_names
-from .plan import label
-from .text import indent
+from rheosim.core.capabilities import features, refusal
+from rheosim.compose.names import BOUNDARY_SLOTS, check_fragment, fill_fragment, own_names
+from rheosim.compose.plan import label
+from rheosim.core.source_text import indent
 
 
 @dataclass

@@ -15,8 +15,8 @@ from types import ModuleType
 
 import numba
 
-from .generate import build
-from .plan import Arg
+from rheosim.compose.generate import build
+from rheosim.compose.plan import Arg
 
 
 def cache_dir() -> Path:

@@ -2,7 +2,7 @@
 move, the overlaps the move made are removed, and the displacements that removed them are the
 collisional forces the observers see.
 
-The framework owns the pass (declared interface, see :class:`rheosim.components.Integrator`):
+The framework owns the pass (declared interface, see :class:`rheosim.core.components.Integrator`):
 Gauss-Seidel sweeps over the listed pairs, in list order (after the first, only the pairs with a
 disk moved since the sweep before: the same pushes as full sweeps, at a fraction of the cost), each
 overlapping pair (r < d_ij) moved
@@ -25,16 +25,16 @@ from __future__ import annotations
 
 import textwrap
 
-from ..loop_interface import Stop, set_status
-from ..loop_pieces import list_adoption, skin_covers
-from .names import FragmentError, check_fragment, own_names
-from .plan import label
-from .text import indent
+from rheosim.core.loop_interface import Stop, set_status
+from rheosim.core.loop_pieces import list_adoption, skin_covers
+from rheosim.compose.names import FragmentError, check_fragment, own_names
+from rheosim.compose.plan import label
+from rheosim.core.source_text import indent
 
 # the collision step's loop arguments: col_par = [tolerance, max_sweeps, the overlap left by a
 # step that stopped], col_i = [pairs pushed, sweeps, most sweeps in a step, steps, list rebuilds
 # inside a step],
-# imp = each listed pair's separation made in the step [d] (bound by rheosim.collision_state)
+# imp = each listed pair's separation made in the step [d] (bound by rheosim.compose.collision_state)
 COLLISION_ARGS = ("col_par", "col_i", "imp")
 # list rebuilds inside one step before the step stops (the pushes outrun the skin: raise run.skin)
 MAX_STEP_REBUILDS = 8

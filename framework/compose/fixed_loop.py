@@ -2,11 +2,11 @@
 (predictor-corrector) step, and the ``run_chunk`` skeleton that runs them."""
 from __future__ import annotations
 
-from ..loop_interface import Stop, box_stores, set_status
-from ..loop_pieces import MOVE_IN_BOUNDS, advected_x, record_displacement, skin_covers, skin_spent
-from .forces import forces_source
-from .near import NEAR_MOVE
-from .text import CHUNK_HEAD, DISK_STATE, chunk_scratch, indent
+from rheosim.core.loop_interface import Stop, box_stores, set_status
+from rheosim.core.loop_pieces import MOVE_IN_BOUNDS, advected_x, record_displacement, skin_covers, skin_spent
+from rheosim.compose.forces import forces_source
+from rheosim.compose.near import NEAR_MOVE
+from rheosim.core.source_text import CHUNK_HEAD, DISK_STATE, chunk_scratch, indent
 
 
 def move_code(part_obs: str, wrap: str, near: bool = False) -> tuple[str, str]:

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import textwrap
 
-from .gap_check import GAP_HISTORY_DETAIL, GAP_HISTORY_FAST, GAP_HISTORY_PAIR
-from ..loop_pieces import pair_force
-from .text import indent
+from rheosim.compose.gap_check import GAP_HISTORY_DETAIL, GAP_HISTORY_FAST, GAP_HISTORY_PAIR
+from rheosim.core.loop_pieces import pair_force
+from rheosim.core.source_text import indent
 
 # the extra arguments of the force passes that carry the gap check's state
 GAP_ARGS_OF = {"forward": ["sel", "scratch"], "history": ["r2hist", "keep", "gap_diag"]}

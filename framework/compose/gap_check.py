@@ -3,7 +3,7 @@
 each listed pair's distance is compared with the one it had at the previous step)."""
 from __future__ import annotations
 
-from .text import indent
+from rheosim.core.source_text import indent
 
 
 # Gap check of the adaptive loop (forward, run.max_gap_closure = f): before an attempt is accepted,

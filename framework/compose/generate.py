@@ -3,24 +3,24 @@ feature modules (forces, noise, observers, boundaries, gap check, the fixed-step
 sub-stepping loops)."""
 from __future__ import annotations
 
-from ..components import Boundary, Integrator, Noise, Observer, Potential
-from ..loop_interface import Stop, set_status
-from ..loop_pieces import list_adoption
-from ..pair_lists import ALL_PAIRS_SOURCE
-from .boundaries import boundary_code
-from .collisions import COLLISION_ARGS, MAX_STEP_REBUILDS, collision_call, collision_source, resolve_fragment
-from .fixed_loop import fixed_chunk, move_code, one_stage_step, two_stage_pieces
-from .forces import GAP_ARGS_OF, fast_source, forces_source
-from .gap_check import GAP_SCAN_ARGS, gap_history_scan
-from .near import (NEAR_ALLOC, NEAR_CHECK, NEAR_GROW, NEAR_REBUILT, NEAR_REFRESH, check_near, near_forces_source,
+from rheosim.core.components import Boundary, Integrator, Noise, Observer, Potential
+from rheosim.core.loop_interface import Stop, set_status
+from rheosim.core.loop_pieces import list_adoption
+from rheosim.geometry.pair_lists import ALL_PAIRS_SOURCE
+from rheosim.compose.boundaries import boundary_code
+from rheosim.compose.collisions import COLLISION_ARGS, MAX_STEP_REBUILDS, collision_call, collision_source, resolve_fragment
+from rheosim.compose.fixed_loop import fixed_chunk, move_code, one_stage_step, two_stage_pieces
+from rheosim.compose.forces import GAP_ARGS_OF, fast_source, forces_source
+from rheosim.compose.gap_check import GAP_SCAN_ARGS, gap_history_scan
+from rheosim.compose.near import (NEAR_ALLOC, NEAR_CHECK, NEAR_GROW, NEAR_REBUILT, NEAR_REFRESH, check_near, near_forces_source,
                    near_header, near_pass, near_refresh_source, near_walls)
-from .noise import noise_code
-from .observers import declare_observer_args, observer_code, sampling
-from .parallel import MOVE_ALLOC, check_parallel, parallel_forces_source, parallel_move
-from .plan import Plan, label
-from .sort import check_sort, sort_code
-from .substep_loop import SUBSTEP_ARGS, error_fragment, substep_chunk
-from .text import fill, indent
+from rheosim.compose.noise import noise_code
+from rheosim.compose.observers import declare_observer_args, observer_code, sampling
+from rheosim.compose.parallel import MOVE_ALLOC, check_parallel, parallel_forces_source, parallel_move
+from rheosim.compose.plan import Plan, label
+from rheosim.compose.sort import check_sort, sort_code
+from rheosim.compose.substep_loop import SUBSTEP_ARGS, error_fragment, substep_chunk
+from rheosim.core.source_text import fill, indent
 
 def check_integrator(integrator: Integrator) -> None:
     """Refuse an integrator whose class variables the composer cannot honour, naming the fault."""
@@ -92,8 +92,8 @@ else:
 
 def builder_name(plan) -> str:
     """The list builder of this loop: the half stencil for sorted disks, on threads in the parallel
-    loop (rheosim.neighbours_par: the same list bit for bit); every pair tested with the boundary's
-    minimum image where its images are not the cell lists' (Boundary.cell_images, rheosim.pair_lists)."""
+    loop (rheosim.geometry.neighbours_par: the same list bit for bit); every pair tested with the boundary's
+    minimum image where its images are not the cell lists' (Boundary.cell_images, rheosim.geometry.pair_lists)."""
     if not plan.boundary.cell_images:
         return "build_pairs_all"
     return ("build_pairs_half" if plan.sorted else "build_pairs") + ("_par" if plan.parallel else "")
@@ -131,7 +131,7 @@ if nl[0] != 0:{{prescan}}{{sort}}
         "prescan": f"\n    qc = gap_scan({GAP_SCAN_ARGS})\n    if qc > max_closure:\n        {set_status(Stop.GAP)}\n        break"
                    if history else "",
         "reset": "\n    for k in range(count):\n        r2hist[k] = 0.0" if history else "",
-        # the parallel loop's force pass runs by strips of the list's heights (see rheosim.strips)
+        # the parallel loop's force pass runs by strips of the list's heights (see rheosim.geometry.strips)
         "strips": "\n    " + STRIPS_CALL.replace("{periodic_y}", str(plan.boundary.periodic_y)) if plan.parallel else "",
         # a sorted loop reorders the disks before the list is built (the old list scanned first)
         "sort": indent(sort_code(plan), 1) and "\n" + indent(sort_code(plan), 1),
@@ -264,12 +264,12 @@ def build(potentials: list[Potential], noise: Noise | None, boundary: Boundary, 
             near_check=NEAR_CHECK if near else "", collide_code=collide_code)
 
     header = ["import math", "", "import numpy as np", "from numba import njit" + (", prange" if parallel else ""), "",
-              "from rheosim.neighbours import build_pairs, pair_owners, sigma_min"]
+              "from rheosim.geometry.neighbours import build_pairs, pair_owners, sigma_min"]
     if plan.sorted:  # disks stored in the cells' row order: the half-stencil build (the same pairs)
-        header[-1] = "from rheosim.neighbours import build_pairs_half, pair_owners, sigma_min"
+        header[-1] = "from rheosim.geometry.neighbours import build_pairs_half, pair_owners, sigma_min"
     if parallel:  # its builder is the threaded one
         header[-1] = header[-1].replace("build_pairs_half, " if plan.sorted else "build_pairs, ", "")
-        header += [f"from rheosim.neighbours_par import {builder_name(plan)}", "from rheosim.strips import build_strips"]
+        header += [f"from rheosim.geometry.neighbours_par import {builder_name(plan)}", "from rheosim.geometry.strips import build_strips"]
     if not plan.boundary.cell_images:  # the all-pairs builder, with the boundary's minimum image
         header += ["", ALL_PAIRS_SOURCE.strip("\n").replace("cache=CACHE", "cache=True")]
     if gap_check:

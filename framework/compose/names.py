@@ -12,8 +12,8 @@ import ast
 import builtins
 import re
 
-from .plan import label
-from .text import fill
+from rheosim.compose.plan import label
+from rheosim.core.source_text import fill
 
 # read everywhere in the step loop
 COMMON = {"math", "np", "gdot", "dt", "Lx", "Ly", "off", "strain", "n_mobile", "step", "V", "band_half"}

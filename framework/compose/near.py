@@ -36,9 +36,9 @@ the composer writes with no near list, so cached loops and the golden records ar
 """
 from __future__ import annotations
 
-from ..capabilities import features, refusal
+from rheosim.core.capabilities import features, refusal
 
-from .text import indent
+from rheosim.core.source_text import indent
 
 NEAR_FRACTION = 1.0 / 3.0  # s2 / skin
 NEAR_TRIGGER = 0.98  # refresh once the bound reaches this fraction of s2
@@ -267,7 +267,7 @@ def near_mode(spec, n: int, gap_check: bool, parallel: bool) -> bool:
     if mode == "auto":
         return why is None and spec.noise is None and n >= NEAR_AUTO_MIN_N
     if why:
-        from ..specs import SpecError
+        from rheosim.scene.specs import SpecError
 
         raise SpecError(f'run.near_list = "on": {why}; use "auto" or "off"')
     return True

@@ -16,9 +16,9 @@ from __future__ import annotations
 import textwrap
 from dataclasses import dataclass
 
-from .names import check_fragment, fill_fragment
-from .plan import label
-from .text import fill, step_plus
+from rheosim.compose.names import check_fragment, fill_fragment
+from rheosim.compose.plan import label
+from rheosim.core.source_text import fill, step_plus
 
 
 @dataclass

@@ -6,9 +6,9 @@ from __future__ import annotations
 import textwrap
 from dataclasses import dataclass, field
 
-from .names import check_fragment, fill_fragment
-from .plan import label
-from .text import indent, kernel_ref
+from rheosim.compose.names import check_fragment, fill_fragment
+from rheosim.compose.plan import label
+from rheosim.core.source_text import indent, kernel_ref
 
 
 @dataclass

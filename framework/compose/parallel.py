@@ -5,7 +5,7 @@ threads and any chunking.
 
 * Forces: the serial loop's fused pass (each listed pair in range once, its force added to the
   owner's row sum and subtracted from the partner: Newton's third law), run strip by strip
-  (``rheosim.strips``): horizontal strips of the list's heights, at least a list radius high, so
+  (``rheosim.geometry.strips``): horizontal strips of the list's heights, at least a list radius high, so
   that strips s and s + 3 touch disjoint disks; the strips of one colour (s mod 3) run on the
   threads at once, the three colours one after the other. The smallest r/d_ij per strip, then over
   the strips (a minimum: exact in any order).
@@ -24,11 +24,11 @@ from __future__ import annotations
 
 import re
 
-from ..capabilities import features, refusal
-from ..loop_interface import Stop, set_status
-from ..loop_pieces import MOVE_IN_BOUNDS, record_displacement
-from .forces import pair_sum
-from .text import indent
+from rheosim.core.capabilities import features, refusal
+from rheosim.core.loop_interface import Stop, set_status
+from rheosim.core.loop_pieces import MOVE_IN_BOUNDS, record_displacement
+from rheosim.compose.forces import pair_sum
+from rheosim.core.source_text import indent
 
 # run.loop = "auto": parallel from this many disks and threads on. Measured on 2 cores
 # (docs/performance.md, benchmarks/bench_threads.py): 2 threads run about 1.4 times as fast as the

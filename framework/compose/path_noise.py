@@ -4,7 +4,7 @@ memory: C. Rackauckas and Q. Nie, Discrete Contin. Dyn. Syst. B 22, 2731 (2017))
 come from the scene's noise (its ``draw_into``), keyed by a persisted draw counter."""
 from __future__ import annotations
 
-from .text import indent
+from rheosim.core.source_text import indent
 
 
 def adaptive_noise(draw_into) -> tuple[str, str]:

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from ..components import Boundary, Integrator, Noise, Observer, Potential
-from .text import kernel_ref
+from rheosim.core.components import Boundary, Integrator, Noise, Observer, Potential
+from rheosim.core.source_text import kernel_ref
 
 # The arguments every chunk loop takes, with their meaning (Simulation binds them by these names)
 CORE_ARGS = {
@@ -71,7 +71,7 @@ class Plan:
         self.gap_mode = None if not self.gap_check else ("forward" if self.adaptive else "history")
         self.scratch_cols = 5 if self.gap_mode == "history" else 4  # history: + the previous r^2
         self.mi = self.use(self.boundary.minimum_image, "bnd_minimum_image")
-        # the cell lists' image shift (rheosim.pair_lists); a boundary without cell images has none
+        # the cell lists' image shift (rheosim.geometry.pair_lists); a boundary without cell images has none
         self.image_shift = (self.use(self.boundary.image_shift, "bnd_image_shift") if self.boundary.cell_images
                             else None)
         self.wrap = self.use(self.boundary.wrap, "bnd_wrap")

@@ -14,9 +14,9 @@ the state the user sees in id order.
 """
 from __future__ import annotations
 
-from ..capabilities import features, refusal
-from ..spatial_sort import MODES, permute_pairs, permute_rows, spatial_order
-from .text import indent
+from rheosim.core.capabilities import features, refusal
+from rheosim.geometry.spatial_sort import MODES, permute_pairs, permute_rows, spatial_order
+from rheosim.core.source_text import indent
 
 
 def check_sort(plan) -> None:

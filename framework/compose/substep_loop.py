@@ -12,25 +12,21 @@ bookkeeping); the integrator brings only its algorithm, through the declared int
   the fields ``tolerance``, ``dt_min``, ``dt_initial``
   (h_new = h clip(safety E^-error_exponent, factor_min, factor_max), E^2 = max_i e2 / tolerance^2).
 
-The persisted state between chunks is :class:`rheosim.substep_state.SubstepState`."""
+The persisted state between chunks is :class:`rheosim.compose.substep_state.SubstepState`."""
 from __future__ import annotations
 
 import textwrap
 
-from ..loop_interface import Stop, box_stores, set_status
-from ..loop_pieces import MOVE_IN_BOUNDS, skin_covers, skin_spent
-from .gap_check import gap_check_code
-from .names import FragmentError, check_fragment, own_names
-from .path_noise import adaptive_noise
-from .plan import label
-from .text import CHUNK_HEAD, DISK_STATE, chunk_scratch, indent
+from rheosim.core.loop_interface import DIFFERENCE_ERROR, Stop, box_stores, set_status
+from rheosim.core.loop_pieces import MOVE_IN_BOUNDS, skin_covers, skin_spent
+from rheosim.compose.gap_check import gap_check_code
+from rheosim.compose.names import FragmentError, check_fragment, own_names
+from rheosim.compose.path_noise import adaptive_noise
+from rheosim.compose.plan import label
+from rheosim.core.source_text import CHUNK_HEAD, DISK_STATE, chunk_scratch, indent
 
 # the loop arguments of the sub-stepping loop, bound by SubstepState.values()
 SUBSTEP_ARGS = ("ad_par", "ad_f", "ad_i", "st_t", "st_w")
-
-# Heun-Euler's local error of one disk: the squared distance between the two moves [d^2]
-DIFFERENCE_ERROR = "ex = ddx - px\ney = ddy - py\ne2 = ex * ex + ey * ey"
-
 
 def error_fragment(integrator) -> str:
     """The integrator's ``error_code``, checked: it reads only its slot's names and sets ``e2``."""

@@ -19,11 +19,11 @@ import warnings
 
 import numpy as np
 
-from ..capabilities import features, refusal
-from ..compose.plan import Plan
-from ..specs import SpecError
-from .kernel_parts import device_namespace, observer_fragments, simulated
-from .source import kernel_source
+from rheosim.core.capabilities import features, refusal
+from rheosim.compose.plan import Plan
+from rheosim.scene.specs import SpecError
+from rheosim.gpu.kernel_parts import device_namespace, observer_fragments, simulated
+from rheosim.gpu.source import kernel_source
 
 _KERNELS: dict[str, object] = {}
 
@@ -47,7 +47,7 @@ def make_loop(sim):
     run is refused, naming the field."""
     if sim.state.diameters.shape[0] < LARGE_MIN_N:
         return GpuLoop(sim)
-    from .large import LargeLoop, large_unsupported
+    from rheosim.gpu.large import LargeLoop, large_unsupported
 
     why = large_unsupported(sim.spec)
     if why:

@@ -1,7 +1,7 @@
 """The neighbour list of one large system built on the device from a cell list (the large path of
 ``run.backend = "cuda"``, :mod:`.large`), in five or six kernels over all disks:
 
-1. ``cl_count``: each disk's cell (the cells of :func:`rheosim.neighbours._cell_grid`, the CPU
+1. ``cl_count``: each disk's cell (the cells of :func:`rheosim.geometry.neighbours._cell_grid`, the CPU
    list's, binned as ``_bin_cells`` does) and the per-cell counts (integer atomics);
 2. ``cl_scan``: the cells' offsets, a prefix sum of the counts (one block, integers: exact);
 3. ``cl_fill``: each disk into a slot of its cell (an atomic decrement of the count, which leaves
@@ -23,9 +23,9 @@ from __future__ import annotations
 
 import math
 
-from ..neighbours import _cell_grid, _cell_x
-from ..loop_interface import box_loads, box_ref
-from .device import device_function
+from rheosim.geometry.neighbours import _cell_grid, _cell_x
+from rheosim.core.loop_interface import box_loads, box_ref
+from rheosim.gpu.device import device_function
 
 CELL_SOURCE = '''
 def cl_count(pos, cell, cnt, ctl, box, Lx, ymin, height, ncx, ncy):

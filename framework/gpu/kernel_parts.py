@@ -9,9 +9,9 @@ import textwrap
 
 import numpy as np
 
-from ..compose.text import fill
-from ..neighbours import sigma_min
-from .device import device_function
+from rheosim.core.source_text import fill
+from rheosim.geometry.neighbours import sigma_min
+from rheosim.gpu.device import device_function
 
 
 def simulated() -> bool:

@@ -21,12 +21,12 @@ import warnings
 import numba
 import numpy as np
 
-from ..capabilities import features, refusal
-from ..compose.plan import Plan
-from ..specs import SpecError
-from .kernel_parts import device_namespace, observer_fragments, simulated
-from .cells import cell_namespace, grid_of
-from .large_source import MAX_THREADS, SAMPLE_CHUNK, combine_rules, large_source
+from rheosim.core.capabilities import features, refusal
+from rheosim.compose.plan import Plan
+from rheosim.scene.specs import SpecError
+from rheosim.gpu.kernel_parts import device_namespace, observer_fragments, simulated
+from rheosim.gpu.cells import cell_namespace, grid_of
+from rheosim.gpu.large_source import MAX_THREADS, SAMPLE_CHUNK, combine_rules, large_source
 
 _KERNELS: dict[tuple, dict] = {}
 _CELLS: dict[type, dict] = {}  # boundary class -> its cell-list kernels
@@ -47,7 +47,7 @@ def large_unsupported(spec) -> str | None:
 class LargeLoop:
     """The kernels of one scene for one large system, and its device buffers."""
 
-    large = True  # not an ensemble member (rheosim.gpu.ensemble, sweep_points)
+    large = True  # not an ensemble member (rheosim.runtime.gpu_ensemble, sweep_points)
 
     def __init__(self, sim, threads: int | None = None, window: int | None = None, max_blocks: int | None = None):
         from numba import cuda

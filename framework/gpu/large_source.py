@@ -21,10 +21,10 @@ from __future__ import annotations
 import ast
 import textwrap
 
-from ..loop_pieces import MOVE_IN_BOUNDS, pair_force, record_displacement, skin_covers
-from ..compose.text import indent
-from ..loop_interface import Stop, box_loads, box_ref, box_stores
-from .source import displacement_code, force_expression, plan_fragment
+from rheosim.core.loop_pieces import MOVE_IN_BOUNDS, pair_force, record_displacement, skin_covers
+from rheosim.core.source_text import indent
+from rheosim.core.loop_interface import Stop, box_loads, box_ref, box_stores
+from rheosim.gpu.source import displacement_code, force_expression, plan_fragment
 
 SAMPLE_CHUNK = 256  # accumulators combined per thread of sample_reduce, in disk order
 MAX_THREADS = 1024  # threads per block at most (the step's shared partials)

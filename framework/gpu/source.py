@@ -19,9 +19,9 @@ from __future__ import annotations
 
 import textwrap
 
-from ..loop_pieces import MOVE_IN_BOUNDS, pair_force, record_displacement, skin_covers
-from ..compose.text import fill, indent
-from ..loop_interface import Stop, box_loads, box_stores, set_status
+from rheosim.core.loop_pieces import MOVE_IN_BOUNDS, pair_force, record_displacement, skin_covers
+from rheosim.core.source_text import fill, indent
+from rheosim.core.loop_interface import Stop, box_loads, box_stores, set_status
 
 # the scene's scalars from box (as CHUNK_HEAD of the CPU loop), per system s
 _HEAD = """\

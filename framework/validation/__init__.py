@@ -22,11 +22,11 @@ study of ``rheosim converge`` (:mod:`.convergence`).
     for r in results:
         print(r.name, r.outcome, r.message, r.wall_s, r.steps, r.ns_per_particle_step)
 """
-from .cases import cases, run_stability_suite
-from .fixtures import (compressed_state, harmonic_hessian_lmax, max_relative_overlap, packing_state, pair_gaps,
+from rheosim.validation.cases import cases, run_stability_suite
+from rheosim.validation.fixtures import (compressed_state, harmonic_hessian_lmax, max_relative_overlap, packing_state, pair_gaps,
                        relaxed_entropic_state, scene, squeezed_state, two_disks)
-from .judging import OUTCOMES, STABLE, STOP, UNCLEAR, UNRESOLVED, WRONG, Case, Result
-from .limits import bisect, dense_stability_limit, pair_overshoot_limit
+from rheosim.validation.judging import OUTCOMES, STABLE, STOP, UNCLEAR, UNRESOLVED, WRONG, Case, Result
+from rheosim.validation.limits import bisect, dense_stability_limit, pair_overshoot_limit
 
 __all__ = ["OUTCOMES", "STABLE", "STOP", "UNCLEAR", "UNRESOLVED", "WRONG", "Case", "Result", "bisect", "cases",
            "compressed_state", "dense_stability_limit", "harmonic_hessian_lmax", "max_relative_overlap",

@@ -5,9 +5,9 @@ import math
 from typing import Callable
 
 
-from .judging import Case, OUTCOMES, Result, STABLE, STOP, UNCLEAR, WRONG, ZETA_08, _g, stat_case, traj_case
-from .fixtures import harmonic_hessian_lmax, max_relative_overlap, packing_state, pair_gaps, relaxed_entropic_state, scene, squeezed_state, two_disks
-from .limits import bisect, dense_stability_limit, pair_overshoot_limit
+from rheosim.validation.judging import Case, OUTCOMES, Result, STABLE, STOP, UNCLEAR, WRONG, ZETA_08, _g, stat_case, traj_case
+from rheosim.validation.fixtures import harmonic_hessian_lmax, max_relative_overlap, packing_state, pair_gaps, relaxed_entropic_state, scene, squeezed_state, two_disks
+from rheosim.validation.limits import bisect, dense_stability_limit, pair_overshoot_limit
 
 
 # ----------------------------------------------------------------------------- case runners

@@ -25,11 +25,11 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from ..analysis.errors import mean_with_error, ratio_with_error
-from ..registry import components
-from ..specs import SpecError
-from ..store import SweepStore
-from ..sweep import parse_sweep
+from rheosim.core.statistics import mean_with_error, ratio_with_error
+from rheosim.core.registry import components
+from rheosim.scene.specs import SpecError
+from rheosim.results.store import SweepStore
+from rheosim.scene.sweep import parse_sweep
 
 QUANTITIES = ("tau", "P", "mu")
 FRACTIONS = (0.125, 0.25, 0.5, 1.0)

@@ -6,9 +6,9 @@ import math
 
 import numpy as np
 
-from ..simulation import Simulation, initial_state
-from ..specs import parse_scene
-from ..state import State
+from rheosim.runtime.simulation import Simulation, initial_state
+from rheosim.scene.specs import parse_scene
+from rheosim.core.state import State
 
 
 

@@ -11,11 +11,11 @@ from typing import Callable
 
 import numpy as np
 
-from ..analysis.errors import mean_with_error
-from ..simulation import Simulation, SimulationError
-from ..specs import SpecError
-from ..state import State
-from .fixtures import pair_gaps
+from rheosim.core.statistics import mean_with_error
+from rheosim.runtime.simulation import Simulation, SimulationError
+from rheosim.scene.specs import SpecError
+from rheosim.core.state import State
+from rheosim.validation.fixtures import pair_gaps
 
 
 STABLE = "stable-and-correct"

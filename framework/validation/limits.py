@@ -7,9 +7,9 @@ from typing import Callable
 
 import numpy as np
 
-from ..simulation import Simulation, SimulationError
-from ..state import State
-from .fixtures import compressed_state, harmonic_hessian_lmax, scene, two_disks
+from rheosim.runtime.simulation import Simulation, SimulationError
+from rheosim.core.state import State
+from rheosim.validation.fixtures import compressed_state, harmonic_hessian_lmax, scene, two_disks
 
 
 # ----------------------------------------------------------------------------- bisection

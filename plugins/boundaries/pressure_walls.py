@@ -30,13 +30,13 @@ from typing import ClassVar, Literal
 
 from pydantic import Field
 
-from rheosim.components import Context, ImposedStressWalls
-from rheosim.loop_interface import Stop, box_loads, box_stores, set_status
-from rheosim.loop_pieces import record_displacement
-from rheosim.compose.text import indent
-from rheosim.registry import register
+from rheosim.core.components import Context, ImposedStressWalls
+from rheosim.core.loop_interface import Stop, box_loads, box_stores, set_status
+from rheosim.core.loop_pieces import record_displacement
+from rheosim.core.source_text import indent
+from rheosim.core.registry import register
 
-from .walls import ESCAPE_CHECK, Walls
+from rheosim.plugins.boundaries.walls import ESCAPE_CHECK, Walls
 
 
 @register

@@ -11,10 +11,10 @@ from typing import Literal
 from numba import njit
 from pydantic import Field
 
-from rheosim.components import WalledBoundary
-from rheosim.loop_interface import Stop, set_status
-from rheosim.loop_pieces import record_displacement_x
-from rheosim.registry import register
+from rheosim.core.components import WalledBoundary
+from rheosim.core.loop_interface import Stop, set_status
+from rheosim.core.loop_pieces import record_displacement_x
+from rheosim.core.registry import register
 
 
 @njit

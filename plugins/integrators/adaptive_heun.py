@@ -19,7 +19,7 @@ fresh increments beyond the stack are drawn from the counter-based generator key
 counter (not by the step), which persists with the run. So the accepted increments are exact
 increments of one Wiener process whatever the rejections: no bias towards "easy" noise.
 
-The schedule (see :class:`rheosim.components.Integrator`): ``dt`` is the macro step, the
+The schedule (see :class:`rheosim.core.components.Integrator`): ``dt`` is the macro step, the
 largest step and the clock. A sub-step never crosses a multiple of dt, so observers sample
 on that grid (at the macro step's start; a time-averaged one, the stress, over its sub-steps),
 ``run(steps=n)`` advances the time by n dt and chunks end on that grid: a run does not
@@ -39,11 +39,11 @@ from typing import ClassVar, Literal
 
 from pydantic import Field
 
-from rheosim.components import Integrator
-from rheosim.compose.substep_loop import DIFFERENCE_ERROR
-from rheosim.registry import register
+from rheosim.core.components import Integrator
+from rheosim.core.loop_interface import DIFFERENCE_ERROR
+from rheosim.core.registry import register
 
-from .heun import Heun
+from rheosim.plugins.integrators.heun import Heun
 
 
 @register

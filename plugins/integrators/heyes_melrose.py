@@ -18,8 +18,8 @@ from typing import Literal
 
 from pydantic import Field
 
-from rheosim.components import Integrator
-from rheosim.registry import register
+from rheosim.core.components import Integrator
+from rheosim.core.registry import register
 
 
 @register

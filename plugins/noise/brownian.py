@@ -6,9 +6,9 @@ from typing import Callable, ClassVar, Literal
 
 from numba import njit
 
-from rheosim.components import Context, Noise
-from rheosim.registry import register
-from rheosim.rng import normal_pair, normal_pairs, normal_pairs_at
+from rheosim.core.components import Context, Noise
+from rheosim.core.registry import register
+from rheosim.core.rng import normal_pair, normal_pairs, normal_pairs_at
 
 
 @njit

@@ -5,9 +5,9 @@ from typing import Literal
 
 import math
 
-from rheosim.components import Context, Observer
-from rheosim.dataset_parts import STRESS_UNITS, TIME_UNITS, ratio
-from rheosim.registry import register
+from rheosim.core.components import Context, Observer
+from rheosim.core.dataset_parts import STRESS_UNITS, TIME_UNITS, ratio
+from rheosim.core.registry import register
 
 
 LONG_NAMES = {

@@ -9,11 +9,11 @@ from typing import Literal
 import numpy as np
 from pydantic import Field, model_validator
 
-from rheosim.components import Context, Observer
-from rheosim.dataset_parts import STRESS_UNITS, TIME_UNITS
-from rheosim.registry import register
+from rheosim.core.components import Context, Observer
+from rheosim.core.dataset_parts import STRESS_UNITS, TIME_UNITS
+from rheosim.core.registry import register
 
-from .multiple_tau import correlator_result, new_correlator, stress_correlation_sample
+from rheosim.plugins.observers.multiple_tau import correlator_result, new_correlator, stress_correlation_sample
 
 SUMMARIES = [
     ("eta_gk", "1", "zero-shear particle-borne viscosity eta_B/eta_f, Green-Kubo (A/kT) int C dt"),

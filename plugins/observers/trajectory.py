@@ -26,8 +26,8 @@ from typing import ClassVar, Literal
 import numpy as np
 from pydantic import Field
 
-from rheosim.components import Context, Observer
-from rheosim.registry import register
+from rheosim.core.components import Context, Observer
+from rheosim.core.registry import register
 
 
 @register
@@ -56,7 +56,7 @@ class Trajectory(Observer):
 
     def dataset_variables(self, steps: np.ndarray, values: np.ndarray, sim) -> tuple[dict, dict]:
         """(data variables, coordinates) of the results Dataset, see the module docstring."""
-        from rheosim.io import TIME_UNITS
+        from rheosim.core.dataset_parts import TIME_UNITS
 
         n = sim.state.n_mobile
         frames = values.shape[0]

@@ -8,9 +8,9 @@ import math
 import numpy as np
 from pydantic import Field
 
-from rheosim.components import Context, Observer
-from rheosim.dataset_parts import TIME_UNITS, estimate
-from rheosim.registry import register
+from rheosim.core.components import Context, Observer
+from rheosim.core.dataset_parts import TIME_UNITS, estimate
+from rheosim.core.registry import register
 
 BULK = "shear rate fitted to the central 70 % of u_x(y)"
 

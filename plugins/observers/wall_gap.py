@@ -5,8 +5,8 @@ from typing import Literal
 
 import numpy as np
 
-from rheosim.components import Context, Observer
-from rheosim.registry import register
+from rheosim.core.components import Context, Observer
+from rheosim.core.registry import register
 
 
 PHI = "area fraction of the mobile disks between the moving walls"

@@ -12,13 +12,13 @@ from typing import Literal
 from numba import njit
 from pydantic import Field
 
-from rheosim.components import Context, Potential
+from rheosim.core.components import Context, Potential
 from rheosim.plugins.potentials.entropic_math import (
     generalized_entropic_force,
     generalized_entropic_force_s0,
     pure_entropic_force,
 )
-from rheosim.registry import register
+from rheosim.core.registry import register
 
 _EPS_C = Field(0.1, gt=0, le=1.0, description="cut-off gap eps_c beyond which the force vanishes [d]")
 

@@ -10,7 +10,7 @@ G(t) = n kT exp(-t / lambda) (Bird et al., Dynamics of Polymeric Liquids, vol. 2
 two dimensions as in three. zeta is the bead's drag (system.drag: 'uniform' gives every bead
 the same; with 'per_size' the beads differ and lambda is not zeta/(4 k)).
 
-The bonds start 0.5 d long (rheosim.start_state). Give integrator.dt explicitly, at most
+The bonds start 0.5 d long (rheosim.geometry.start_state). Give integrator.dt explicitly, at most
 lambda/100: Euler-Maruyama biases <Q^2> (so G_inf) by k dt/zeta = dt/(4 lambda), and the default
 dt = 0.05 zeta/k = lambda/5 would bias it by 5 %. Two partners at the same point (r = 0) give a
 NaN force, which stops the run.
@@ -22,8 +22,8 @@ from typing import Literal
 from numba import njit
 from pydantic import Field
 
-from rheosim.components import Context, Potential
-from rheosim.registry import register
+from rheosim.core.components import Context, Potential
+from rheosim.core.registry import register
 
 
 @njit

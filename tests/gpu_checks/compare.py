@@ -10,9 +10,9 @@ import numpy as np
 from numba import njit
 
 import rheosim
-from rheosim.components import Potential
-from rheosim.registry import register
-from rheosim.simulation import SimulationError
+from rheosim.core.components import Potential
+from rheosim.core.registry import register
+from rheosim.runtime.simulation import SimulationError
 
 
 @njit
@@ -126,7 +126,7 @@ def main():
 def ensemble(counts):
     """Three systems (other seeds and shear rates) in one launch, ``counts`` steps each, against
     each run alone."""
-    from rheosim.gpu.ensemble import run_ensemble
+    from rheosim.runtime.gpu_ensemble import run_ensemble
 
     def spec(seed, pe):
         d = scene("cuda", steps=max(counts), chunk=max(counts) // 2 - 10)
@@ -148,8 +148,8 @@ def sweep(tmp, steps):
     same on the CPU."""
     import xarray as xr
 
-    from rheosim.sweep import parse_sweep
-    from rheosim.sweep_runner import run_sweep
+    from rheosim.scene.sweep import parse_sweep
+    from rheosim.sweeps.runner import run_sweep
 
     out = {}
     for backend in ("cpu", "cuda"):

@@ -19,7 +19,7 @@ spec.loader.exec_module(T)
 
 import rheosim  # noqa: E402
 from rheosim.gpu import backend  # noqa: E402
-from rheosim.specs import SpecError  # noqa: E402
+from rheosim.scene.specs import SpecError  # noqa: E402
 
 tmp = Path(tempfile.mkdtemp())
 (tmp / "toy_images_boundaries.py").write_text(T.TOYS)

@@ -7,9 +7,9 @@ import sys
 import numpy as np
 import rheosim
 from rheosim.gpu import backend
-from rheosim.neighbours import build_pairs
-from rheosim.simulation import SimulationError
-from rheosim.specs import SpecError
+from rheosim.geometry.neighbours import build_pairs
+from rheosim.runtime.simulation import SimulationError
+from rheosim.scene.specs import SpecError
 
 LARGE_MIN_N = backend.LARGE_MIN_N  # the real threshold, for the threshold case
 backend.LARGE_MIN_N = 0  # every other cuda Simulation here takes the large path
@@ -155,7 +155,7 @@ def refusal():
 
 def ensemble_refused():
     """A large-path system is not an ensemble member (it fills the GPU alone)."""
-    from rheosim.gpu.ensemble import run_ensemble
+    from rheosim.runtime.gpu_ensemble import run_ensemble
 
     try:
         run_ensemble([rheosim.Simulation(scene("cuda", steps=10))], steps=10)

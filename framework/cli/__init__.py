@@ -1,0 +1,1 @@
+"""The command line (``rheosim``, :mod:`.app`): typer verbs over the layers below."""
