@@ -7,9 +7,9 @@ import sys
 import numpy as np
 
 import rheosim
-from rheosim.core.registry import load_plugins, origin
-from rheosim.runtime.simulation import SimulationError
-from rheosim.core.state import State
+from rheosim.registry import load_plugins, origin
+from rheosim.simulation import SimulationError
+from rheosim.state import State
 
 out = {"entry_points": list(load_plugins()),
        "origins": {k: origin(kind, k) for kind, k in (("potential", "toy_wca"), ("noise", "toy_uniform"),
@@ -99,9 +99,9 @@ out["net_force"] = [float(np.max(np.abs(f))), scale]
 out["dataset_vars"] = sorted(v for v in ds.data_vars if v.startswith("toy_net_force"))
 out["dataset_units"] = ds["toy_net_force_Fx"].attrs.get("units")
 
-from rheosim.scene.sweep import parse_sweep
-from rheosim.sweeps.runner import run_sweep
-from rheosim.results.store import SweepStore
+from rheosim.sweep import parse_sweep
+from rheosim.sweep_runner import run_sweep
+from rheosim.store import SweepStore
 
 base = dict(sp, run={"steps": 100})
 sweep = parse_sweep({"name": "toys", "base": base, "grid": {"system.Pe": [0.5, 1.0]}})

@@ -4,8 +4,8 @@ from typing import Literal
 from numba import njit
 from pydantic import Field
 
-from rheosim.core.components import Potential
-from rheosim.core.registry import register
+from rheosim.components import Potential
+from rheosim.registry import register
 
 
 @njit

@@ -6,8 +6,8 @@ from typing import Literal
 
 from numba import njit
 
-from rheosim.core.components import Boundary
-from rheosim.core.registry import register
+from rheosim.components import Boundary
+from rheosim.registry import register
 
 
 @njit

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from typing import Literal
 
-from rheosim.core.components import Integrator
-from rheosim.core.registry import register
+from rheosim.components import Integrator
+from rheosim.registry import register
 
 
 @register

@@ -7,9 +7,9 @@ from typing import Literal
 
 from numba import njit
 
-from rheosim.core.components import Context, Noise
-from rheosim.core.registry import register
-from rheosim.core.rng import uniform_pair
+from rheosim.components import Context, Noise
+from rheosim.registry import register
+from rheosim.rng import uniform_pair
 
 ROOT3 = math.sqrt(3.0)
 

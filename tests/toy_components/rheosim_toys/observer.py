@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from typing import Literal
 
-from rheosim.core.components import Context, Observer
-from rheosim.core.registry import register
+from rheosim.components import Context, Observer
+from rheosim.registry import register
 
 
 @register

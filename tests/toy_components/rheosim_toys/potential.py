@@ -6,8 +6,8 @@ from typing import Literal
 from numba import njit
 from pydantic import Field
 
-from rheosim.core.components import Context, Potential
-from rheosim.core.registry import register
+from rheosim.components import Context, Potential
+from rheosim.registry import register
 
 CUT = 2.0 ** (1.0 / 6.0)
 
