@@ -1,4 +1,4 @@
 """``python -m rheosim`` is the ``rheosim`` command."""
-from rheosim.cli.app import app
+from rheosim.cli.main import app
 
 app()

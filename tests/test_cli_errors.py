@@ -11,7 +11,7 @@ import pytest
 import xarray as xr
 from typer.testing import CliRunner
 
-from rheosim.cli.app import app
+from rheosim.cli.main import app
 
 SCENE = """[system]
 n = 16

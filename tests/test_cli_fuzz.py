@@ -10,7 +10,7 @@ import pytest
 import typer.main
 from typer.testing import CliRunner
 
-from rheosim.cli.app import app
+from rheosim.cli.main import app
 
 from .test_cli_errors import SCENE, SWEEP, _run_store
 

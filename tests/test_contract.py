@@ -145,7 +145,7 @@ strain = 0.1
 
 
 def test_rheosim_run_honours_the_stiffness_rule_and_records_it(tmp_path):
-    from rheosim.cli.app import app
+    from rheosim.cli.main import app
     from typer.testing import CliRunner
 
     scene = tmp_path / "stiff.toml"

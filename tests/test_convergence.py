@@ -45,7 +45,7 @@ def test_weak_orders_of_the_built_in_integrators():
 def test_converge_command_writes_analysis_and_picture(tmp_path):
     from typer.testing import CliRunner
 
-    from rheosim.cli.app import app
+    from rheosim.cli.main import app
 
     scene = tmp_path / "s.toml"
     scene.write_text("""[system]
@@ -99,7 +99,7 @@ strain = 120.0
 def test_converge_refuses_bad_input_before_running(tmp_path):
     from typer.testing import CliRunner
 
-    from rheosim.cli.app import app
+    from rheosim.cli.main import app
 
     runner = CliRunner()
 

@@ -13,7 +13,7 @@ import numpy as np
 from typer.testing import CliRunner
 
 import rheosim
-from rheosim.cli.app import app
+from rheosim.cli.main import app
 
 # soft contacts, a tight overlap bound: the overlap exceeds 3 % at step 143 (chunks of 50 steps)
 SCENE = """[system]

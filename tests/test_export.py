@@ -134,7 +134,7 @@ def test_xyz_lattice_holds_the_tilt(tmp_path):
 def run_store(tmp_path_factory):
     from typer.testing import CliRunner
 
-    from rheosim.cli.app import app
+    from rheosim.cli.main import app
 
     tmp = tmp_path_factory.mktemp("export")
     (tmp / "s.toml").write_text(SCENE)
@@ -146,7 +146,7 @@ def run_store(tmp_path_factory):
 def test_cli_export_of_a_run_reads_back(run_store, tmp_path):
     from typer.testing import CliRunner
 
-    from rheosim.cli.app import app
+    from rheosim.cli.main import app
 
     out = tmp_path / "traj.gsd"
     res = CliRunner().invoke(app, ["export", str(run_store), "-o", str(out)])
@@ -177,7 +177,7 @@ def test_cli_export_of_a_run_reads_back(run_store, tmp_path):
 def test_export_a_sweep_point_by_name_or_path(tmp_path):
     from typer.testing import CliRunner
 
-    from rheosim.cli.app import app
+    from rheosim.cli.main import app
 
     sweep = tmp_path / "sw.toml"
     base = SCENE.replace("[system]", "[base.system]").replace("[[potentials]]", "[[base.potentials]]") \
@@ -207,7 +207,7 @@ def test_a_run_without_trajectory_is_refused(tmp_path):
     import xarray as xr
     from typer.testing import CliRunner
 
-    from rheosim.cli.app import app
+    from rheosim.cli.main import app
 
     store = tmp_path / "r.zarr"
     xr.Dataset({"tau": ("phi", [1.0])}, attrs={"spec": json.dumps({"boundary": {"kind": "lees_edwards"}})}

@@ -165,3 +165,6 @@ def test_the_old_flat_paths_name_the_moved_modules():
     from rheosim.runtime.simulation import Simulation
     assert Simulation.__module__ == "rheosim.runtime.simulation"
     assert importlib.import_module("rheosim.simulation").__spec__.name == "rheosim.runtime.simulation"
+    from rheosim.cli import app
+    from rheosim.cli.main import app as main_app
+    assert app is main_app and type(app).__name__ == "Typer"

@@ -39,7 +39,7 @@ def test_cli_run_writes_labelled_dataset(tmp_path):
     scene = tmp_path / "scene.toml"
     scene.write_text(SCENE)
     out = tmp_path / "run.zarr"
-    proc = subprocess.run([sys.executable, "-m", "rheosim.cli.app", "run", str(scene), "--out", str(out),
+    proc = subprocess.run([sys.executable, "-m", "rheosim.cli.main", "run", str(scene), "--out", str(out),
                            "--no-progress"], capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "mu" in proc.stdout and "ns/particle-step" in proc.stdout
@@ -122,7 +122,7 @@ def test_cli_run_refuses_a_bad_time_step_with_exit_code_2(tmp_path):
     """A refusal raised while the Simulation is built (not by the spec parser) is a clean exit 2."""
     from typer.testing import CliRunner
 
-    from rheosim.cli.app import app
+    from rheosim.cli.main import app
 
     scene = tmp_path / "bad.toml"
     scene.write_text('[system]\nn = 20\nphi = 0.7\nPe = 0.1\n[[potentials]]\nkind = "harmonic"\nkn = 1000.0\n'

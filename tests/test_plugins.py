@@ -27,7 +27,7 @@ def toy_site(tmp_path):
 
 def _cli(args, site):
     env = {**os.environ, "PYTHONPATH": str(site)}
-    code = "import sys; from rheosim.cli.app import app; sys.argv = ['rheosim'] + sys.argv[1:]; app()"
+    code = "import sys; from rheosim.cli.main import app; sys.argv = ['rheosim'] + sys.argv[1:]; app()"
     return subprocess.run([sys.executable, "-c", code, *args], env=env, capture_output=True, text=True,
                           timeout=300)
 

@@ -305,7 +305,7 @@ def test_fig1_reads_another_store_and_overlays_a_csv(smoke, tmp_path):
 
 
 def test_cli_list_and_resume(smoke, tmp_path):
-    from rheosim.cli.app import app
+    from rheosim.cli.main import app
     from typer.testing import CliRunner
 
     root, _ = smoke

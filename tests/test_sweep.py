@@ -279,7 +279,7 @@ def test_two_concurrent_sweeps_share_one_store(tmp_path):
 def test_fit_command_stores_fits_in_the_store(tmp_path):
     from typer.testing import CliRunner
 
-    from rheosim.cli.app import app
+    from rheosim.cli.main import app
 
     sw = parse_sweep(small_sweep())
     out = tmp_path / "fit.zarr"

@@ -13,7 +13,7 @@ import xarray as xr
 from typer.testing import CliRunner
 
 from rheosim.results import outputs
-from rheosim.cli.app import app
+from rheosim.cli.main import app
 from rheosim.results.io import open_results, write_dataset
 from rheosim.results.store import SweepStore
 from rheosim.scene.sweep import parse_sweep
