@@ -80,3 +80,33 @@ def test_loop_cached_across_processes_and_invalidated_by_source_edits(tmp_path):
     assert edited["key"] != cold["key"] and edited["misses"] >= 1
     # twice the force moves disk 1 further from disk 0
     assert edited["x1"] > cold["x1"] > 0.9
+
+
+BARRIER = '''
+import os, sys, time, pathlib
+here = pathlib.Path(os.environ["BARRIER_DIR"])
+(here / f"ready_{os.getpid()}").touch()
+while len(list(here.glob("ready_*"))) < 2:   # both processes imported rheosim: start together
+    time.sleep(0.01)
+'''
+
+
+def test_two_processes_starting_one_loop_compile_it_once(tmp_path):
+    """Sweep workers (or test workers) that start the same scene at the same moment: one compiles
+    the loop under the cache's lock, the other waits and loads it (a cache hit, not a second
+    compile), and both run the same trajectory."""
+    (tmp_path / "toy_cache_kernel.py").write_text(textwrap.dedent(KERNEL))
+    (tmp_path / "toy_cache_helper.py").write_text("from numba import njit\n\n@njit\ndef scale():\n    return 1.0\n")
+    barrier = tmp_path / "barrier"
+    barrier.mkdir()
+    env = {**os.environ, "PYTHONPATH": str(tmp_path), "RHEOSIM_CACHE_DIR": str(tmp_path / "kernels"),
+           "BARRIER_DIR": str(barrier)}
+    code = RUN.replace("t0 = time.perf_counter()", BARRIER + "t0 = time.perf_counter()")
+    procs = [subprocess.Popen([sys.executable, "-c", code], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                              text=True) for _ in range(2)]
+    outs = [p.communicate(timeout=300) for p in procs]
+    assert all(p.returncode == 0 for p in procs), [o[1][-2000:] for o in outs]
+    runs = [json.loads(o[0].strip().splitlines()[-1]) for o in outs]
+    assert sorted(r["misses"] for r in runs) == [0, 1], runs
+    assert sorted(r["hits"] for r in runs) == [0, 1], runs
+    assert runs[0]["key"] == runs[1]["key"] and runs[0]["x1"] == runs[1]["x1"]

@@ -53,11 +53,41 @@ class Composition:
 
     def call(self, values: dict):
         """Run ``run_chunk`` with its arguments taken from ``values`` by name (a missing one is an
-        error naming it and who declared it)."""
+        error naming it and who declared it). The first call in a process compiles the loop, or
+        loads it from the cache, under :func:`compiled_once`."""
         missing = [a for a in self.args if a.name not in values]
         if missing:
             raise KeyError("run_chunk arguments not bound: " + ", ".join(f"{a.name} ({a.owner})" for a in missing))
-        return self.module.run_chunk(*[values[a.name] for a in self.args])
+        args = [values[a.name] for a in self.args]
+        run_chunk = self.module.run_chunk
+        if not run_chunk.signatures:
+            compiled_once(run_chunk, args, self.path)
+        return run_chunk(*args)
+
+
+def compiled_once(dispatcher, args, path: Path) -> None:
+    """Compile ``dispatcher`` for ``args`` (or load it from Numba's cache) while holding a lock on
+    ``path``: processes that start the same loop at once (the workers of a sweep, of a test run)
+    compile it once, and the others wait and load what the first wrote. Where the file system
+    has no locks it compiles unlocked."""
+    sig = tuple(numba.typeof(a) for a in args)
+    try:
+        import fcntl
+    except ImportError:  # not POSIX: no cross-process lock
+        dispatcher.compile(sig)
+        return
+    with open(path.with_suffix(".lock"), "a") as fh:
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX)
+        except OSError:
+            pass  # a file system without locks: compile unlocked
+        try:
+            dispatcher.compile(sig)
+        finally:
+            try:
+                fcntl.flock(fh, fcntl.LOCK_UN)
+            except OSError:
+                pass
 
 
 _IMPORT = re.compile(r"^\s*(?:from\s+(\.*[\w.]*)\s+import|import\s+([\w.]+))", re.M)

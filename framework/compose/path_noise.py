@@ -87,8 +87,11 @@ else:
         ncap = 2 * st_t.shape[0] + 8
         nst_t = np.empty(ncap)
         nst_w = np.empty((ncap, n_mobile, 2))
-        nst_t[:top] = st_t[:top]
-        nst_w[:top] = st_w[:top]
+        for q in range(top):  # element by element: a slice copy would compile Numba's shape-error text
+            nst_t[q] = st_t[q]
+            for i in range(n_mobile):
+                nst_w[q, i, 0] = st_w[q, i, 0]
+                nst_w[q, i, 1] = st_w[q, i, 1]
         st_t = nst_t
         st_w = nst_w
     for q in range(top - 1, depth - 1, -1):
