@@ -228,3 +228,31 @@ def test_auto_threads_a_large_scene_but_a_sweep_worker_only_with_its_share(monke
     default = dict(spec["run"])
     del default["loop"]
     assert parse_scene({**spec, "run": default}).run.loop == "serial"
+
+
+@pytest.fixture(scope="module")
+def toys(tmp_path_factory, toy_plugin_module):
+    from image_toys import KINDS, TOYS
+
+    with toy_plugin_module(tmp_path_factory.mktemp("toy_images"), "toy_images_boundaries", TOYS, KINDS) as mod:
+        yield mod
+
+
+def test_the_threaded_builders_take_the_shift_from_the_boundary(toys):
+    """The parallel loop's list builders (rheosim.geometry.neighbours_par, both stencils), given the
+    tilted toy cell's image_shift as the loop gives it (tests/image_toys.py, whose other modes
+    tests/test_boundary_images.py checks), hold the O(N^2) reference pairs under the toy's own
+    minimum image. Here, beside the parallel loop, so that the threaded builders compile once."""
+    from image_toys import N, SKIN, reference, toy_state
+
+    from rheosim.geometry.neighbours_par import build_pairs_half_par, build_pairs_par
+
+    st = toy_state(toys, "toy_tilted")
+    want = reference(toys.tilted_minimum_image, st, SKIN)
+    shift = toys.tilted_shift(st.Lx, st.Ly, st.offset)
+    for build in (build_pairs_par, build_pairs_half_par):
+        start = np.zeros(N + 1, dtype=np.int64)
+        nbr = np.zeros(64 * N, dtype=np.int64)
+        count = build(st.positions, st.diameters, st.Lx, st.Ly, shift, True, SKIN, start, nbr)
+        got = {(min(i, int(j)), max(i, int(j))) for i in range(N) for j in nbr[start[i]:start[i + 1]]}
+        assert count == len(want) and got == want, build.__name__

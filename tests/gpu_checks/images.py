@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent))  # tests/image_toys.py, which the test module imports
 spec = importlib.util.spec_from_file_location("boundary_images_test", HERE.parent / "test_boundary_images.py")
 T = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(T)
@@ -38,12 +39,12 @@ def scene(kind, device, steps):
 def large_list():
     backend.LARGE_MIN_N = 0
     try:
-        st = T._state(toys, "toy_tilted")
+        st = T.toy_state(toys, "toy_tilted")
         sim = rheosim.Simulation(scene("toy_tilted", "cuda", 1), state=st)
         box = sim.loop_box.copy()
         got, _ = sim.gpu_loop.build_at({"pos": st.positions, "diam": st.diameters, "iz_all": sim._iz, "sz": sim._sz,
                                     "box": box})
-        want = T._reference(IMAGE["toy_tilted"], st, T.SKIN)
+        want = T.reference(IMAGE["toy_tilted"], st, T.SKIN)
         return {"large": type(sim.gpu_loop).__name__, "same": got == want, "pairs": [len(got), len(want)]}
     finally:
         backend.LARGE_MIN_N = 4096
@@ -51,7 +52,7 @@ def large_list():
 
 def one_block(kind, steps=20):
     """From a state with one overlapping pair across the toy's shifted edge (disks 2 and 3)."""
-    st = T._state(toys, kind)
+    st = T.toy_state(toys, kind)
     L = T.L
     if kind == "toy_yshift":
         st.positions[2] = [0.5 * L - 0.2, 0.3]
@@ -73,7 +74,7 @@ def one_block(kind, steps=20):
 def large_refuses_yshift():
     backend.LARGE_MIN_N = 0
     try:
-        rheosim.Simulation(scene("toy_yshift", "cuda", 1), state=T._state(toys, "toy_yshift"))
+        rheosim.Simulation(scene("toy_yshift", "cuda", 1), state=T.toy_state(toys, "toy_yshift"))
         return "accepted"
     except SpecError as err:
         return str(err)
