@@ -98,6 +98,10 @@ def test_python_resume_is_bit_for_bit_in_other_loops(tmp_path, integrator, sort,
     scene = tomllib.loads(SCENE.replace("strain = 150.0", "strain = 6.0"))
     scene["integrator"] = {"kind": integrator}
     scene["run"].update(sort=sort, checkpoint_every=3000, chunk=1000)
+    # the golden cases' observer kinds in their order (tests/test_golden.py OBS_ALL): the unsorted runs
+    # are the golden lm_le_harm_noise and em_le_harm_noise_all loops
+    scene["observers"] = [{"kind": "stress", "every": 50}, {"kind": "contacts", "every": 70},
+                          {"kind": "velocity_profile", "every": 50, "bins": 4}, {"kind": "trajectory", "every": 2000}]
     if precision:  # unreachable: the budget (6 more strains in segments of 1.3) is spent, with checks between
         scene["precision"] = {"observable": "tau", "rel_error": 1e-4, "max_strain": 12.0, "check_strain": 1.3}
     whole = rheosim.Simulation(scene)

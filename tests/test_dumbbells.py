@@ -41,7 +41,8 @@ def _scene(shear_rate: float, dt: float, seed: int, steps: int, observers=None, 
     return {"system": {"n": N_BEADS, "phi": 0.01, "kT": 1.0, "shear_rate": shear_rate, "seed": seed},
             "potentials": [{"kind": "hookean_bond", "k": K}], "noise": {"kind": "brownian"},
             "integrator": {"kind": "euler_maruyama", "dt": dt},
-            "observers": observers or [{"kind": "stress", "every": 10}],
+            # the Green-Kubo run's observer kinds, in its order: both routes run one compiled loop
+            "observers": observers or [{"kind": "stress_correlation", "every": 5}, {"kind": "stress", "every": 10}],
             "run": {"equilibration_steps": eq, "steps": steps, "chunk": 50_000}}
 
 

@@ -47,8 +47,10 @@ def test_lees_edwards_affine_advection(make_scene, make_snapshot):
     n, L, dt = 4000, 40.0, 0.01
     pos, d = _dilute(n, L, np.random.default_rng(2))
     Pe = 0.05
+    # the golden cases' observer kinds in their order (tests/test_golden.py OBS_ALL): the golden loop
     spec = make_scene(TINY, n=n, kT=1.0, Pe=Pe, noise=True,
-                      observers=[{"kind": "velocity_profile", "bins": 10, "every": 5}],
+                      observers=[{"kind": "stress", "every": 50}, {"kind": "contacts", "every": 50},
+                                 {"kind": "velocity_profile", "bins": 10, "every": 5}, {"kind": "trajectory", "every": 1000}],
                       integrator={"kind": "euler_maruyama", "dt": dt})
     sim = Simulation(spec, state=make_snapshot(pos, d, L=L))
     gdot = Pe * 1.0

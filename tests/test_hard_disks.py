@@ -27,6 +27,12 @@ from rheosim.scene.specs import SpecError
 HARD = [{"kind": "hard_core"}]
 
 
+def _observed(every: int) -> list[dict]:
+    """Stress and contacts sampled every ``every`` steps: the observer kinds of the recipes' hard-disk
+    sweeps, so that these Brownian Lees-Edwards runs are the one loop CI compiles for them too."""
+    return [{"kind": "stress", "every": every}, {"kind": "contacts", "every": every}]
+
+
 def hm(dt: float, **kw) -> dict:
     return {"kind": "heyes_melrose", "dt": dt, **kw}
 
@@ -42,7 +48,7 @@ def test_without_contacts_the_step_is_euler_maruyamas(make_scene, make_snapshot)
     pos = [[0.0, 0.0], [2.5, 1.0], [-3.0, -2.0]]
     runs = []
     for pots, integ in ((HARD, hm(1e-3)), ([{"kind": "harmonic", "kn": 10.0}], {"kind": "euler_maruyama", "dt": 1e-3})):
-        spec = make_scene(pots, n=3, noise=True, shear_rate=0.5, integrator=integ, observers=[])
+        spec = make_scene(pots, n=3, noise=True, shear_rate=0.5, integrator=integ, observers=_observed(10))
         sim = Simulation(spec, state=make_snapshot(pos, np.full(3, 1e-3), L=8.0)).run(steps=2000)
         runs.append(sim)
     np.testing.assert_array_equal(runs[0].positions, runs[1].positions)
@@ -89,7 +95,7 @@ def test_collisions_keep_the_centre_of_mass_and_leave_no_overlap(make_scene):
     assert np.abs(moved.mean(axis=0)).max() < 1e-12
     assert _pairs_overlap(sim.state) <= 1e-10 * (1 + 1e-6)
     run = make_scene(HARD, n=120, phi=0.7, noise=True, Pe=1.0, integrator=hm(2e-5), steps=1000,
-                     observers=[{"kind": "stress", "every": 10}])
+                     observers=_observed(10))
     sheared = Simulation(run).run_scene()
     assert _pairs_overlap(sheared.state) <= 1e-6 * (1 + 1e-6)
     ds = rheosim.results_dataset(sheared)
@@ -103,7 +109,7 @@ def test_no_overlap_passes_a_step_even_when_the_list_is_rebuilt_inside_it(make_s
     most steps, and the collision step rebuilds the list at t + dt and sweeps again until it covers.
     After every step, checked over all pairs by brute force, no overlap is left beyond the
     tolerance (without the rebuilds the same run stops at step 110 on an overlap of 0.3 d_ij)."""
-    spec = make_scene(HARD, n=80, phi=0.7, noise=True, Pe=1.0, integrator=hm(1e-3), observers=[], skin=0.02,
+    spec = make_scene(HARD, n=80, phi=0.7, noise=True, Pe=1.0, integrator=hm(1e-3), observers=_observed(10), skin=0.02,
                       chunk=1)
     spec["system"]["drag"] = 1.0
     sim = Simulation(spec)
@@ -139,7 +145,7 @@ def test_two_disks_contact_pressure_is_exact_at_dt_zero(make_scene, make_snapsho
     dts, values, errors = (4e-3, 1e-3, 2.5e-4), [], []
     for dt in dts:
         spec = make_scene(HARD, n=2, noise=True, integrator=hm(dt), chunk=1_000_000,
-                          observers=[{"kind": "stress", "every": 1}])
+                          observers=_observed(1))
         spec["system"]["drag"] = 1.0
         sim = Simulation(spec, state=make_snapshot([[0.0, 0.0], [1.5, 0.0]], [1.0, 1.0], L=L))
         sim.run(steps=int(2000 / dt))
@@ -160,7 +166,7 @@ def test_equation_of_state_at_phi_0_3_against_shy(make_scene):
     dts, values, errors = (4e-4, 1e-4, 2.5e-5), [], []
     for dt in dts:
         spec = make_scene(HARD, n=100, phi=0.3, noise=True, integrator=hm(dt), chunk=100_000,
-                          observers=[{"kind": "stress", "every": 10}])
+                          observers=_observed(10))
         spec["system"]["drag"] = 1.0
         sim = Simulation(spec)
         sim.run(steps=int(1.0 / dt), record=False)
@@ -179,7 +185,7 @@ def test_equation_of_state_at_phi_0_3_against_shy(make_scene):
 
 
 def test_a_step_the_sweeps_cannot_resolve_stops_with_the_remedy(make_scene):
-    spec = make_scene(HARD, n=120, phi=0.75, noise=True, integrator=hm(1e-3, max_sweeps=1), observers=[])
+    spec = make_scene(HARD, n=120, phi=0.75, noise=True, integrator=hm(1e-3, max_sweeps=1), observers=_observed(10))
     sim = Simulation(spec)
     with pytest.raises(SimulationError, match="collision step left an overlap .* after integrator.max_sweeps = 1") as err:
         sim.run(steps=50)

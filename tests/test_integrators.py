@@ -302,7 +302,10 @@ def _shooters(make_scene, make_snapshot, gap, skin):
     over the skin: a pair that the list built at step 0 lacks comes into contact at Heun's
     predicted positions of step 1 unless the rebuild criterion accounts for the predictor."""
     x = np.array([-1.7, -1.0, gap, gap + 0.7])
-    spec = make_scene([{"kind": "harmonic", "kn": 1e3}], n=4, kT=0.0, shear_rate=0.0, observers=[], skin=skin,
+    # the observer kinds of the Heun stress test (one compiled loop for both), never sampled in these
+    # 20 steps, so that the steps run the observer-free force pass
+    quiet = [{"kind": "stress", "every": 10_000}, {"kind": "contacts", "every": 10_000}]
+    spec = make_scene([{"kind": "harmonic", "kn": 1e3}], n=4, kT=0.0, shear_rate=0.0, observers=quiet, skin=skin,
                       integrator={"kind": HEUN}, max_overlap=0.5)
     return Simulation(spec, state=make_snapshot(np.column_stack([x, np.zeros(4)]), np.ones(4), L=10.0))
 

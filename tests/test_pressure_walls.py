@@ -17,14 +17,20 @@ from rheosim.scene.specs import SpecError
 from rheosim.core.state import State
 
 KN, P, N = 1e3, 1.0, 100  # k_n / P = 1e3
+# the observer kinds of the rigid_pressure recipe, in its order (athermal runs), and of the golden
+# em_pwalls_harm_noise case (Brownian): these runs are then loops CI compiles anyway
+OBS_BAND = [{"kind": "stress", "every": 20}, {"kind": "contacts", "every": 20}, {"kind": "wall_gap", "every": 20},
+            {"kind": "velocity_profile", "every": 20, "bins": 8}]
+OBS_GOLDEN = [{"kind": "stress", "every": 20}, {"kind": "contacts", "every": 20},
+              {"kind": "velocity_profile", "every": 20, "bins": 4}, {"kind": "trajectory", "every": 20_000},
+              {"kind": "wall_gap", "every": 20}]
 
 
 def _spec(shear_rate, boundary=None, observers=None, integrator=None):
     spec = {"system": {"n": N, "phi": 0.75, "kT": 0.0, "shear_rate": shear_rate, "seed": 3},
             "potentials": [{"kind": "harmonic", "kn": KN}],
             "boundary": boundary or {"kind": "pressure_walls", "pressure": P},
-            "observers": observers if observers is not None else
-            [{"kind": "stress", "every": 20}, {"kind": "wall_gap", "every": 20}],
+            "observers": observers if observers is not None else OBS_BAND,
             "run": {"steps": 1000}}
     if integrator:
         spec["integrator"] = integrator
@@ -40,8 +46,7 @@ def _estimates(sim):
 def test_a_static_packing_under_the_walls_carries_the_imposed_stress():
     """Unsheared, athermal: the walls compress the loose start (phi 0.75) until the disks hold
     them; then the band's S_yy equals P (uniform stress, no body force) and so does the load."""
-    sim = Simulation(_spec(0.0, observers=[{"kind": "stress", "every": 20}, {"kind": "wall_gap", "every": 20},
-                                           {"kind": "velocity_profile", "every": 20, "bins": 8}]))
+    sim = Simulation(_spec(0.0))
     phi0 = sim.state.phi
     sim.run(steps=400_000, record=False)
     sim.run(steps=100_000)
@@ -102,7 +107,7 @@ def test_free_walls_close_at_the_rate_of_their_equation():
     wall = np.concatenate([[0, 0], np.ones(xs.size), -np.ones(xs.size)]).astype(np.int8)
     state = State(pos, np.ones(pos.shape[0]), L, L, wall=wall)
     spec = _spec(0.0, boundary={"kind": "pressure_walls", "pressure": p, "wall_drag": zw},
-                 observers=[{"kind": "wall_gap", "every": 10}],
+                 observers=[dict(o, every=10) for o in OBS_BAND],
                  integrator={"kind": "euler_maruyama", "dt": dt})
     spec["system"]["n"] = 2
     sim = Simulation(spec, state=state).run(steps=steps)
@@ -121,7 +126,7 @@ def test_brownian_disks_push_the_walls_with_their_osmotic_pressure_too():
     spec = {"system": {"n": 100, "phi": 0.7, "kT": 1.0, "shear_rate": 0.0, "seed": 4},
             "potentials": [{"kind": "harmonic", "kn": 1e3 * P2}], "noise": {"kind": "brownian"},
             "boundary": {"kind": "pressure_walls", "pressure": P2},
-            "observers": [{"kind": "stress", "every": 20}], "run": {"steps": 1000}}
+            "observers": OBS_GOLDEN, "run": {"steps": 1000}}
     sim = Simulation(spec)
     sim.run(steps=300_000, record=False)
     sim.run(steps=600_000)

@@ -23,8 +23,11 @@ from rheosim.geometry.spatial_sort import SORT_AUTO_MIN_N, locality, sort_mode
 from rheosim.scene.specs import SpecError, parse_scene
 
 STEPS = 200
-OBS_LE = [{"kind": "stress", "every": 10}, {"kind": "trajectory", "every": 40},
-          {"kind": "velocity_profile", "every": 20, "bins": 4}]
+# the observer kinds of the golden cases, in their order (tests/test_golden.py OBS_ALL, sampled at
+# other steps): the unsorted runs here are then the golden em_le_harm_noise_all and lm_walls_harm_noise
+# loops, which CI compiles once
+OBS_LE = [{"kind": "stress", "every": 10}, {"kind": "contacts", "every": 10},
+          {"kind": "velocity_profile", "every": 20, "bins": 4}, {"kind": "trajectory", "every": 40}]
 
 
 def _scene(sort, *, n=300, phi=0.8, boundary=None, integrator="euler_maruyama", observers=OBS_LE, chunk=10_000,
@@ -55,8 +58,7 @@ def _image_diff(a, b, Lx):
 # Leimkuhler-Matthews holds the next step's, so the sort must permute those batches as well
 CASES = {
     "em_le_cell": (None, "euler_maruyama", "cell", 1, OBS_LE),
-    "lm_walls_hilbert": ({"kind": "walls"}, "leimkuhler_matthews", "hilbert", 1,
-                         [{"kind": "stress", "every": 10}, {"kind": "contacts", "every": 10}]),
+    "lm_walls_hilbert": ({"kind": "walls"}, "leimkuhler_matthews", "hilbert", 1, OBS_LE),
     "heun_pwalls_cell_every2": ({"kind": "pressure_walls", "pressure": 20.0}, "heun", "cell", 2,
                                 [{"kind": "stress", "every": 10}, {"kind": "wall_gap", "every": 10}]),
 }

@@ -184,7 +184,7 @@ def test_dense_brownian_is_caged_and_gaps_peak_near_contact():
     """phi = 0.8, 200 Brownian rigid disks (k_n = 1e4 kT/d^2), unsheared (the paper's g(h))."""
     spec = {"system": {"n": 200, "phi": 0.8, "kT": 1.0, "Pe": 0.0, "seed": 5},
             "potentials": [{"kind": "harmonic", "kn": 1e4}], "noise": {"kind": "brownian"},
-            "observers": [{"kind": "trajectory", "every": 20}],
+            "observers": [{"kind": "trajectory", "every": 20}, {"kind": "stress", "every": 100}],  # the MSD run's loop
             "run": {"steps": 400_000, "equilibration_steps": 2000}}
     sim = Simulation(spec).run_scene()
     a = trajectory_arrays(sim)

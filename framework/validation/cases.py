@@ -99,7 +99,8 @@ def _log_from_packing(case, integrator="euler_maruyama"):
 def _log_pair(case, h0, dt, eps_c=0.1, integrator="euler_maruyama"):
     """Two free disks at gap h0 under the pure kT/h force, no shear, no noise: the exact gap is
     h(t) = sqrt(h0^2 + 4 kT t / zeta) until it reaches eps_c, where the force stops."""
-    spec = scene([{"kind": "entropic_log", "eps_c": eps_c}], n=2, noise=False, contacts=False,
+    # contacts observed as in the dense entropic_log cases: the pair runs their compiled loops
+    spec = scene([{"kind": "entropic_log", "eps_c": eps_c}], n=2, noise=False, contacts=True,
                  integrator={"kind": integrator, "dt": dt})
     state = two_disks(h0)
     zeta = 3 * math.pi / (1 - state.phi)
