@@ -48,6 +48,8 @@ def test_converge_command_writes_analysis_and_picture(tmp_path):
     from rheosim.cli.main import app
 
     scene = tmp_path / "s.toml"
+    # the golden cases' observer kinds in their order (tests/test_golden.py OBS_ALL): its two loops are
+    # the golden em_le_harm_noise_all and heun_le_harm_noise
     scene.write_text("""[system]
 n = 40
 phi = 0.7
@@ -62,6 +64,15 @@ kind = "brownian"
 [[observers]]
 kind = "stress"
 every = 2
+[[observers]]
+kind = "contacts"
+every = 50
+[[observers]]
+kind = "velocity_profile"
+every = 50
+[[observers]]
+kind = "trajectory"
+every = 100000
 [run]
 strain = 120.0
 """)
