@@ -232,7 +232,13 @@ def test_sigterm_mid_sweep_names_the_points_in_flight_and_stops_its_workers(tmp_
         while time.time() < deadline and proc.poll() is None:
             runs = out / "runs"
             if runs.exists() and any(not k.startswith(".") and k != "zarr.json" for k in os.listdir(runs)):
-                break
+                # a point committed, and one running: both workers can end their first points within
+                # one poll and be between points (none in flight) on a loaded machine
+                try:
+                    if any(s.state == "running" for s in SweepStore.open(out).statuses()):
+                        break
+                except Exception:  # noqa: BLE001 - the store is being written: look again
+                    pass
             time.sleep(0.05)
         assert proc.poll() is None, proc.stdout.read()
         os.kill(proc.pid, signal.SIGTERM)
