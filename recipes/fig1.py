@@ -78,6 +78,9 @@ def analyse(inputs, mode: str, csv=None, source=None) -> xr.Dataset:
         "eta_s_H_law": (1.0 + laws.eta_H_law).assign_attrs(long_name="1 + A (phi_J - phi)^-2"),
         "eta_s_B_law": (1.0 + laws.eta_B_eq4).assign_attrs(long_name="1 + eta_H((1 + eps_c(phi))^2 phi) (Eq. 4)"),
     })
+    if "hard_disk" in b:  # the points that are the hard-disk limit (Pe <= 1), the others soft contacts
+        data["hard_disk"] = (b.hard_disk.fillna(0) == 1).assign_attrs(
+            long_name="point is the hard-disk dt -> 0 limit (else soft contacts, k_n = 1e4 P)")
     data = xr.merge([data, fits_dataset(fits)], combine_attrs="drop")
     gk = figure_data.gk_grid(inputs)
     if gk is not None:  # the Green-Kubo eta_B at Pe = 0 (Fig. 3's second estimate)
@@ -118,11 +121,13 @@ def table(data: xr.Dataset) -> str:
 def plot(data: xr.Dataset, png) -> None:
     plt = figure_style.mpl()
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4.2))
+    labelled = []
     for k, phi in enumerate(data.phi.values):
         d = data.sel(phi=phi)
         st = figure_style.style("brownian", phi, k)
         y, e = figure_style.positive(d.eta_s, d.eta_s_err)
         ax1.errorbar(d.Pe, y, e, ls="-", lw=1, capsize=1.5, mfc="none", label=f"simulation, φ = {phi:g}", **st)
+        figure_style.mark_hard_disks(ax1, d.Pe, y, d.get("hard_disk"), labelled)
         for var, ls in (("eta_s_B", ":"), ("eta_s_H", "--")):
             v = float(d[var])
             if np.isfinite(v):

@@ -114,6 +114,7 @@ def plot(data: xr.Dataset, png) -> None:
     plt = figure_style.mpl()
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4.2))
     pairs = [float(v) for v in data.phi_pair.values]
+    labelled = []
     k = 0
     for phi in data.phi.values:
         if any(abs(phi - q) < 1e-9 for q in pairs):
@@ -122,6 +123,7 @@ def plot(data: xr.Dataset, png) -> None:
         y, e = figure_style.positive(d.eta, d.eta_err)
         ax1.errorbar(d.Pe, y, e, ls="-", lw=0.8, ms=3, capsize=1.5, alpha=0.6,
                      label=f"Brownian, φ = {phi:g} (map)", **figure_style.style("brownian", phi, k))
+        figure_style.mark_hard_disks(ax1, d.Pe, y, d.get("hard_disk"), labelled)
         k += 1
     for system, name in (("brownian", "Brownian"), ("analogue", "analogue")):
         if system not in data.system:
@@ -132,6 +134,7 @@ def plot(data: xr.Dataset, png) -> None:
             st = figure_style.style(system, phi)
             ax1.errorbar(d.Pe, y, e, ls="-", lw=1, capsize=2, mfc="none" if system == "brownian" else st["color"],
                          label=f"{name}, φ = {phi:g}", **st)
+            figure_style.mark_hard_disks(ax1, d.Pe, y, d.get("hard_disk"), labelled)
     ax1.set(xscale="log", yscale="log", xlabel="Pe = η_f γ̇ d³/kT", ylabel="η/η_f (particle-borne)",
             title="(a)")
     figure_style.legend(ax1, fontsize=7)

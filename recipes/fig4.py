@@ -161,6 +161,7 @@ def plot(data: xr.Dataset, png) -> None:
     names = {"brownian": "Brownian", "analogue": "analogue", "rigid": "rigid reference",
              "rigid_pressure": "rigid, imposed P"}
     unreduced = False  # a system without a fitted mu_c (its fits failed) is drawn as mu itself
+    labelled = []
     for s in data.system.values:
         phis = data.phi.values if s not in ONE_CURVE else [None]
         no_mu_c = not np.isfinite(float(data.mu_c_subtracted.sel(system=s)))
@@ -175,6 +176,8 @@ def plot(data: xr.Dataset, png) -> None:
             label = names[s] + ("" if phi is None else f", φ = {phi:g}") + (": μ, no μ_c fitted" if no_mu_c else "")
             ax.errorbar(x, y, e, ls="none", capsize=1.5, label=label,
                         mfc="none" if s == "brownian" or no_mu_c else st["color"], **st)
+            hard = d.get("hard_disk")
+            figure_style.mark_hard_disks(ax, x, y, None if hard is None else hard.values.ravel(), labelled)
     Jall = data.J.values[np.isfinite(data.J.values) & (data.J.values > 0)]
     if Jall.size:
         Jline = np.geomspace(Jall.min(), Jall.max(), 50)

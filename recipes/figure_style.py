@@ -57,6 +57,31 @@ def legend(ax, **kw) -> None:
         ax.legend(**kw)
 
 
+HARD_DISK_LABEL = "dot: hard disks, dt → 0 (else soft contacts, k_n = 10⁴ P)"
+
+
+def hard_mask(hard, shape) -> np.ndarray:
+    """True where a point is the hard-disk limit (``hard_disk`` = 1; NaN or 0: soft contacts)."""
+    if hard is None:
+        return np.zeros(shape, bool)
+    return np.broadcast_to(np.asarray(hard, dtype=float) == 1.0, shape)
+
+
+def mark_hard_disks(ax, x, y, hard, labelled: list) -> int:
+    """A black dot inside each point that is the hard-disk dt -> 0 limit, so that a figure shows
+    which of its Brownian points are hard disks and which soft contacts; the legend names it once
+    per axes (``labelled`` collects the axes done). Returns the number of points marked."""
+    y = np.asarray(y, dtype=float)
+    h = hard_mask(hard, y.shape) & np.isfinite(y)
+    if not h.any():
+        return 0
+    label = None if ax in labelled else HARD_DISK_LABEL
+    labelled.append(ax)
+    ax.plot(np.broadcast_to(np.asarray(x, dtype=float), y.shape)[h], y[h], ls="none", marker=".", ms=3.5,
+            color="k", label=label, zorder=5)
+    return int(h.sum())
+
+
 def positive(v, e=None):
     """Values (and errors) with non-positive or NaN values masked: for log axes."""
     v = np.asarray(v, dtype=float)

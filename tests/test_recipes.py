@@ -465,3 +465,36 @@ def test_green_kubo_estimate_fills_the_missing_plateau_and_its_stiffness_rule():
     base = sw["brownian_gk_73"].base
     assert base["system"]["Pe"] == 0.0 and base["potentials"][0]["kn"] == 1e4 * p0[0.73]
     assert base["observers"][0]["kind"] == "stress_correlation"
+
+
+def test_the_figures_mark_which_brownian_points_are_hard_disks(smoke):
+    """The smoke store's Brownian points at Pe <= 1 are the hard-disk dt -> 0 limit and those above
+    soft contacts: Fig. 1's Dataset says so point by point, Figs. 2 and 4 carry the same flag, and
+    the plot marks exactly the flagged points (one dot each, one legend entry per axes)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from rheosim.recipes import figure_style
+
+    root, _ = smoke
+    d1 = xr.open_zarr(root / STORE, group="figures/fig1", consolidated=False, chunks=None).load()
+    hard = d1.hard_disk.transpose("phi", "Pe").values
+    low = np.broadcast_to(d1.Pe.values <= 1, hard.shape)
+    measured = np.isfinite(d1.eta_s.transpose("phi", "Pe").values)
+    assert hard.dtype == bool and hard[low & measured].all() and not hard[~low].any(), (d1.Pe.values, hard)
+    for name in ("fig2", "fig4"):
+        d = xr.open_zarr(root / STORE, group=f"figures/{name}", consolidated=False, chunks=None).load()
+        b = d.hard_disk.sel(system="brownian").transpose("phi", "Pe").values
+        has = np.isfinite(b)  # NaN: a (phi, Pe) that this system's sweeps do not hold
+        assert has.any() and np.array_equal(b[has] == 1, np.broadcast_to(d.Pe.values <= 1, b.shape)[has]), name
+        assert not np.any(d.hard_disk.sel(system="analogue").values == 1), name
+    fig, ax = plt.subplots()
+    labelled = []
+    y = np.array([1.0, 2.0, np.nan, 4.0])
+    assert figure_style.mark_hard_disks(ax, [1, 2, 3, 4], y, [1.0, 0.0, 1.0, 1.0], labelled) == 2  # NaN y not drawn
+    assert figure_style.mark_hard_disks(ax, [1, 2, 3, 4], y, [1.0, np.nan, 0.0, 0.0], labelled) == 1
+    assert figure_style.mark_hard_disks(ax, [1, 2, 3, 4], y, None, labelled) == 0
+    assert [h.get_label() for h in ax.get_legend_handles_labels()[0]].count(figure_style.HARD_DISK_LABEL) == 1
+    plt.close(fig)
