@@ -196,9 +196,15 @@ def corner_fits(rows: list[dict]) -> list[dict]:
                    "q_inf": fit.q_inf, "q_inf_err": fit.q_inf_err, "c": fit.c, "c_err": fit.c_err,
                    "chi2": fit.chi2, "dof": fit.dof, "p_value": fit.p_value}
             if len(use) >= 4:
-                free = fit_rigid_limit(*args, "power")
+                try:
+                    free = fit_rigid_limit(*args, "power")
+                except RuntimeError as err:  # the least squares did not converge: no law to read off
+                    free = None
+                    rec["free_exponent_note"] = f"the free-exponent fit did not converge ({err})"
                 # the free exponent says something only where it and its coefficient are resolved
-                if free.exponent > 0 and free.exponent_err < 0.5 * free.exponent and abs(free.c) > 2 * free.c_err:
+                if free is None:
+                    pass
+                elif free.exponent > 0 and free.exponent_err < 0.5 * free.exponent and abs(free.c) > 2 * free.c_err:
                     rec.update(free_exponent=free.exponent, free_exponent_err=free.exponent_err,
                                free_q_inf=free.q_inf, free_q_inf_err=free.q_inf_err, free_chi2=free.chi2)
                 else:
