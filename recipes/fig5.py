@@ -110,6 +110,9 @@ def analyse(inputs, mode: str) -> xr.Dataset:
                                     figure_data.grid(inputs, "analogue_pair", names))
     data = xr.Dataset({"P_reduced": (sheared.P / kT).assign_attrs(units="1", long_name="P d^2/kT (particle-borne)"),
                        "P_reduced_err": (sheared.P_err / kT).assign_attrs(units="1")})
+    if "hard_disk" in sheared:  # the Brownian points that are the hard-disk limit (Pe <= 1)
+        data["hard_disk"] = (sheared.hard_disk.fillna(0) == 1).assign_attrs(
+            long_name="point is the hard-disk dt -> 0 limit (else soft contacts, k_n = 1e4 P)")
     z = figure_data.grid(inputs, "zero_shear", ("P", "max_overlap")).isel(Pe=0, drop=True)
     z = z.rename(phi="phi_zero", system="system_zero")
     data["P0_reduced"] = (z.P / kT).assign_attrs(units="1", long_name="zero-shear P d^2/kT (particle-borne)")
@@ -199,6 +202,7 @@ def plot(data: xr.Dataset, png) -> None:
     plt = figure_style.mpl()
     fig, ax = plt.subplots(figsize=(6.2, 4.6))
     names = {"brownian": "Brownian", "analogue": "analogue"}
+    labelled = []
     for s in data.system.values:
         for phi in data.phi.values:
             d = data.sel(system=s, phi=phi)
@@ -208,6 +212,7 @@ def plot(data: xr.Dataset, png) -> None:
             st = figure_style.style(s, phi)
             ax.errorbar(d.Pe, y, e, ls="-", lw=1, capsize=2, mfc="none" if s == "brownian" else st["color"],
                         label=f"{names.get(s, s)}, φ = {phi:g}", **st)
+            figure_style.mark_hard_disks(ax, d.Pe, y, d.get("hard_disk"), labelled)
     ax.set(xscale="log", yscale="log", xlabel="Pe = η_f γ̇ d³/kT", ylabel="P d²/kT (particle-borne)")
     figure_style.legend(ax, fontsize=7, loc="lower right")
     inset = ax.inset_axes([0.17, 0.56, 0.36, 0.38])

@@ -469,7 +469,7 @@ def test_green_kubo_estimate_fills_the_missing_plateau_and_its_stiffness_rule():
 
 def test_the_figures_mark_which_brownian_points_are_hard_disks(smoke):
     """The smoke store's Brownian points at Pe <= 1 are the hard-disk dt -> 0 limit and those above
-    soft contacts: Fig. 1's Dataset says so point by point, Figs. 2 and 4 carry the same flag, and
+    soft contacts: Fig. 1's Dataset says so point by point, Figs. 2, 4 and 5 carry the same flag, and
     the plot marks exactly the flagged points (one dot each, one legend entry per axes)."""
     import matplotlib
 
@@ -484,9 +484,9 @@ def test_the_figures_mark_which_brownian_points_are_hard_disks(smoke):
     low = np.broadcast_to(d1.Pe.values <= 1, hard.shape)
     measured = np.isfinite(d1.eta_s.transpose("phi", "Pe").values)
     assert hard.dtype == bool and hard[low & measured].all() and not hard[~low].any(), (d1.Pe.values, hard)
-    for name in ("fig2", "fig4"):
+    for name in ("fig2", "fig4", "fig5"):
         d = xr.open_zarr(root / STORE, group=f"figures/{name}", consolidated=False, chunks=None).load()
-        b = d.hard_disk.sel(system="brownian").transpose("phi", "Pe").values
+        b = d.hard_disk.sel(system="brownian").transpose("phi", "Pe").values.astype(float)
         has = np.isfinite(b)  # NaN: a (phi, Pe) that this system's sweeps do not hold
         assert has.any() and np.array_equal(b[has] == 1, np.broadcast_to(d.Pe.values <= 1, b.shape)[has]), name
         assert not np.any(d.hard_disk.sel(system="analogue").values == 1), name
