@@ -110,3 +110,19 @@ def test_two_processes_starting_one_loop_compile_it_once(tmp_path):
     assert sorted(r["misses"] for r in runs) == [0, 1], runs
     assert sorted(r["hits"] for r in runs) == [0, 1], runs
     assert runs[0]["key"] == runs[1]["key"] and runs[0]["x1"] == runs[1]["x1"]
+
+
+def test_a_lock_that_cannot_be_made_still_compiles(tmp_path):
+    """A cache folder the process may not write (here: one that does not exist) has no lock file:
+    the loop compiles unlocked and runs."""
+    from numba import njit
+
+    from rheosim.compose.cache import compiled_once
+
+    @njit
+    def twice(x):
+        return 2.0 * x
+
+    compiled_once(twice, [1.5], tmp_path / "absent" / "loop_x.py")
+    assert len(twice.signatures) == 1 and twice(1.5) == 3.0
+    assert not (tmp_path / "absent").exists()

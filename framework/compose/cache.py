@@ -69,14 +69,16 @@ def compiled_once(dispatcher, args, path: Path) -> None:
     """Compile ``dispatcher`` for ``args`` (or load it from Numba's cache) while holding a lock on
     ``path``: processes that start the same loop at once (the workers of a sweep, of a test run)
     compile it once, and the others wait and load what the first wrote. Where the file system
-    has no locks it compiles unlocked."""
+    has no locks, or the lock file cannot be made (a read-only cache), it compiles unlocked."""
     sig = tuple(numba.typeof(a) for a in args)
     try:
         import fcntl
-    except ImportError:  # not POSIX: no cross-process lock
+
+        fh = open(path.with_suffix(".lock"), "a")
+    except (ImportError, OSError):  # not POSIX, or a cache folder others filled and we may only read
         dispatcher.compile(sig)
         return
-    with open(path.with_suffix(".lock"), "a") as fh:
+    with fh:
         try:
             fcntl.flock(fh, fcntl.LOCK_EX)
         except OSError:
