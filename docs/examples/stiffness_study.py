@@ -202,12 +202,11 @@ def corner_fits(rows: list[dict]) -> list[dict]:
                     free = None
                     rec["free_exponent_note"] = f"the free-exponent fit did not converge ({err})"
                 # the free exponent says something only where it and its coefficient are resolved
-                if free is None:
-                    pass
-                elif free.exponent > 0 and free.exponent_err < 0.5 * free.exponent and abs(free.c) > 2 * free.c_err:
+                if free is not None and free.exponent > 0 and free.exponent_err < 0.5 * free.exponent \
+                        and abs(free.c) > 2 * free.c_err:
                     rec.update(free_exponent=free.exponent, free_exponent_err=free.exponent_err,
                                free_q_inf=free.q_inf, free_q_inf_err=free.q_inf_err, free_chi2=free.chi2)
-                else:
+                elif free is not None:
                     rec["free_exponent_note"] = (f"not resolved (a = {free.exponent:.2g} ± {free.exponent_err:.2g}): "
                                                  "the data do not constrain a law")
             rec["shifts"] = []
