@@ -69,8 +69,12 @@ def compiled_once(dispatcher, args, path: Path) -> None:
     """Compile ``dispatcher`` for ``args`` (or load it from Numba's cache) while holding a lock on
     ``path``: processes that start the same loop at once (the workers of a sweep, of a test run)
     compile it once, and the others wait and load what the first wrote. Where the file system
-    has no locks, or the lock file cannot be made (a read-only cache), it compiles unlocked."""
+    has no locks, or the lock file cannot be made (a read-only cache), it compiles unlocked; once
+    Numba's cache holds the loop (its index beside the module), processes load it without the lock."""
     sig = tuple(numba.typeof(a) for a in args)
+    if any((path.parent / "__pycache__").glob(f"{path.stem}.run_chunk-*.nbi")):
+        dispatcher.compile(sig)  # compiled before: every process loads it at once, no lock to queue on
+        return
     try:
         import fcntl
 
