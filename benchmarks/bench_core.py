@@ -1,19 +1,27 @@
 """Core benchmark: the composed step loop against the same scene written by hand.
 
-    python benchmarks/bench_core.py [--quick] [--n 1000 10000]
+    python benchmarks/bench_core.py [--quick] [--n 1000 10000] [--segments 15] [--seconds 6]
 
 Scene: N disks at phi = 0.8 (sizes uniform in [0.5, 1.5] d), Lees-Edwards shear at Pe = 0.1
 (kT = 1), harmonic contacts k_n = 1e4, Euler-Maruyama at the default dt, the stress sampled
 every 100 steps; with Brownian noise ("brownian") and without ("none"). One JSON line per
-case (N x noise):
+case (N x noise). Two hand-written kernels of the scene:
 
-* ``framework_ns_per_particle_step`` / ``framework_steps_per_s``: ``Simulation.run`` (whole
-  chunks, observers recording), ``hand_*`` the same for ``hand_fused.run_hand``; medians over
-  interleaved segments (each implementation gets >= 2 s, 0.3 s with --quick) after a warm-up.
-  ``ratio`` = hand time / framework time (>= 1: the framework is as fast as hand-written code).
-* ``agree_max_abs_diff``: largest position difference after 1000 steps of both from the same
-  state (they do the same arithmetic: 0.0 expected), ``agree`` = that <= 1e-12 and the same
-  stress samples.
+* ``hand_fused.run_hand``, the straightforward one (one pass over every listed pair, the stress
+  tested per pair): ``hand_*`` and ``ratio``;
+* ``hand_lean.run_lean``, the lean one, in each of its pair-pass variants (``lean-branch``,
+  ``lean-compact``, ``lean-all``, ``lean-rows``, ``lean-compactrows``, see its docstring):
+  ``lean_ns_per_particle_step``, ``lean_ratio``; ``lean_best`` is the fastest variant of the case
+  and ``framework_over_lean_best`` its ratio, the figure issue 20 asks to be >= 0.95.
+
+``framework_ns_per_particle_step`` / ``framework_steps_per_s``: ``Simulation.run`` (whole chunks,
+observers recording); medians over interleaved segments (all implementations in turn, each
+round; the framework gets ``--seconds`` in all, 2 s by default, 0.3 s with --quick) after a
+warm-up. Every ratio is hand time / framework time, the median over rounds of the per-round
+ratio (>= 1: the framework is as fast as that kernel).
+* ``agree_max_abs_diff``: largest position difference after 1000 steps of the framework and any
+  hand kernel from the same state (the same sums in the same order: 0.0 expected), ``agree`` =
+  that <= 1e-12 and the same stress samples.
 * ``cold_compile_s``: a new process with empty kernel caches (RHEOSIM_CACHE_DIR and
   NUMBA_CACHE_DIR) builds the Simulation from a given state and runs its first step;
   ``cached_start_s``: the same again in another new process, caches warm. Both time from just
@@ -46,6 +54,10 @@ from rheosim.core.state import State  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from hand_fused import run_hand  # noqa: E402
+from hand_lean import PASS_ALL, PASS_BRANCH, PASS_COMPACT, PASS_COMPACT_ROWS, PASS_ROWS, run_lean  # noqa: E402
+
+LEAN_PASSES = {"branch": PASS_BRANCH, "compact": PASS_COMPACT, "all": PASS_ALL, "rows": PASS_ROWS,
+               "compactrows": PASS_COMPACT_ROWS}
 
 KN = 1.0e4
 PE = 0.1
@@ -68,8 +80,9 @@ def scene(n: int, noise: str) -> dict:
 class Hand:
     """The hand-written kernel with its own arrays, continuing one trajectory across calls."""
 
-    def __init__(self, sim: Simulation, state: State):
+    def __init__(self, sim: Simulation, state: State, kernel: str = "fused"):
         st = state.copy()
+        self.kernel = kernel  # "fused" (hand_fused) or "lean-<pass>" (hand_lean)
         spec = sim.spec
         self.pos = st.positions
         self.diam = st.diameters
@@ -97,10 +110,14 @@ class Hand:
     def run(self, steps: int) -> None:
         while steps > 0:
             out = np.zeros((steps // EVERY + 2, 3))
-            status, done, rows = run_hand(
-                steps, self.step, self.pos, self.diam, self.start, self.nbr, self.delta, self.ref_y,
-                self.force, self.box, self.nl, self.gdot, self.dt, self.zeta, KN, self.skin,
-                self.r_list, self.noisy, self.key, self.amp, EVERY, out, self.max_step, self.min_ratio)
+            args = (steps, self.step, self.pos, self.diam, self.start, self.nbr, self.delta, self.ref_y,
+                    self.force, self.box, self.nl, self.gdot, self.dt, self.zeta, KN, self.skin,
+                    self.r_list, self.noisy, self.key, self.amp, EVERY, out, self.max_step, self.min_ratio)
+            if self.kernel == "fused":
+                status, done, rows = run_hand(*args)
+            else:
+                parts = self.kernel.split("-")
+                status, done, rows = run_lean(*args, LEAN_PASSES[parts[1]], len(parts) > 2 and parts[2] == "inmove")
             self.step += done
             steps -= done
             self.stress.append(out[:rows].copy())
@@ -141,18 +158,24 @@ def start_times(spec: dict, state: State) -> tuple[float, float]:
     return out[0], out[1]
 
 
-def agreement(spec: dict, state: State, steps: int = 1000) -> tuple[float, bool]:
-    """Max |position difference| after ``steps`` from the same state, and whether samples match."""
+def agreement(spec: dict, state: State, steps: int = 1000, kernels=("fused",)) -> tuple[float, bool]:
+    """Max |position difference| after ``steps`` from the same state between the framework and
+    each hand kernel, and whether all their stress samples match."""
     sim = Simulation(spec, state=state)
-    hand = Hand(sim, state)
+    hands = [Hand(sim, state, k) for k in kernels]
     sim.run(steps=steps)
-    hand.run(steps)
-    diff = float(np.max(np.abs(sim.state.positions - hand.pos)))
     s_fw = sim.samples["stress"].values
-    s_hand = np.concatenate(hand.stress)
-    same_stress = s_fw.shape == s_hand.shape and bool(np.max(np.abs(s_fw - s_hand), initial=0.0) <= 1e-12 *
-                                                        max(1.0, float(np.max(np.abs(s_fw), initial=0.0))))
+    diff, same_stress = 0.0, True
+    for hand in hands:
+        hand.run(steps)
+        diff = max(diff, float(np.max(np.abs(sim.state.positions - hand.pos))))
+        s_hand = np.concatenate(hand.stress)
+        same_stress &= s_fw.shape == s_hand.shape and bool(
+            np.max(np.abs(s_fw - s_hand), initial=0.0) <= 1e-12 * max(1.0, float(np.max(np.abs(s_fw), initial=0.0))))
     return diff, same_stress
+
+
+LEAN_KERNELS = tuple(f"lean-{name}" for name in LEAN_PASSES)
 
 
 def bench_case(n: int, noise: str, state0: State, seconds: float, segments: int) -> dict:
@@ -165,44 +188,58 @@ def bench_case(n: int, noise: str, state0: State, seconds: float, segments: int)
     sim.run(steps=500, record=False)
     state = sim.state.copy()
     diff, same_stress = agreement(spec, state)
+    lean_diff, lean_same = agreement(spec, state, kernels=LEAN_KERNELS)
 
     sim = Simulation(spec, state=state)
-    hand = Hand(sim, state)
+    hands = {k: Hand(sim, state, k) for k in ("fused",) + LEAN_KERNELS}
     # warm-up (compilation, caches) and a first speed estimate
     t = time.perf_counter()
     sim.run(steps=200)
     per_step = (time.perf_counter() - t) / 200
-    hand.run(200)
+    for h in hands.values():
+        h.run(200)
     steps = max(50, int(seconds / segments / per_step))
-    t_fw, t_hand = [], []
+    times = {k: [] for k in ("framework",) + tuple(hands)}
     builds0, steps0 = int(sim._nl[2]), sim.steps_run
     load0 = os.getloadavg()[0]
-    for _ in range(segments):
+    for _ in range(segments):  # interleaved: every implementation sees the same conditions
         t = time.perf_counter()
         sim.run(steps=steps)
-        t_fw.append(time.perf_counter() - t)
-        t = time.perf_counter()
-        hand.run(steps)
-        t_hand.append(time.perf_counter() - t)
-    fw = float(np.median(t_fw)) / steps
-    hd = float(np.median(t_hand)) / steps
+        times["framework"].append(time.perf_counter() - t)
+        for k, h in hands.items():
+            t = time.perf_counter()
+            h.run(steps)
+            times[k].append(time.perf_counter() - t)
+    t_fw = np.array(times["framework"])
+    ns = {k: float(np.median(v)) / steps / n * 1e9 for k, v in times.items()}
+    ns_min = {k: float(np.min(v)) / steps / n * 1e9 for k, v in times.items()}
+    # per-round time ratios (hand / framework): the most robust figure on a loaded machine
+    ratio = {k: float(np.median(np.array(times[k]) / t_fw)) for k in hands}
+    lean_best = min(LEAN_KERNELS, key=lambda k: ns[k])
     builds = (int(sim._nl[2]) - builds0) / (sim.steps_run - steps0) * 1000
+    fw = ns["framework"]
     return {
         "case": f"N{n}-{noise}",
         "N": n,
         "noise": noise,
-        "framework_ns_per_particle_step": round(fw / n * 1e9, 2),
-        "framework_steps_per_s": round(1.0 / fw, 1),
-        "hand_ns_per_particle_step": round(hd / n * 1e9, 2),
-        "hand_steps_per_s": round(1.0 / hd, 1),
-        "ratio": round(hd / fw, 3),
-        "framework_ns_min": round(min(t_fw) / steps / n * 1e9, 2),
-        "hand_ns_min": round(min(t_hand) / steps / n * 1e9, 2),
+        "framework_ns_per_particle_step": round(fw, 2),
+        "framework_steps_per_s": round(1e9 / (fw * n), 1),
+        "hand_ns_per_particle_step": round(ns["fused"], 2),
+        "hand_steps_per_s": round(1e9 / (ns["fused"] * n), 1),
+        "ratio": round(ratio["fused"], 3),
+        "lean_ns_per_particle_step": {k: round(ns[k], 2) for k in LEAN_KERNELS},
+        "lean_ratio": {k: round(ratio[k], 3) for k in LEAN_KERNELS},
+        "lean_best": lean_best,
+        "framework_over_lean_best": round(ratio[lean_best], 3),
+        "framework_ns_min": round(ns_min["framework"], 2),
+        "hand_ns_min": round(ns_min["fused"], 2),
+        "lean_best_ns_min": round(ns_min[lean_best], 2),
         "timed_steps_each": steps * segments,
+        "segments": segments,
         "cold_compile_s": round(cold, 3),
         "cached_start_s": round(cached, 3),
-        "agree_max_abs_diff": diff,
-        "agree": bool(diff <= 1e-12 and same_stress),
+        "agree_max_abs_diff": max(diff, lean_diff),
+        "agree": bool(max(diff, lean_diff) <= 1e-12 and same_stress and lean_same),
         "builds_per_1000_steps": round(builds, 2),
         "pairs_per_particle": round(int(sim._start[-1]) / n, 3),
         "loadavg_1min": round(0.5 * (load0 + os.getloadavg()[0]), 2),
@@ -214,8 +251,13 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="short timings (about 0.3 s per implementation and case)")
     ap.add_argument("--n", type=int, nargs="+", default=[1000, 10000], help="system sizes")
     ap.add_argument("--noise", nargs="+", default=["brownian", "none"], choices=["brownian", "none"])
+    ap.add_argument("--segments", type=int, default=None, help="interleaved rounds (default 5; 3 with --quick)")
+    ap.add_argument("--seconds", type=float, default=None,
+                    help="framework time per case over all rounds (default 2; 0.3 with --quick)")
     args = ap.parse_args(argv)
     seconds, segments = (0.3, 3) if args.quick else (2.0, 5)
+    seconds = args.seconds or seconds
+    segments = args.segments or segments
     ok = True
     for n in args.n:
         state0 = initial_state(parse_scene(scene(n, "none")))

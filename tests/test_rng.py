@@ -227,3 +227,27 @@ def test_batch_normals_are_the_scalar_stream():
     brownian_kicks(key, 9, 0.3, sz, kicks)
     ref = np.array([brownian_kick(key, 9, i, 0.3 * sz[i]) for i in range(sz.size)])
     assert np.array_equal(kicks, ref)
+
+
+def test_scaled_batch_normals_are_the_scaled_scalar_stream():
+    """scaled_normal_pairs(_at) (one pass, the scale applied as each normal is made) gives exactly
+    amp * sz[k] * normal_pair row by row, across block edges, by index and by permanent id; the
+    sorted loops' Brownian batch kernel likewise."""
+    from rheosim.plugins.noise.brownian import brownian_kick, brownian_kicks_at
+    from rheosim.core.rng import scaled_normal_pairs, scaled_normal_pairs_at
+
+    key = seed_key(5)
+    rng = np.random.default_rng(3)
+    for step, n in [(0, 1), (41, 1024), (987654321, 2100)]:
+        sz = rng.uniform(0.3, 3.0, n)
+        out = np.empty((n, 2))
+        scaled_normal_pairs(key, step, 0.7, sz, out)
+        ref = np.array([(0.7 * sz[k]) * np.array(normal_pair(key, step, k)) for k in range(n)])
+        assert np.array_equal(out, ref)
+        ids = rng.permutation(n).astype(np.int64) + 11
+        scaled_normal_pairs_at(key, step, 0.7, sz, ids, out)
+        ref = np.array([(0.7 * sz[k]) * np.array(normal_pair(key, step, ids[k])) for k in range(n)])
+        assert np.array_equal(out, ref)
+        brownian_kicks_at(key, step, 0.7, sz, ids, out)
+        ref = np.array([brownian_kick(key, step, ids[k], 0.7 * sz[k]) for k in range(n)])
+        assert np.array_equal(out, ref)

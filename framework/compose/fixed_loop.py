@@ -125,7 +125,7 @@ for i in range(n_mobile):
 {pred_fixed.strip(chr(10))}
 """.strip("\n")
     pairs2 = "sel2, scratch2" if second_list else "sel, scratch"
-    call_fast2 = ", ".join(["pos2", "diam", "owner", "nbr", "npairs", pairs2, "force2", "Lx",
+    call_fast2 = ", ".join(["pos2", "diam", "owner", "start", "nbr", pairs2, "force2", "Lx",
                             "Ly", "off_next", "reach"] + pot_args)
     fast2_ret = "rmin2, m2" if gap_mode == "forward" else "rmin2"
     fast2_fixed = f"{fast2_ret} = forces_fast({call_fast2})"

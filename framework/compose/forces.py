@@ -33,7 +33,8 @@ def forces_source(plan, obs, name: str, mode: str | None) -> str:
         gap_list = """
 rc = dij + reach
 r2 = dx * dx + dy * dy
-sel[m] = k
+sel[m, 0] = i
+sel[m, 1] = j
 scratch[m, 0] = dx
 scratch[m, 1] = dy
 scratch[m, 2] = dij
@@ -102,15 +103,14 @@ force[j, 1] -= fy"""
 
 
 def pair_sum(force_expr: str, after_rmin: str = "") -> str:
-    """Pass 2 of the fast force passes, for the selected pair ``t`` (its k in ``sel``, its dx, dy,
+    """Pass 2 of the fast force passes, for the selected pair ``t`` (its i and j in ``sel``, its dx, dy,
     d_ij, r^2 in ``scratch``): the smallest r/d_ij, the force, the owner's row sum (added to the
     owner's total when the owner changes, at ``cur``/``cu``) and the partner's share (Newton's
     third law); ``after_rmin``: code run after the r/d_ij update (the gap history's)."""
     extra = "\n" + textwrap.dedent(after_rmin).strip("\n") if after_rmin.strip() else ""
     return f"""
-k = sel[t]
-i = owner[k]
-ju = np.uint64(nbr[k])
+i = sel[t, 0]
+ju = np.uint64(sel[t, 1])
 if i != cur:
     force[cu, 0] += fxi
     force[cu, 1] += fyi
@@ -138,13 +138,13 @@ force[ju, 1] -= fy"""
 # only additions of +-0.0 are left out); rmin is taken over the pairs in range only.
 def fast_source(plan, name: str, history: bool) -> str:
     """The pass over the pairs in range; ``history``: with the fixed-step gap check."""
-    args = ["pos", "diam", "owner", "nbr", "npairs", "sel", "scratch", "force", "Lx", "Ly", "off",
+    args = ["pos", "diam", "owner", "start", "nbr", "sel", "scratch", "force", "Lx", "Ly", "off",
             "reach"] + (["r2hist", "keep", "gap_diag"] if history else []) + plan.pot_args
     # history: the pair's r^2 at the previous step goes to scratch column 4, and a pair in
     # range then (with an open gap) stays listed, so that its opening is checked too
     hit = "np.int64(r2 < rc * rc * (1.0 + 1e-10))"
-    h1 = ("\n        old = r2hist[k]\n        scratch[mu, 4] = old\n        r2hist[k] = r2"
-          "\n        rc2 = rc * rc * (1.0 + 1e-10)") if history else ""
+    h1 = ("\n            old = r2hist[k]\n            scratch[mu, 4] = old\n            r2hist[k] = r2"
+          "\n            rc2 = rc * rc * (1.0 + 1e-10)") if history else ""
     if history:
         hit = "np.int64(r2 < rc2) | (np.int64(old < rc2) & np.int64(old > dij * dij * GAP_FLOOR2))"
     h0 = "\n    qmin = math.inf\n    clo = 1.0 - keep\n    keep2 = keep * keep" if history else ""
@@ -160,22 +160,28 @@ def {name}({", ".join(args)}):
     for i in range(n):
         force[i, 0] = 0.0
         force[i, 1] = 0.0
-    # pass 1: keep the pairs in range (store always, advance on a hit: no branch to mispredict)
+    # pass 1: keep the pairs in range (store always, advance on a hit: no branch to mispredict),
+    # row by row: disk i's coordinates are read once per row, not once per pair
     m = 0
-    for k in range(npairs):
-        iu = np.uint64(owner[k])  # unsigned indices: no negative-index wraparound code
-        ju = np.uint64(nbr[k])
-        dx, dy = {plan.mi}(pos[iu, 0] - pos[ju, 0], pos[iu, 1] - pos[ju, 1], Lx, Ly, off)
-        dij = 0.5 * (diam[iu] + diam[ju])
-        rc = dij + reach
-        r2 = dx * dx + dy * dy
-        mu = np.uint64(m)
-        sel[mu] = k
-        scratch[mu, 0] = dx
-        scratch[mu, 1] = dy
-        scratch[mu, 2] = dij
-        scratch[mu, 3] = r2{h1}
-        m += {hit}
+    for i in range(n):
+        xi = pos[i, 0]
+        yi = pos[i, 1]
+        di = diam[i]
+        for k in range(start[i], start[i + 1]):
+            j = nbr[k]
+            ju = np.uint64(j)  # unsigned indices: no negative-index wraparound code
+            dx, dy = {plan.mi}(xi - pos[ju, 0], yi - pos[ju, 1], Lx, Ly, off)
+            dij = 0.5 * (di + diam[ju])
+            rc = dij + reach
+            r2 = dx * dx + dy * dy
+            mu = np.uint64(m)
+            sel[mu, 0] = i
+            sel[mu, 1] = j
+            scratch[mu, 0] = dx
+            scratch[mu, 1] = dy
+            scratch[mu, 2] = dij
+            scratch[mu, 3] = r2{h1}
+            m += {hit}
     # pass 2: the pairs in range, in list order (force 0 for those listed beyond it)
     rmin = math.inf{h0}
     cur = 0

@@ -21,9 +21,8 @@ for qs in range(m_sel):
     qdij = scratch[qs, 2]
     qr2 = scratch[qs, 3]
     if qr2 > qdij * qdij * GAP_FLOOR2:
-        qk = sel[qs]
-        qi = owner[qk]
-        qj = nbr[qk]
+        qi = sel[qs, 0]
+        qj = sel[qs, 1]
         qdy = scratch[qs, 1]
         qx = scratch[qs, 0] + stepd[qi, 0] - stepd[qj, 0] + gdot * dt * qdy
         qy = qdy + stepd[qi, 1] - stepd[qj, 1]
@@ -44,9 +43,8 @@ for qs in range(m_sel):
     qdij = scratch[qs, 2]
     qr = math.sqrt(scratch[qs, 3])
     if scratch[qs, 3] > qdij * qdij * GAP_FLOOR2:
-        qk = sel[qs]
-        qi = owner[qk]
-        qj = nbr[qk]
+        qi = sel[qs, 0]
+        qj = sel[qs, 1]
         qdy = scratch[qs, 1]
         qx = scratch[qs, 0] + stepd[qi, 0] - stepd[qj, 0] + gdot * dt * qdy
         qy = qdy + stepd[qi, 1] - stepd[qj, 1]
@@ -116,12 +114,11 @@ if qmin < 0.0:
             qf = (gp - g) / gp if g < gp else (g - gp) / g
             if qf > qc:
                 qc = qf
-                k = sel[t]
                 gap_diag[0] = qf
                 gap_diag[1] = gp
                 gap_diag[2] = g
-                gap_diag[3] = owner[k]
-                gap_diag[4] = nbr[k]
+                gap_diag[3] = sel[t, 0]
+                gap_diag[4] = sel[t, 1]
 """
 
 

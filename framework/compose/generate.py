@@ -54,7 +54,7 @@ def check_integrator(integrator: Integrator) -> None:
 STRIPS_CALL = "nstrip, sbase, spair, kfirst, rstrip = build_strips(ref_y, n_mobile, start, nbr, Ly, {periodic_y}, r_list)"
 
 # the arguments of forces_fast() at the start of a step (then the gap history, then the potentials')
-FAST_ARGS = ["pos", "diam", "owner", "nbr", "npairs", "sel", "scratch", "force", "Lx", "Ly", "off", "reach"]
+FAST_ARGS = ["pos", "diam", "owner", "start", "nbr", "sel", "scratch", "force", "Lx", "Ly", "off", "reach"]
 
 
 def _force_call(plan, obs, call_forces, fast=None) -> tuple[str, str, str]:
@@ -124,7 +124,7 @@ if nl[0] != 0:{{prescan}}{{sort}}
         # a collision step may rebuild the list inside a step, where it cannot grow: keep 1/8 free
         "headroom": " - nbr.size // 8" if plan.collisions else "",
         # the forward gap check's second pass keeps its own list of the pairs in range
-        "grow2": ("\n        sel2 = np.empty(cap, dtype=np.int64)\n        scratch2 = np.empty((cap, 4))"
+        "grow2": ("\n        sel2 = np.empty((cap, 2), dtype=np.int64)\n        scratch2 = np.empty((cap, 4))"
                   if second_list else "")
 ,
         # the history gap check scans the old list before it is renumbered, and clears the history

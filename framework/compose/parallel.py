@@ -61,14 +61,17 @@ def parallel_forces_source(plan) -> str:
 
     body = f"""
 ku = np.uint64(k)
-iu = np.uint64(owner[ku])
-ju = np.uint64(nbr[ku])
+i = owner[ku]
+j = nbr[ku]
+iu = np.uint64(i)
+ju = np.uint64(j)
 dx, dy = {plan.mi}(pos[iu, 0] - pos[ju, 0], pos[iu, 1] - pos[ju, 1], Lx, Ly, off)
 dij = 0.5 * (diam[iu] + diam[ju])
 rc = dij + reach
 r2 = dx * dx + dy * dy
 t = np.uint64(base + m)
-sel[t] = k
+sel[t, 0] = i
+sel[t, 1] = j
 scratch[t, 0] = dx
 scratch[t, 1] = dy
 scratch[t, 2] = dij
@@ -94,7 +97,7 @@ def strip_forces(s, {", ".join(pargs)}):
     rmin = math.inf
     if m == 0:
         return rmin
-    cur = owner[sel[base]]  # the strip's first owner: no write outside the strip's disks
+    cur = sel[base, 0]  # the strip's first owner: no write outside the strip's disks
     cu = np.uint64(cur)
     fxi = 0.0
     fyi = 0.0

@@ -79,7 +79,7 @@ def substep_chunk(*, chunk_args, error_code, rebuild, force_call, samp_set, n_ob
     if gap_check:
         gap_alloc = "stepd = np.empty((n, 2))\nkeep = 1.0 - max_closure"
         if second_list:
-            gap_alloc += "\nsel2 = np.empty(cap, dtype=np.int64)\nscratch2 = np.empty((cap, 4))"
+            gap_alloc += "\nsel2 = np.empty((cap, 2), dtype=np.int64)\nscratch2 = np.empty((cap, 4))"
         stepd_rec = "stepd[i, 0] = ddx - gdot * y * dt\nstepd[i, 1] = ddy"
         wall_stepd = ("for i in range(n_mobile, n):\n    stepd[i, 0] = wall_sign[i] * V * dt - gdot * pos[i, 1] * dt\n"
                       "    stepd[i, 1] = 0.0\n") if walls else ""

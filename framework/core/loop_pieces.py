@@ -64,7 +64,7 @@ def list_adoption(scratch_cols: int, strain: str, grow: str = "", after_owners: 
     return f"""if count > owner.size:
     cap = count + count // 4 + 64
     owner = np.empty(cap, dtype=np.int64)
-    sel = np.empty(cap, dtype=np.int64)
+    sel = np.empty((cap, 2), dtype=np.int64)
     scratch = np.empty((cap, {scratch_cols})){grow}
 pair_owners(start, n, owner)
 npairs = count{after_owners}

@@ -10,6 +10,8 @@ Public API (all callable from Python and from jitted code)::
     z0, z1 = normal_pair(key, step, index)    # two independent N(0, 1)
     normal_pairs(key, step, index0, out)      # out[k] = normal_pair(key, step, index0 + k)
     normal_pairs_at(key, step, ids, out)      # out[k] = normal_pair(key, step, ids[k])
+    scaled_normal_pairs(key, step, amp, sz, out)          # out[k] = amp sz[k] normal_pair(key, step, k)
+    scaled_normal_pairs_at(key, step, amp, sz, ids, out)  # the same keyed by ids[k]
     u0, u1 = uniform_pair(key, step, index)   # two independent U(0, 1), never 0 or 1
     w0, w1 = threefry2x64(c0, c1, k0, k1)     # the raw 128-bit block (uint64, uint64)
 
@@ -61,7 +63,7 @@ import numpy as np
 from numba import njit, types
 from numba.extending import overload
 
-__all__ = ["normal_pair", "normal_pairs", "normal_pairs_at", "uniform_pair", "seed_key", "threefry2x64"]
+__all__ = ["normal_pair", "normal_pairs", "normal_pairs_at", "scaled_normal_pairs", "scaled_normal_pairs_at", "uniform_pair", "seed_key", "threefry2x64"]
 
 _U64 = np.uint64
 
@@ -292,6 +294,54 @@ def normal_pairs_at(key, step, ids, out):
             c1 = _U64(ids[b + k])
             out[b + k, 0] = _normal_from_word(w0s[k], c0, c1, k0, _DOM_RETRY0)
             out[b + k, 1] = _normal_from_word(w1s[k], c0, c1, k0, _DOM_RETRY1)
+
+
+@njit(cache=True)
+def scaled_normal_pairs(key, step, amp, sz, out):
+    """``out[k] = (amp * sz[k]) * normal_pair(key, step, k)``, both components, in one pass over ``out``.
+
+    Bit-identical to :func:`normal_pairs` followed by the scaling loop (the same products, in the
+    same order), without reading ``out`` back: the Brownian kicks of a step at ~1 ns less per disk.
+    """
+    n = out.shape[0]
+    c0 = _U64(step)
+    k0 = _U64(key)
+    w0s = np.empty(_BLOCK, dtype=np.uint64)
+    w1s = np.empty(_BLOCK, dtype=np.uint64)
+    for b in range(0, n, _BLOCK):
+        m = min(_BLOCK, n - b)
+        ib = _U64(b)
+        for k in range(m):
+            w0, w1 = _tf2x64_13(c0, ib + _U64(k), k0, _DOM_NORMAL)
+            w0s[k] = w0
+            w1s[k] = w1
+        for k in range(m):
+            c1 = ib + _U64(k)
+            a = amp * sz[b + k]
+            out[b + k, 0] = a * _normal_from_word(w0s[k], c0, c1, k0, _DOM_RETRY0)
+            out[b + k, 1] = a * _normal_from_word(w1s[k], c0, c1, k0, _DOM_RETRY1)
+
+
+@njit(cache=True)
+def scaled_normal_pairs_at(key, step, amp, sz, ids, out):
+    """``out[k] = (amp * sz[k]) * normal_pair(key, step, ids[k])``: :func:`scaled_normal_pairs` keyed by
+    permanent ids (spatially sorted loops)."""
+    n = out.shape[0]
+    c0 = _U64(step)
+    k0 = _U64(key)
+    w0s = np.empty(_BLOCK, dtype=np.uint64)
+    w1s = np.empty(_BLOCK, dtype=np.uint64)
+    for b in range(0, n, _BLOCK):
+        m = min(_BLOCK, n - b)
+        for k in range(m):
+            w0, w1 = _tf2x64_13(c0, _U64(ids[b + k]), k0, _DOM_NORMAL)
+            w0s[k] = w0
+            w1s[k] = w1
+        for k in range(m):
+            c1 = _U64(ids[b + k])
+            a = amp * sz[b + k]
+            out[b + k, 0] = a * _normal_from_word(w0s[k], c0, c1, k0, _DOM_RETRY0)
+            out[b + k, 1] = a * _normal_from_word(w1s[k], c0, c1, k0, _DOM_RETRY1)
 
 
 @njit(cache=True)

@@ -50,14 +50,14 @@ CHUNK_HEAD = textwrap.indent("\n".join([
 
 def chunk_scratch(cols) -> str:
     """The start of every run_chunk after its head: the status and step count, and the per-pair
-    scratch of the fast force path: owner (the i of each listed pair), the pairs in range and their
-    dx, dy, d_ij, r^2 (``cols`` columns), the owners filled when the list is current."""
+    scratch of the fast force path: owner (the i of each listed pair), the pairs in range (``sel``:
+    their i and j) and their dx, dy, d_ij, r^2 (``cols`` columns), the owners filled when the list is current."""
     return textwrap.indent(f"""status = 0
 done = 0
 npairs = start[n]
 cap = max(npairs, 64)
 owner = np.empty(cap, dtype=np.int64)
-sel = np.empty(cap, dtype=np.int64)
+sel = np.empty((cap, 2), dtype=np.int64)
 scratch = np.empty((cap, {cols}))
 if nl[0] == 0:
     pair_owners(start, n, owner)""", "    ")

@@ -8,7 +8,7 @@ from numba import njit
 
 from rheosim.core.components import Context, Noise
 from rheosim.core.registry import register
-from rheosim.core.rng import normal_pair, normal_pairs, normal_pairs_at
+from rheosim.core.rng import normal_pair, scaled_normal_pairs, scaled_normal_pairs_at
 
 
 @njit
@@ -21,22 +21,14 @@ def brownian_kick(key, step, i, amp):
 @njit
 def brownian_kicks(key, step, amp, sz, out):
     """Every row i of ``out``: exactly brownian_kick(key, step, i, amp * sz[i]), drawn as one batch."""
-    normal_pairs(key, step, 0, out)
-    for i in range(out.shape[0]):
-        a = amp * sz[i]
-        out[i, 0] = a * out[i, 0]
-        out[i, 1] = a * out[i, 1]
+    scaled_normal_pairs(key, step, amp, sz, out)
 
 
 @njit
 def brownian_kicks_at(key, step, amp, sz, ids, out):
     """Every row i of ``out``: exactly brownian_kick(key, step, ids[i], amp * sz[i]) (the noise keyed by
     the permanent disk id ``ids[i]``, for spatially sorted loops), drawn as one batch."""
-    normal_pairs_at(key, step, ids, out)
-    for i in range(out.shape[0]):
-        a = amp * sz[i]
-        out[i, 0] = a * out[i, 0]
-        out[i, 1] = a * out[i, 1]
+    scaled_normal_pairs_at(key, step, amp, sz, ids, out)
 
 
 @register
