@@ -5,18 +5,29 @@ contacts k_n (d_ij - r), uniform drag zeta, Euler-Maruyama with the counter-base
 ``rheosim.core.rng`` (or no noise), the stress tensor sampled every ``every`` steps, the largest
 overlap and the largest step checked at every step.
 
-What makes it lean (each choice measured against its alternative, ``benchmarks/ab_lean.py``):
+What makes it lean:
 
 * the half pair list of ``build_pairs`` (each pair once; the same list, hence the same force
   sums, as the framework's serial loop), rebuilt on the framework's skin criterion;
-* one fused function per chunk of steps; all work arrays allocated once per call, none per step;
-* on the steps that sample nothing, the pair pass evaluates only the pairs in contact (``pair_pass``
-  chooses how: ``PASS_BRANCH`` tests r^2 < d_ij^2 and skips the rest, ``PASS_COMPACT`` first
-  gathers the pairs in contact without a branch, then sums them); the stress sums are added only
-  on sample steps, in a pass of their own;
-* the noise: the Threefry words of every disk computed first in a branch-free, vectorised loop
-  into preallocated buffers, turned into normals inside the move loop (no kick array; the same
-  stream as ``rng.normal_pairs``, bit for bit).
+* one function per chunk of steps; every work array allocated once per call, none per step;
+* on the steps that sample nothing, the pair pass leaves out the pairs beyond contact. How is the
+  ``pair_pass`` argument, because which is fastest depends on the scene (``bench_core`` times all
+  five, and takes the fastest as the bound for the case):
+
+  - ``PASS_BRANCH``: one pass, r^2 < d_ij^2 tested and the rest skipped (fastest athermal, where
+    the contacts change slowly and the test is well predicted);
+  - ``PASS_ALL``: one pass, every listed pair evaluated, no test (the force is 0 beyond contact);
+  - ``PASS_COMPACT``: the pairs in contact first gathered without a branch (pair by pair, through
+    an owner array), then summed;
+  - ``PASS_COMPACT_ROWS``: the same, gathered row by row (disk i read once per row);
+  - ``PASS_ROWS``: gathered row by row, and each gathered pair's i and j kept, so that the sum
+    reads no owner (fastest with Brownian noise, whose contacts flicker);
+
+* the stress sums only on sample steps, in a pass of their own;
+* the noise: the Threefry words of every disk first, in a branch-free, vectorised loop into
+  preallocated buffers, then the normals into a preallocated kick array (``noise_in_move=True``
+  makes them inside the move loop instead: slower, measured); the same stream as
+  ``rng.normal_pairs``, bit for bit.
 
 ``box`` holds [Lx, Ly, offset, strain, strain_at_build] and ``nl`` [rebuild needed, builds];
 both are updated in place, so consecutive calls continue one trajectory. From the same state it

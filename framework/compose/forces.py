@@ -39,8 +39,8 @@ scratch[m, 0] = dx
 scratch[m, 1] = dy
 scratch[m, 2] = dij
 scratch[m, 3] = r2
-m += np.int64(r2 < rc * rc * (1.0 + 1e-10))
-"""
+m += np.int64(r2 < RANGE2)
+""".replace("RANGE2", plan.range2)
     gap_block = "\n" + indent(gap_list, 3) if mode else ""
     return f"""
 @njit(cache=True, error_model="numpy")
@@ -142,7 +142,7 @@ def fast_source(plan, name: str, history: bool) -> str:
             "reach"] + (["r2hist", "keep", "gap_diag"] if history else []) + plan.pot_args
     # history: the pair's r^2 at the previous step goes to scratch column 4, and a pair in
     # range then (with an open gap) stays listed, so that its opening is checked too
-    hit = "np.int64(r2 < rc * rc * (1.0 + 1e-10))"
+    hit = f"np.int64(r2 < {plan.range2})"
     h1 = ("\n            old = r2hist[k]\n            scratch[mu, 4] = old\n            r2hist[k] = r2"
           "\n            rc2 = rc * rc * (1.0 + 1e-10)") if history else ""
     if history:

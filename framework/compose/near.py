@@ -4,7 +4,7 @@ loops on the steps where no pair observer samples.
 The Verlet list (skin ``run.skin``) holds every pair that may come within range before its next
 rebuild; most of its pairs are well out of range. At a *refresh* the near list keeps, in the Verlet
 list's order, the pairs within d_ij + reach + s2 (s2 = NEAR_FRACTION * skin), with each pair's
-owner i, partner j, d_ij, its in-range threshold (d_ij + reach)^2 (1 + 1e-10) and a factor that is
+owner i, partner j, d_ij, its in-range threshold (Plan.range2: d_ij^2 or (d_ij + reach)^2 (1 + 1e-10)) and a factor that is
 0 at the end of its owner's row, else 1. The pass of a step (``forces_near``) then reads only those
 pairs, without a data-dependent branch of its own (the harmonic kernel, with its overlap test,
 measured as fast there as the branch-free k_n max(d_ij - r, 0)), in three loops: the separations
@@ -161,7 +161,7 @@ def near_refresh(pos, diam, owner, nbr, npairs, Lx, Ly, off, reach, s2, delta, d
         near_i[mu] = iu
         near_j[mu] = ju
         near_dij[mu] = dij
-        near_rc2[mu] = rc * rc * (1.0 + 1e-10)
+        near_rc2[mu] = {plan.range2}
         m += np.int64(r2 < rs * rs * (1.0 + 1e-10))
     for t in range(m):
         near_keep[t] = 0.0 if t + 1 == m or near_i[t + 1] != near_i[t] else 1.0

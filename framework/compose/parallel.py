@@ -76,7 +76,7 @@ scratch[t, 0] = dx
 scratch[t, 1] = dy
 scratch[t, 2] = dij
 scratch[t, 3] = r2
-m += np.int64(r2 < rc * rc * (1.0 + 1e-10))""".strip(chr(10))
+m += np.int64(r2 < RANGE2)""".strip(chr(10)).replace("RANGE2", plan.range2)
     return f"""
 @njit(cache=True, error_model="numpy")
 def strip_forces(s, {", ".join(pargs)}):

@@ -80,6 +80,12 @@ class Plan:
         calls = [f"{self.use(p.kernel, f'pot{k}_kernel')}(r, dij, P{k})" for k, p in enumerate(self.potentials)
                  if not p.bonded]
         self.force_expr = " + ".join(calls) if calls else "0.0"
+        # the squared distance below which a listed pair is in range (``dij``, ``rc = dij + reach``
+        # in scope): d_ij^2 when every pair potential is contact-only, else (d_ij + reach)^2 with a
+        # relative margin of 1e-10 (a pair at the edge of a potential's range is kept)
+        pair_pots = [p for p in self.potentials if not p.bonded]
+        self.range2 = ("dij * dij" if pair_pots and all(p.contact_only for p in pair_pots)
+                       else "rc * rc * (1.0 + 1e-10)")
         bonds = [f"{self.use(p.kernel, f'pot{k}_kernel')}(r, dij, P{k})" for k, p in enumerate(self.potentials)
                  if p.bonded]
         self.bond_expr = " + ".join(bonds)  # '' without bonds (the passes then have no bond loop)

@@ -77,6 +77,9 @@ class Potential(Component):
     # interact as a pair too), in the serial fixed-step loops (rheosim.core.capabilities); reach() is 0
     # (it adds nothing to the pair lists) and the overlap bound does not apply (nothing to overlap)
     bonded: ClassVar[bool] = False
+    # contact_only: the force is 0 for r >= d_ij whatever the parameters (reach() is then 0): the
+    # loops' fast passes keep a listed pair on r^2 < d_ij^2 alone, without the reach and its margin
+    contact_only: ClassVar[bool] = False
 
     def parameters(self, ctx: Context) -> tuple[float, ...]:
         """Kernel parameters (a tuple of floats, passed as ``p``)."""

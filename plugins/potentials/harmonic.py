@@ -30,6 +30,7 @@ class Harmonic(Potential):
         description="contact stiffness k_n [E/d^2]; rigid limit: k_n >~ 1e4 P d",
     )
     kernel = harmonic_force
+    contact_only = True
 
     def parameters(self, ctx: Context) -> tuple[float, ...]:
         return (float(self.kn),)
