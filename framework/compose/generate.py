@@ -146,40 +146,14 @@ def build(potentials: list[Potential], noise: Noise | None, boundary: Boundary, 
           parallel: bool = False, near: bool = False) -> tuple[str, Plan]:
     """(source, plan): the loop module's text and the plan with its declared arguments (``near``:
     with the near list, see near.py)."""
-    check_integrator(integrator)
-    hard = [label(p) for p in potentials if p.needs_collisions]
-    if hard and not integrator.collisions:
-        raise ValueError(f"{hard[0]} is a hard core, which only an integrator with a collision step keeps "
-                         f"(Integrator.collisions); {label(integrator)} has none")
-    bonded = [label(p) for p in potentials if p.bonded]
-    if bonded and len(bonded) < len(potentials):
-        raise ValueError(f"{bonded[0]} is bonded and runs alone: beside a pair potential its partners (disks "
-                         "2k and 2k + 1) would also interact as a pair, which no exclusion prevents")
-    if bonded and boundary.walls():
-        raise ValueError(f"{bonded[0]} is bonded and runs alone, so nothing would keep its disks from the "
-                         f"wall disks of {label(boundary)}: use lees_edwards")
+    check_components(potentials, boundary, integrator)
     plan = Plan(list(potentials), noise, boundary, integrator, list(observers), gap_check=gap_check, sort=sort,
                 parallel=parallel)
     check_sort(plan)
     if parallel:
         check_parallel(plan)
     gap_mode = plan.gap_mode
-    if gap_check:
-        plan.declare("max_closure", "framework: gap check")
-        plan.declare("gap_diag", "framework: gap check")
-    if gap_mode == "history":
-        plan.declare("r2hist", "framework: gap check")
-    if plan.adaptive:
-        for a in SUBSTEP_ARGS:
-            plan.declare(a, "framework: sub-stepping loop")
-    if plan.collisions:
-        for a in COLLISION_ARGS:
-            plan.declare(a, "framework: collision step")
-    for a in integrator.loop_args:
-        plan.declare(a, label(integrator))
-    for k, p in enumerate(plan.potentials):
-        plan.declare(f"P{k}", label(p))
-    declare_observer_args(plan)
+    declare_loop_args(plan)
     chunk_args = ", ".join(a.name for a in plan.args)
 
     obs = observer_code(plan)
@@ -263,23 +237,70 @@ def build(potentials: list[Potential], noise: Noise | None, boundary: Boundary, 
             parallel=parallel, near_alloc=NEAR_ALLOC if near else "", near_walls=near_walls(plan) if near else "",
             near_check=NEAR_CHECK if near else "", collide_code=collide_code)
 
-    header = ["import math", "", "import numpy as np", "from numba import njit" + (", prange" if parallel else ""), "",
-              "from rheosim.geometry.neighbours import build_pairs, pair_owners, sigma_min"]
+    return module_header(plan) + "\n\n" + forces_src + "\n" + fast_src + "\n" + chunk_src, plan
+
+
+def check_components(potentials: list[Potential], boundary: Boundary, integrator: Integrator) -> None:
+    """Refuse, before anything is generated, what no loop can run: an integrator without its
+    fragments, a hard core without a collision step, a bonded potential beside a pair potential
+    or beside walls."""
+    check_integrator(integrator)
+    hard = [label(p) for p in potentials if p.needs_collisions]
+    if hard and not integrator.collisions:
+        raise ValueError(f"{hard[0]} is a hard core, which only an integrator with a collision step keeps "
+                         f"(Integrator.collisions); {label(integrator)} has none")
+    bonded = [label(p) for p in potentials if p.bonded]
+    if bonded and len(bonded) < len(potentials):
+        raise ValueError(f"{bonded[0]} is bonded and runs alone: beside a pair potential its partners (disks "
+                         "2k and 2k + 1) would also interact as a pair, which no exclusion prevents")
+    if bonded and boundary.walls():
+        raise ValueError(f"{bonded[0]} is bonded and runs alone, so nothing would keep its disks from the "
+                         f"wall disks of {label(boundary)}: use lees_edwards")
+
+
+def declare_loop_args(plan: Plan) -> None:
+    """Declare run_chunk's arguments after the framework's own (Plan): those of the gap check, the
+    sub-stepping loop and the collision step where the plan has them, then the integrator's, the
+    potentials' parameters and the observers'."""
+    if plan.gap_check:
+        plan.declare("max_closure", "framework: gap check")
+        plan.declare("gap_diag", "framework: gap check")
+    if plan.gap_mode == "history":
+        plan.declare("r2hist", "framework: gap check")
+    if plan.adaptive:
+        for a in SUBSTEP_ARGS:
+            plan.declare(a, "framework: sub-stepping loop")
+    if plan.collisions:
+        for a in COLLISION_ARGS:
+            plan.declare(a, "framework: collision step")
+    for a in plan.integrator.loop_args:
+        plan.declare(a, label(plan.integrator))
+    for k, p in enumerate(plan.potentials):
+        plan.declare(f"P{k}", label(p))
+    declare_observer_args(plan)
+
+
+def module_header(plan: Plan) -> str:
+    """The loop module's imports and constants: the list builder the plan's loop uses (half stencil
+    when sorted, threaded when parallel, all pairs without cell images), the gap check's floor, the
+    near list's constants and every component kernel under its alias."""
+    header = ["import math", "", "import numpy as np", "from numba import njit" + (", prange" if plan.parallel else ""),
+              "", "from rheosim.geometry.neighbours import build_pairs, pair_owners, sigma_min"]
     if plan.sorted:  # disks stored in the cells' row order: the half-stencil build (the same pairs)
         header[-1] = "from rheosim.geometry.neighbours import build_pairs_half, pair_owners, sigma_min"
-    if parallel:  # its builder is the threaded one
+    if plan.parallel:  # its builder is the threaded one
         header[-1] = header[-1].replace("build_pairs_half, " if plan.sorted else "build_pairs, ", "")
         header += [f"from rheosim.geometry.neighbours_par import {builder_name(plan)}", "from rheosim.geometry.strips import build_strips"]
     if not plan.boundary.cell_images:  # the all-pairs builder, with the boundary's minimum image
         header += ["", ALL_PAIRS_SOURCE.strip("\n").replace("cache=CACHE", "cache=True")]
-    if gap_check:
+    if plan.gap_check:
         # gaps below 1e-9 d_ij are rounding (glued wall disks at contact): not checked
         header += ["", f"GAP_FLOOR2 = {(1.0 + 1e-9) ** 2!r}"]
-    if near:
+    if plan.near:
         header += near_header()
     for (module, name), alias in sorted(plan.imports.items(), key=lambda kv: kv[1]):
         header.append(f"from {module} import {name} as {alias}")
-    return "\n".join(header) + "\n\n" + forces_src + "\n" + fast_src + "\n" + chunk_src, plan
+    return "\n".join(header)
 
 
 def generate_source(potentials, noise, boundary, integrator, observers, gap_check: bool = False,
