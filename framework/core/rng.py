@@ -240,17 +240,41 @@ def normal_pair(key, step, index):
     return z0, z1
 
 
-_BLOCK = 1024  # rows per pass of normal_pairs (16 KiB of words: stays in L1)
+_BLOCK = 1024  # rows per pass of the batch normals (16 KiB of words: stays in L1)
+
+
+def _counter(i0, ids, k):
+    """Row k's counter: ``ids[k]``, or ``i0 + k`` where ``ids`` is None (chosen when compiled)."""
+
+
+@overload(_counter, inline="always")
+def _counter_impl(i0, ids, k):
+    if isinstance(ids, types.NoneType):
+        return lambda i0, ids, k: i0 + _U64(k)
+    return lambda i0, ids, k: _U64(ids[k])
+
+
+def _scale(amp, sz, k):
+    """Row k's factor: ``amp * sz[k]``, or 1.0 where ``sz`` is None (chosen when compiled)."""
+
+
+@overload(_scale, inline="always")
+def _scale_impl(amp, sz, k):
+    if isinstance(sz, types.NoneType):
+        return lambda amp, sz, k: 1.0
+    return lambda amp, sz, k: amp * sz[k]
 
 
 @njit(cache=True)
-def normal_pairs(key, step, index0, out):
-    """``out[k] = normal_pair(key, step, index0 + k)`` for every row k of ``out`` (shape (n, 2)).
+def _batch_normals(key, step, index0, ids, amp, sz, out):
+    """The batch normals, every variant in one loop: row k's counter is ``ids[k]``, or ``index0 + k``
+    where ``ids`` is None; its pair is scaled by ``amp * sz[k]``, or by 1.0 (exactly itself) where
+    ``sz`` is None. (None is a type of its own: each variant compiles its own ``_counter`` and
+    ``_scale``, with no test in the loops.)
 
-    Bit-identical to n calls of :func:`normal_pair`, about twice as fast: per block of rows,
-    the Threefry words are computed first, in a branch-free loop that the compiler vectorizes
-    (64-bit lanes, vector rotates); a second loop turns each word into a normal (the ziggurat,
-    whose rare slow path keeps it scalar).
+    Per block of rows, the Threefry words are computed first, in a branch-free loop that the
+    compiler vectorizes (64-bit lanes, vector rotates); a second loop turns each word into a normal
+    (the ziggurat, whose rare slow path keeps it scalar), scaled as it is written.
     """
     n = out.shape[0]
     c0 = _U64(step)
@@ -260,15 +284,26 @@ def normal_pairs(key, step, index0, out):
     w1s = np.empty(_BLOCK, dtype=np.uint64)
     for b in range(0, n, _BLOCK):
         m = min(_BLOCK, n - b)
-        ib = i0 + _U64(b)
         for k in range(m):
-            w0, w1 = _tf2x64_13(c0, ib + _U64(k), k0, _DOM_NORMAL)
+            w0, w1 = _tf2x64_13(c0, _counter(i0, ids, b + k), k0, _DOM_NORMAL)
             w0s[k] = w0
             w1s[k] = w1
         for k in range(m):
-            c1 = ib + _U64(k)
-            out[b + k, 0] = _normal_from_word(w0s[k], c0, c1, k0, _DOM_RETRY0)
-            out[b + k, 1] = _normal_from_word(w1s[k], c0, c1, k0, _DOM_RETRY1)
+            c1 = _counter(i0, ids, b + k)
+            z0 = _normal_from_word(w0s[k], c0, c1, k0, _DOM_RETRY0)
+            z1 = _normal_from_word(w1s[k], c0, c1, k0, _DOM_RETRY1)
+            a = _scale(amp, sz, b + k)
+            out[b + k, 0] = a * z0
+            out[b + k, 1] = a * z1
+
+
+@njit(cache=True)
+def normal_pairs(key, step, index0, out):
+    """``out[k] = normal_pair(key, step, index0 + k)`` for every row k of ``out`` (shape (n, 2)).
+
+    Bit-identical to n calls of :func:`normal_pair`, about twice as fast (see ``_batch_normals``).
+    """
+    _batch_normals(key, step, index0, None, 1.0, None, out)
 
 
 @njit(cache=True)
@@ -276,24 +311,9 @@ def normal_pairs_at(key, step, ids, out):
     """``out[k] = normal_pair(key, step, ids[k])`` for every row k of ``out`` (shape (n, 2)).
 
     The noise keyed by a permanent disk id rather than the array index (spatially sorted loops):
-    bit-identical to :func:`normal_pairs` when ``ids = arange(n) + index0``, and as fast (the
-    counters are read from ``ids``, the Threefry loop stays branch-free and vectorized).
+    bit-identical to :func:`normal_pairs` when ``ids = arange(n) + index0``, and as fast.
     """
-    n = out.shape[0]
-    c0 = _U64(step)
-    k0 = _U64(key)
-    w0s = np.empty(_BLOCK, dtype=np.uint64)
-    w1s = np.empty(_BLOCK, dtype=np.uint64)
-    for b in range(0, n, _BLOCK):
-        m = min(_BLOCK, n - b)
-        for k in range(m):
-            w0, w1 = _tf2x64_13(c0, _U64(ids[b + k]), k0, _DOM_NORMAL)
-            w0s[k] = w0
-            w1s[k] = w1
-        for k in range(m):
-            c1 = _U64(ids[b + k])
-            out[b + k, 0] = _normal_from_word(w0s[k], c0, c1, k0, _DOM_RETRY0)
-            out[b + k, 1] = _normal_from_word(w1s[k], c0, c1, k0, _DOM_RETRY1)
+    _batch_normals(key, step, 0, ids, 1.0, None, out)
 
 
 @njit(cache=True)
@@ -301,47 +321,16 @@ def scaled_normal_pairs(key, step, amp, sz, out):
     """``out[k] = (amp * sz[k]) * normal_pair(key, step, k)``, both components, in one pass over ``out``.
 
     Bit-identical to :func:`normal_pairs` followed by the scaling loop (the same products, in the
-    same order), without reading ``out`` back: the Brownian kicks of a step at ~1 ns less per disk.
+    same order), without reading ``out`` back: the Brownian kicks of a step.
     """
-    n = out.shape[0]
-    c0 = _U64(step)
-    k0 = _U64(key)
-    w0s = np.empty(_BLOCK, dtype=np.uint64)
-    w1s = np.empty(_BLOCK, dtype=np.uint64)
-    for b in range(0, n, _BLOCK):
-        m = min(_BLOCK, n - b)
-        ib = _U64(b)
-        for k in range(m):
-            w0, w1 = _tf2x64_13(c0, ib + _U64(k), k0, _DOM_NORMAL)
-            w0s[k] = w0
-            w1s[k] = w1
-        for k in range(m):
-            c1 = ib + _U64(k)
-            a = amp * sz[b + k]
-            out[b + k, 0] = a * _normal_from_word(w0s[k], c0, c1, k0, _DOM_RETRY0)
-            out[b + k, 1] = a * _normal_from_word(w1s[k], c0, c1, k0, _DOM_RETRY1)
+    _batch_normals(key, step, 0, None, amp, sz, out)
 
 
 @njit(cache=True)
 def scaled_normal_pairs_at(key, step, amp, sz, ids, out):
     """``out[k] = (amp * sz[k]) * normal_pair(key, step, ids[k])``: :func:`scaled_normal_pairs` keyed by
     permanent ids (spatially sorted loops)."""
-    n = out.shape[0]
-    c0 = _U64(step)
-    k0 = _U64(key)
-    w0s = np.empty(_BLOCK, dtype=np.uint64)
-    w1s = np.empty(_BLOCK, dtype=np.uint64)
-    for b in range(0, n, _BLOCK):
-        m = min(_BLOCK, n - b)
-        for k in range(m):
-            w0, w1 = _tf2x64_13(c0, _U64(ids[b + k]), k0, _DOM_NORMAL)
-            w0s[k] = w0
-            w1s[k] = w1
-        for k in range(m):
-            c1 = _U64(ids[b + k])
-            a = amp * sz[b + k]
-            out[b + k, 0] = a * _normal_from_word(w0s[k], c0, c1, k0, _DOM_RETRY0)
-            out[b + k, 1] = a * _normal_from_word(w1s[k], c0, c1, k0, _DOM_RETRY1)
+    _batch_normals(key, step, 0, ids, amp, sz, out)
 
 
 @njit(cache=True)
