@@ -5,7 +5,7 @@ from __future__ import annotations
 import textwrap
 
 from rheosim.compose.gap_check import GAP_HISTORY_DETAIL, GAP_HISTORY_FAST, GAP_HISTORY_PAIR
-from rheosim.core.loop_pieces import pair_force
+from rheosim.core.loop_pieces import gather_pair, pair_force, pair_geometry
 from rheosim.core.source_text import indent
 
 # the extra arguments of the force passes that carry the gap check's state
@@ -30,17 +30,7 @@ def forces_source(plan, obs, name: str, mode: str | None) -> str:
     elif mode == "forward":
         acc_init = (acc_init + "\nm = 0").strip("\n")
         acc_ret += ", m"
-        gap_list = """
-rc = dij + reach
-r2 = dx * dx + dy * dy
-sel[m, 0] = i
-sel[m, 1] = j
-scratch[m, 0] = dx
-scratch[m, 1] = dy
-scratch[m, 2] = dij
-scratch[m, 3] = r2
-m += np.int64(r2 < RANGE2)
-""".replace("RANGE2", plan.range2)
+        gap_list = gather_pair("m", f"np.int64(r2 < {plan.range2})")
     gap_block = "\n" + indent(gap_list, 3) if mode else ""
     return f"""
 @njit(cache=True, error_model="numpy")
@@ -59,13 +49,9 @@ def {name}({forces_args}):
         fyi = 0.0
         for k in range(start[i], start[i + 1]):
             j = nbr[k]
-            dx, dy = {plan.mi}(xi - pos[j, 0], yi - pos[j, 1], Lx, Ly, off)
-            dij = 0.5 * (di + diam[j])
             # branch-free: every listed pair is evaluated, kernels return 0 out of range
             # (a data-dependent skip costs more in mispredictions than it saves)
-            r = math.sqrt(dx * dx + dy * dy)
-            if r < rmin * dij:
-                rmin = r / dij{gap_block}
+{indent(pair_geometry(plan.mi, "pos[j, 0]", "pos[j, 1]", "diam[j]"), 3)}{gap_block}
 {indent(pair_force(plan.force_expr), 3)}
             fxi += fx
             fyi += fy
@@ -143,8 +129,7 @@ def fast_source(plan, name: str, history: bool) -> str:
     # history: the pair's r^2 at the previous step goes to scratch column 4, and a pair in
     # range then (with an open gap) stays listed, so that its opening is checked too
     hit = f"np.int64(r2 < {plan.range2})"
-    h1 = ("\n            old = r2hist[k]\n            scratch[mu, 4] = old\n            r2hist[k] = r2"
-          "\n            rc2 = rc * rc * (1.0 + 1e-10)") if history else ""
+    h1 = "old = r2hist[k]\nscratch[mu, 4] = old\nr2hist[k] = r2\nrc2 = rc * rc * (1.0 + 1e-10)" if history else ""
     if history:
         hit = "np.int64(r2 < rc2) | (np.int64(old < rc2) & np.int64(old > dij * dij * GAP_FLOOR2))"
     h0 = "\n    qmin = math.inf\n    clo = 1.0 - keep\n    keep2 = keep * keep" if history else ""
@@ -172,16 +157,8 @@ def {name}({", ".join(args)}):
             ju = np.uint64(j)  # unsigned indices: no negative-index wraparound code
             dx, dy = {plan.mi}(xi - pos[ju, 0], yi - pos[ju, 1], Lx, Ly, off)
             dij = 0.5 * (di + diam[ju])
-            rc = dij + reach
-            r2 = dx * dx + dy * dy
             mu = np.uint64(m)
-            sel[mu, 0] = i
-            sel[mu, 1] = j
-            scratch[mu, 0] = dx
-            scratch[mu, 1] = dy
-            scratch[mu, 2] = dij
-            scratch[mu, 3] = r2{h1}
-            m += {hit}
+{indent(gather_pair("mu", hit, h1), 3)}
     # pass 2: the pairs in range, in list order (force 0 for those listed beyond it)
     rmin = math.inf{h0}
     cur = 0

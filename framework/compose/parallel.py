@@ -26,7 +26,7 @@ import re
 
 from rheosim.core.capabilities import features, refusal
 from rheosim.core.loop_interface import Stop, set_status
-from rheosim.core.loop_pieces import MOVE_IN_BOUNDS, record_displacement
+from rheosim.core.loop_pieces import MOVE_IN_BOUNDS, gather_pair, record_displacement
 from rheosim.compose.forces import pair_sum
 from rheosim.core.source_text import indent
 
@@ -67,16 +67,8 @@ iu = np.uint64(i)
 ju = np.uint64(j)
 dx, dy = {plan.mi}(pos[iu, 0] - pos[ju, 0], pos[iu, 1] - pos[ju, 1], Lx, Ly, off)
 dij = 0.5 * (diam[iu] + diam[ju])
-rc = dij + reach
-r2 = dx * dx + dy * dy
 t = np.uint64(base + m)
-sel[t, 0] = i
-sel[t, 1] = j
-scratch[t, 0] = dx
-scratch[t, 1] = dy
-scratch[t, 2] = dij
-scratch[t, 3] = r2
-m += np.int64(r2 < RANGE2)""".strip(chr(10)).replace("RANGE2", plan.range2)
+{gather_pair("t", f"np.int64(r2 < {plan.range2})")}""".strip(chr(10))
     return f"""
 @njit(cache=True, error_model="numpy")
 def strip_forces(s, {", ".join(pargs)}):

@@ -12,6 +12,25 @@ def pair_force(force_expr: str) -> str:
     return f"f = {force_expr}\nfr = f / r\nfx = fr * dx\nfy = fr * dy"
 
 
+def pair_geometry(mi: str, xj: str, yj: str, dj: str, rmin: str = "rmin") -> str:
+    """A listed pair seen from disk i (``xi``, ``yi``, ``di`` in scope) with partner coordinates
+    ``xj``, ``yj`` and diameter ``dj`` (index expressions): the boundary's minimum image ``mi`` of
+    the separation (dx, dy), d_ij, the distance r, and the smallest r / d_ij so far in ``rmin``."""
+    return (f"dx, dy = {mi}(xi - {xj}, yi - {yj}, Lx, Ly, off)\ndij = 0.5 * (di + {dj})\n"
+            f"r = math.sqrt(dx * dx + dy * dy)\nif r < {rmin} * dij:\n    {rmin} = r / dij")
+
+
+def gather_pair(slot: str, hit: str, extra: str = "") -> str:
+    """Keep pair (i, j) at separation (dx, dy), d_ij, in the fast passes' list of pairs in range:
+    written always at ``slot`` (``sel``: i and j; ``scratch``: dx, dy, d_ij, r^2), kept by
+    advancing ``m`` on ``hit`` (an int expression of r2, dij and rc = dij + reach): no branch to
+    mispredict. ``extra``: lines after the scratch row (the gap history's)."""
+    extra = "\n" + extra.strip("\n") if extra.strip() else ""
+    return (f"rc = dij + reach\nr2 = dx * dx + dy * dy\nsel[{slot}, 0] = i\nsel[{slot}, 1] = j\n"
+            f"scratch[{slot}, 0] = dx\nscratch[{slot}, 1] = dy\nscratch[{slot}, 2] = dij\n"
+            f"scratch[{slot}, 3] = r2{extra}\nm += {hit}")
+
+
 # a move (ddx, ddy) of a disk at height y stays within run.max_step relative to the affine flow
 MOVE_IN_BOUNDS = "abs(ddx - gdot * y * dt) < max_step and abs(ddy) < max_step"
 

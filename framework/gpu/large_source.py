@@ -21,7 +21,7 @@ from __future__ import annotations
 import ast
 import textwrap
 
-from rheosim.core.loop_pieces import MOVE_IN_BOUNDS, pair_force, record_displacement, skin_covers
+from rheosim.core.loop_pieces import MOVE_IN_BOUNDS, pair_force, pair_geometry, record_displacement, skin_covers
 from rheosim.core.source_text import indent
 from rheosim.core.loop_interface import Stop, box_loads, box_ref, box_stores
 from rheosim.gpu.source import displacement_code, force_expression, plan_fragment
@@ -97,11 +97,7 @@ def step_kernel(k, step0, pin, pout, diam, iz_all, sz, ids, box, ctl, nbr, nnb, 
         lrmin = math.inf
         for c in range(nnb[i]):
             j = nbr[c, i]
-            dx, dy = bnd_minimum_image(xi - pin[j, 0], yi - pin[j, 1], Lx, Ly, off)
-            dij = 0.5 * (di + diam[j])
-            r = math.sqrt(dx * dx + dy * dy)
-            if r < lrmin * dij:
-                lrmin = r / dij
+{indent(pair_geometry("bnd_minimum_image", "pin[j, 0]", "pin[j, 1]", "diam[j]", "lrmin"), 3)}
 {indent(pair_force(force_expr), 3)}
             fxi += fx
             fyi += fy

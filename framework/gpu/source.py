@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import textwrap
 
-from rheosim.core.loop_pieces import MOVE_IN_BOUNDS, pair_force, record_displacement, skin_covers
+from rheosim.core.loop_pieces import MOVE_IN_BOUNDS, pair_force, pair_geometry, record_displacement, skin_covers
 from rheosim.core.source_text import fill, indent
 from rheosim.core.loop_interface import Stop, box_loads, box_stores, set_status
 
@@ -159,11 +159,7 @@ for s_ in range(nsteps):
         fyi = 0.0
         for c in range(nnb[s, i]):
             j = nbr[s, i, c]
-            dx, dy = bnd_minimum_image(xi - pos[s, j, 0], yi - pos[s, j, 1], Lx, Ly, off)
-            dij = 0.5 * (di + diam[s, j])
-            r = math.sqrt(dx * dx + dy * dy)
-            if r < lrmin * dij:
-                lrmin = r / dij
+{indent(pair_geometry("bnd_minimum_image", "pos[s, j, 0]", "pos[s, j, 1]", "diam[s, j]", "lrmin"), 3)}
 {indent(pair_force(force_expr), 3)}
             fxi += fx
             fyi += fy
