@@ -1,102 +1,164 @@
 """Hard disks (heyes_melrose) against soft contacts (harmonic, Euler-Maruyama) at one Brownian
-corner: the core-seconds each needs for the same statistical error in P and mu, each at the
-setting that keeps its systematic error under a bound (issue 19, item 3).
+corner, side by side in one process on one thread (issue 19, item 3): the core-seconds each needs
+to reach the statistical error in P and mu of the soft run at the paper's setting (k_n = 10^4 P),
+each at a setting whose systematic error is under ``--bound`` (1 %).
 
-The settings come from the records, not from this run:
+    NUMBA_NUM_THREADS=1 python benchmarks/bench_hard_disks.py [--phi 0.82] [--pe 0.01] [--n 200]
+                                                              [--strain 8] [--json out.json]
 
-* soft: the k_n/P at which the stiffness study's fitted shift of P (docs/stiffness_study.json,
-  the corner's sqrt law) is ``--bound`` (1 %): k_n/P = (shift at 10^4 / bound)^2 10^4;
-* hard: the dt at which the hard-disk validation's fitted dt^1/2 bias of P
-  (docs/validation_hard_disks.json, the corner's shear fit) is ``--bound``: dt = (bound a / |b|)^2.
-  The sheared fits have one degree of freedom, and at rest the dt^1/2 law fails at phi = 0.6-0.7
-  (the bias falls as dt^0.4 there): this dt is a first guess, to be checked by the fits' own runs.
+What runs (N, phi, Pe and seed of the stiffness study, one strain of equilibration each):
 
-Run long enough for the errors to converge (several strains): the core-seconds to the target
-scale with the squared errors, which short runs misestimate.
-
-Both scenes (N, phi, Pe, seed of the stiffness study) run ``--strain`` strains after one of
-equilibration, one after the other in this process on one thread; the statistical error of a
-mean falls as 1/sqrt(run length), so the core-seconds to reach the error ``--target`` (relative)
-is t (err/target)^2. Printed: ns per particle-step, steps per strain, core-seconds for the run,
-P and mu with their errors, the core-seconds to the target and the ratio soft/hard.
-
-    NUMBA_NUM_THREADS=1 python benchmarks/bench_hard_disks.py --phi 0.73 --pe 1 --strain 4
+1. **hard**: the hard-disk validation's dt ladder (``--dts``), each dt for ``--strain`` strains;
+   the limit dt -> 0 from the weighted fit q = a + b dt^1/2 (``fit_dt_limit``). Its systematic
+   error is that of the law (at rest, phi = 0.75, the free exponent was 0.37 +- 0.03 and its
+   limit within 0.7 sigma of the sqrt fit's: docs/validation.md); its statistical error is the
+   fit's, and its cost the ladder's core-seconds.
+2. **soft** at the paper's setting: k_n = 10^4 P (the stiffness study's calibrated k_n for the
+   corner, from docs/stiffness_study.json), dt = 0.05 zeta/k_n, ``--strain`` strains: P and mu with
+   their errors (the errors to reach), ns per particle-step, steps per strain.
+3. The soft setting for the bound: the soft run's shift from the hard limit, delta = 1 -
+   P_soft/P_hard, sets k_n/P = 10^4 (delta/bound)^2, the sqrt law in k_n, the fastest approach the
+   stiffness study measured (an approach that is slower, as at phi = 0.82, needs more: so this is
+   a lower bound on the soft cost). Its ns per particle-step is measured by a short run at that
+   k_n from the soft run's last state; its steps per strain grow as k_n.
+4. Core-seconds to the soft run's errors, every run's equilibration counted: soft at the bound's
+   setting, its per-strain cost times the same strains (the error per strain is taken as the
+   physics', the same at both k_n); hard, the ladder's cost times (limit error / target error)^2. Printed per observable with the ratio
+   soft/hard, and as one JSON line (``--json`` writes it to a file too).
 """
 from __future__ import annotations
 
 import argparse
 import json
 import math
+import os
 import time
 from pathlib import Path
 
-import rheosim
+os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+
+import rheosim  # noqa: E402
+from rheosim.analysis.rigid_limit import fit_dt_limit  # noqa: E402
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"
+OBSERVABLES = ("P", "mu")
+EQUILIBRATION = 1.0  # strains before the measurement, in every run (and counted in its cost)
+MAX_SWEEPS = 100_000  # the first step parts the packing's overlaps: many sweeps (as the validation)
 
 
-def soft_ratio(phi: float, pe: float, bound: float) -> float:
-    for f in json.loads((DOCS / "stiffness_study.json").read_text())["fits"]:
-        if (f["system"], f["phi"], f["Pe"], f["observable"]) == ("brownian", phi, pe, "P"):
-            at = {s["kn_over_P_target"]: s["rel_shift"] for s in f["shifts"]}[1e4]
-            return 1e4 * (abs(at) / bound) ** 2
-    raise SystemExit(f"no stiffness-study fit of P at phi = {phi}, Pe = {pe}")
+def study_kn(phi: float, pe: float, n: int) -> float | None:
+    """The stiffness study's calibrated k_n at k_n/P = 10^4 for this Brownian corner (None if not run)."""
+    rec = json.loads((DOCS / "stiffness_study.json").read_text())
+    if rec["meta"]["n"] != n:
+        return None
+    for p in rec["points"]:
+        if (p["system"], p["phi"], p["Pe"], p["kn_over_P_target"]) == ("brownian", phi, pe, 1e4):
+            return float(p["kn"])
+    return None
 
 
-def hard_dt(phi: float, pe: float, bound: float) -> float:
-    rec = json.loads((DOCS / "validation_hard_disks.json").read_text())["shear"][f"{phi:g}_Pe{pe:g}"]["P"]["fit"]
-    return (bound * rec["limit"] / abs(rec["slope"])) ** 2
+def measured(sim, wall: float) -> dict:
+    ds = rheosim.results_dataset(sim)
+    out = {"core_seconds": wall, "steps": int(sim.steps_run), "dt": float(sim.dt),
+           "ns_per_particle_step": 1e9 * wall / (sim.steps_run * sim.state.n_mobile),
+           "steps_per_strain": 1.0 / (sim.gamma_dot * sim.dt)}
+    for name in OBSERVABLES:
+        out[name] = float(ds[name].values.ravel()[0])
+        out[f"{name}_err"] = float(ds[f"{name}_err"].values.ravel()[0])
+    return out
 
 
-def run(spec: dict) -> dict:
+def run_scene(spec: dict):
     sim = rheosim.Simulation(spec)
     sim.compile()
     t0 = time.perf_counter()
     sim.run_scene()
-    wall = time.perf_counter() - t0
-    ds = rheosim.results_dataset(sim)
-    out = {"core_seconds": wall, "steps": int(sim.steps_run),
-           "ns_per_particle_step": 1e9 * wall / (sim.steps_run * sim.state.n_mobile),
-           "steps_per_strain": 1.0 / (sim.gamma_dot * sim.dt), "dt": float(sim.dt)}
-    for name in ("P", "mu"):
-        out[name], out[f"{name}_err"] = float(ds[name].values.ravel()[0]), float(ds[f"{name}_err"].values.ravel()[0])
-    return out
+    return sim, time.perf_counter() - t0
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--phi", type=float, default=0.73)
-    ap.add_argument("--pe", type=float, default=1.0)
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--phi", type=float, default=0.82)
+    ap.add_argument("--pe", type=float, default=0.01)
     ap.add_argument("--n", type=int, default=200)
-    ap.add_argument("--strain", type=float, default=4.0)
-    ap.add_argument("--bound", type=float, default=0.01, help="systematic error allowed in P [relative]")
-    ap.add_argument("--target", type=float, default=0.01, help="statistical error to reach in P [relative]")
+    ap.add_argument("--strain", type=float, default=8.0, help="strains per run, after one of equilibration")
+    ap.add_argument("--dts", type=float, nargs="+", default=[1e-3, 2.5e-4, 6.25e-5], help="the hard dt ladder")
+    ap.add_argument("--bound", type=float, default=0.01, help="systematic error allowed [relative]")
+    ap.add_argument("--probe-steps", type=int, default=100_000, help="steps of the soft rate probe at the bound's k_n")
+    ap.add_argument("--json", default=None, help="also write the JSON record here")
     args = ap.parse_args(argv)
-    ratio, dt = soft_ratio(args.phi, args.pe, args.bound), hard_dt(args.phi, args.pe, args.bound)
     base = {"system": {"n": args.n, "phi": args.phi, "kT": 1.0, "Pe": args.pe, "seed": 1}, "noise": {"kind": "brownian"},
-            "run": {"equilibration_strain": 1.0, "strain": args.strain, "chunk": 200_000, "progress": False}}
-    every = 50
-    soft = {**base, "potentials": [{"kind": "harmonic", "kn": 10.0 * ratio}],  # k_n set by the rule below
-            "integrator": {"kind": "euler_maruyama", "dt_fraction": 0.05},
-            "observers": [{"kind": "stress", "every": every * 20}],
-            "stiffness": {"kn_over_P": ratio, "tolerance": 0.05, "max_iterations": 6, "strain": 0.5,
-                          "equilibration_strain": 0.3}}
-    hard = {**base, "potentials": [{"kind": "hard_core"}], "integrator": {"kind": "heyes_melrose", "dt": dt},
-            "observers": [{"kind": "stress", "every": every}]}
-    cal = rheosim.calibrated_simulation(soft)  # the calibration's own cost is not counted
-    soft = {**soft, "potentials": [p.model_dump() for p in cal.spec.potentials], "stiffness": None}
-    rows = {"soft": run(soft), "hard": run(hard)}
-    print(f"phi = {args.phi}, Pe = {args.pe}, N = {args.n}, {args.strain:g} strains; systematic bound {args.bound:.0%}: "
-          f"soft k_n/P = {ratio:.3g}, hard dt = {dt:.3g}")
-    to_target = {}
-    for name, r in rows.items():
-        to_target[name] = r["core_seconds"] * (r["P_err"] / (args.target * abs(r["P"]))) ** 2
-        print(f"{name:5s}: {r['ns_per_particle_step']:8.1f} ns/particle-step, {r['steps_per_strain']:.3g} steps/strain, "
-              f"{r['core_seconds']:.1f} core-s; P = {r['P']:.4g} ± {r['P_err']:.2g}, mu = {r['mu']:.4f} ± {r['mu_err']:.4f}; "
-              f"{to_target[name]:.3g} core-s to {args.target:.0%} in P")
-    print(f"ratio soft/hard (core-seconds to the same error in P): {to_target['soft'] / to_target['hard']:.3g}")
-    print(json.dumps({"args": vars(args), "soft_kn_over_P": ratio, "hard_dt": dt, "rows": rows,
-                      "to_target": to_target, "ratio": to_target["soft"] / to_target["hard"]}))
+            "run": {"equilibration_strain": EQUILIBRATION, "strain": args.strain, "chunk": 200_000, "progress": False}}
+
+    hard_rows = []
+    for dt in args.dts:
+        every = max(5, int(1.0 / (args.pe * dt) / 200))
+        spec = {**base, "potentials": [{"kind": "hard_core"}],
+                "integrator": {"kind": "heyes_melrose", "dt": dt, "max_sweeps": MAX_SWEEPS},
+                "observers": [{"kind": "stress", "every": every}]}
+        sim, wall = run_scene(spec)
+        hard_rows.append(measured(sim, wall))
+        r = hard_rows[-1]
+        print(f"hard dt = {dt:g}: {r['ns_per_particle_step']:.1f} ns/particle-step, {r['steps_per_strain']:.3g} "
+              f"steps/strain, {wall:.0f} core-s; P = {r['P']:.4g} ± {r['P_err']:.2g}, mu = {r['mu']:.4f} ± {r['mu_err']:.4f}",
+              flush=True)
+    hard = {"core_seconds": sum(r["core_seconds"] for r in hard_rows)}
+    for name in OBSERVABLES:
+        fit = fit_dt_limit([r["dt"] for r in hard_rows], [r[name] for r in hard_rows],
+                           [r[f"{name}_err"] for r in hard_rows], "sqrt")
+        hard[name], hard[f"{name}_err"], hard[f"{name}_chi2"] = fit.q_inf, fit.q_inf_err, fit.chi2
+
+    kn = study_kn(args.phi, args.pe, args.n)
+    calibrated = kn is None
+    soft_spec = {**base, "integrator": {"kind": "euler_maruyama", "dt_fraction": 0.05},
+                 "observers": [{"kind": "stress", "every": 1000}]}
+    if calibrated:  # no record for this corner: calibrate (its cost is not counted)
+        cal = rheosim.calibrated_simulation({**soft_spec, "potentials": [{"kind": "harmonic", "kn": 1e5}],
+                                             "stiffness": {"kn_over_P": 1e4, "tolerance": 0.05, "max_iterations": 6,
+                                                           "strain": 0.5, "equilibration_strain": 0.3}})
+        kn = float(cal.spec.potentials[0].kn)
+    sim, wall = run_scene({**soft_spec, "potentials": [{"kind": "harmonic", "kn": kn}]})
+    soft = measured(sim, wall)
+    soft["kn"] = kn
+    print(f"soft k_n = {kn:.4g} (k_n/P = {kn / soft['P']:.3g}): {soft['ns_per_particle_step']:.1f} ns/particle-step, "
+          f"{soft['steps_per_strain']:.3g} steps/strain, {wall:.0f} core-s; P = {soft['P']:.4g} ± {soft['P_err']:.2g}, "
+          f"mu = {soft['mu']:.4f} ± {soft['mu_err']:.4f}", flush=True)
+
+    delta = 1.0 - soft["P"] / hard["P"]
+    delta_err = math.hypot(soft["P_err"] / hard["P"], soft["P"] * hard["P_err"] / hard["P"] ** 2)
+    factor = max(1.0, (abs(delta) / args.bound) ** 2)  # k_n of the bound / k_n of the paper
+    probe_spec = {**soft_spec, "potentials": [{"kind": "harmonic", "kn": kn * factor}],
+                  "run": {"steps": args.probe_steps, "chunk": 50_000, "progress": False}}
+    probe = rheosim.Simulation(probe_spec, state=sim.state)
+    probe.compile()
+    t0 = time.perf_counter()
+    probe.run(steps=args.probe_steps, record=False)
+    probe_ns = 1e9 * (time.perf_counter() - t0) / (args.probe_steps * probe.state.n_mobile)
+    per_strain_bound = probe_ns * 1e-9 * probe.state.n_mobile / (probe.gamma_dot * probe.dt)
+    soft_bound_cost = per_strain_bound * (EQUILIBRATION + args.strain)  # counted as the others: the whole run
+    print(f"soft shift from the hard limit at k_n/P = 1e4: {delta:+.2%} ± {delta_err:.2%}; the {args.bound:.0%} bound "
+          f"needs k_n x {factor:.3g} (sqrt law): {probe_ns:.1f} ns/particle-step, "
+          f"{1.0 / (probe.gamma_dot * probe.dt):.3g} steps/strain, {per_strain_bound:.3g} core-s/strain", flush=True)
+
+    rows = {}
+    for name in OBSERVABLES:
+        target = soft[f"{name}_err"]
+        hard_cost = hard["core_seconds"] * (hard[f"{name}_err"] / target) ** 2
+        rows[name] = {"target_err": target, "hard_core_seconds": hard_cost, "soft_paper_core_seconds": soft["core_seconds"],
+                      "soft_bound_core_seconds": soft_bound_cost, "ratio_soft_bound_over_hard": soft_bound_cost / hard_cost,
+                      "ratio_soft_paper_over_hard": soft["core_seconds"] / hard_cost}
+        r = rows[name]
+        print(f"{name}: to ± {target:.3g}: hard {hard_cost:.3g} core-s (limit {hard[name]:.4g} ± {hard[f'{name}_err']:.2g} "
+              f"from {hard['core_seconds']:.0f} s); soft at the bound {soft_bound_cost:.3g} core-s, at the paper's "
+              f"setting {soft['core_seconds']:.3g} (systematic {delta:+.1%} in P); ratio soft/hard {r['ratio_soft_bound_over_hard']:.3g} "
+              f"(paper's setting: {r['ratio_soft_paper_over_hard']:.3g})", flush=True)
+    record = {"args": vars(args), "hard_runs": hard_rows, "hard": hard, "soft": soft, "soft_kn_calibrated_here": calibrated,
+              "soft_shift": delta, "soft_shift_err": delta_err, "kn_factor_for_bound": factor,
+              "soft_probe_ns_per_particle_step": probe_ns, "soft_bound_core_seconds_per_strain": per_strain_bound,
+              "to_target": rows, "rheosim": rheosim.__version__, "loadavg_1min": os.getloadavg()[0]}
+    print(json.dumps(record))
+    if args.json:
+        Path(args.json).write_text(json.dumps(record, indent=1) + "\n")
     return 0
 
 

@@ -49,17 +49,15 @@ NEAR_SKIP = 8  # ... for this many rebuilds of the Verlet list (then tried again
 # seconds its two kernels add to a cold compile)
 NEAR_AUTO_MIN_N = 1000
 
-# the near list's arrays, allocated in run_chunk beside owner/sel/scratch (capacity cap)
-NEAR_ALLOC = """
+# the near list's per-pair arrays (capacity cap): allocated in run_chunk beside owner/sel/scratch,
+# and grown with owner when a rebuild finds more pairs than the arrays hold
+NEAR_GROW = """
 near_i = np.empty(cap, dtype=np.int64)
 near_j = np.empty(cap, dtype=np.int64)
-near_dij = np.empty(cap)
-near_rc2 = np.empty(cap)
-near_keep = np.empty(cap)
-near_bx = np.empty(cap)
-near_by = np.empty(cap)
-near_br = np.empty(cap)
-near_bf = np.empty(cap)
+""" + "\n".join(f"near_{name} = np.empty(cap)" for name in ("dij", "rc2", "keep", "bx", "by", "br", "bf"))
+
+# all of the near list's state, allocated in run_chunk
+NEAR_ALLOC = NEAR_GROW + """
 near_rowx = np.zeros(n)
 near_rowy = np.zeros(n)
 dnear = np.zeros((n, 2))
@@ -74,18 +72,6 @@ strain_near = strain
 dnear_max = 0.0
 maxe2 = 0.0
 """
-
-# grown with owner when a rebuild finds more pairs than the arrays hold
-NEAR_GROW = """
-near_i = np.empty(cap, dtype=np.int64)
-near_j = np.empty(cap, dtype=np.int64)
-near_dij = np.empty(cap)
-near_rc2 = np.empty(cap)
-near_keep = np.empty(cap)
-near_bx = np.empty(cap)
-near_by = np.empty(cap)
-near_br = np.empty(cap)
-near_bf = np.empty(cap)"""
 
 # at the start of a step, after a rebuild (which sets near_stale)
 NEAR_REFRESH = """
