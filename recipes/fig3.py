@@ -95,10 +95,12 @@ def table(data: xr.Dataset) -> str:
 def plot(data: xr.Dataset, png) -> None:
     plt = figure_style.mpl()
     fig, ax = plt.subplots(figsize=(5.2, 4.2))
+    labelled: list = []
     for var, st, label in (("eta_B", dict(marker="s", color="tab:red"), "η_B (low-Pe plateau)"),
                            ("eta_H", dict(marker="^", color="tab:green"), "η_H (high-Pe plateau)")):
         y, e = figure_style.positive(data[var], data[f"{var}_err"])
         ax.errorbar(data.phi, y, e, ls="none", capsize=2, label=label, **st)
+        figure_style.mark_hard_disks(ax, data.phi, y, data.get(f"{var}_hard_disk"), labelled)
     if "eta_B_gk" in data:
         y, e = figure_style.positive(data.eta_B_gk, data.eta_B_gk_err)
         ax.errorbar(data.phi, y, e, ls="none", capsize=2, marker="D", mfc="none", color="tab:red",

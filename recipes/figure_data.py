@@ -152,6 +152,14 @@ def plateau_laws(data: xr.Dataset, system: str = "brownian", n_curve: int = 200)
         out[k] = ("phi", fd[k].values, fd[k].attrs)
     out["regime"] = (("phi", "Pe"), fd.regime.values.astype(object))
     out = out.assign_coords(Pe=fd.Pe.values)
+    if "hard_disk" in data:  # which plateaus come from hard-disk points (dt -> 0) alone
+        hard = (data.hard_disk.sel(system=system).fillna(0) == 1).reindex(phi=phi, Pe=fd.Pe.values, fill_value=False)
+        for side, var in (("low_pe_plateau", "eta_B"), ("high_pe_plateau", "eta_H")):
+            on = out.regime == side
+            n_on = on.sum("Pe")
+            out[f"{var}_hard_disk"] = ((n_on > 0) & ((on & hard.transpose(*on.dims)).sum("Pe") == n_on)).assign_attrs(
+                long_name=f"{var}: every point of its plateau is the hard-disk dt -> 0 limit (else soft contacts "
+                          "in part or in all)")
     fits = []
     raw = {}
     for label, beta in (("eta_H divergence (beta = 2)", 2.0), ("eta_H divergence (beta free)", None)):

@@ -80,6 +80,29 @@ class _HardInputs:
                            "wall_time_s": (shape, np.full((1, 2, 1), 10.0 * (i + 1)))}, coords=coords)
 
 
+def test_fig3_plateaus_say_whether_they_are_hard_disk_points():
+    """eta(Pe) with a low-Pe plateau (Pe <= 1e-3), thinning and a high-Pe plateau (Pe >= 1e3) at three
+    phi, the Pe <= 1 points hard disks: eta_B's plateau is all hard-disk points, eta_H's none; a
+    phi whose low-Pe plateau has one soft point is not marked."""
+    pe = 10.0 ** np.arange(-4, 5)
+    phi = np.array([0.6, 0.7, 0.8])
+    shape = (1, phi.size, pe.size)
+    base = np.where(pe <= 0.01, 1.0, np.where(pe >= 100.0, 1e-2, (pe / 0.01) ** -0.5))
+    eta = base[None, None, :] * np.array([1.0, 3.0, 10.0])[None, :, None]
+    hard = np.broadcast_to(pe <= 1.0, shape).astype(float).copy()
+    hard[0, 2, 0] = 0.0  # phi = 0.8, Pe = 1e-4: soft
+    dims = ("system", "phi", "Pe")
+    grid = xr.Dataset({"eta": (dims, eta), "eta_err": (dims, 1e-3 * eta), "mu": (dims, np.full(shape, 0.3)),
+                       "mu_err": (dims, np.full(shape, 0.01)), "J": (dims, np.broadcast_to(pe, shape) * 0.1),
+                       "J_err": (dims, np.broadcast_to(pe, shape) * 0.001), "hard_disk": (dims, hard)},
+                      coords={"system": ["brownian"], "phi": phi, "Pe": pe})
+    out, _ = figure_data.plateau_laws(grid)
+    assert (out.regime.sel(Pe=[1e-4, 1e-3]) == "low_pe_plateau").all()
+    assert (out.regime.sel(Pe=[1e3, 1e4]) == "high_pe_plateau").all()
+    assert out.eta_B_hard_disk.values.tolist() == [True, True, False]
+    assert not out.eta_H_hard_disk.any()
+
+
 def test_hard_disk_points_are_taken_to_dt_zero_by_the_square_root_law():
     """Exact data on P0 + c dt^(1/2): the limit is P0, chi^2 = 0, and the law's systematic error
     is the distance to the dt^0.4 limit (analytic: the 0.4 fit through the same three points)."""
