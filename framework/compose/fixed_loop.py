@@ -2,6 +2,8 @@
 (predictor-corrector) step, and the ``run_chunk`` skeleton that runs them."""
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 from rheosim.core.loop_interface import Stop, box_stores, set_status
 from rheosim.core.loop_pieces import MOVE_IN_BOUNDS, advected_x, record_displacement, skin_covers, skin_spent
 from rheosim.compose.forces import forces_source
@@ -56,24 +58,31 @@ if status != 0:
     return step_src
 
 
-def two_stage_pieces(*, plan, obs, nz, rebuild, samp_set, force_call, batch_call, off_next, move, call_forces,
-                     second_list):
-    """Two force evaluations per step: (predictor, corrector, call_fast2, fast2_ret, step_src, stage_alloc,
-    extra force-pass source)."""
-    wrap, disp, corr, pot_args, gap_mode = plan.wrap, nz.disp, nz.corr, plan.pot_args, plan.gap_mode
-    averaged, adaptive, samp_args = obs.averaged, plan.adaptive, obs.samp_args
-    extra_src = ""
-    # two force evaluations (predictor-corrector). The predicted positions r* (time t + dt)
-    # go to pos2, wrapped with the offset of t + dt (off_next), the one their minimum
-    # image needs; the second pass reuses the neighbour list, so the rebuild criterion is
-    # checked for r* too: if r* could hold a pair the list misses, the list is rebuilt at
-    # r_n and the step starts again (forces at r_n recomputed: the decision depends only
-    # on the state, so runs stay reproducible and independent of the chunking). A list
-    # just built that still cannot cover r* means one step moves a disk by about half the
-    # skin: status 5 (raise the skin or lower dt). Observers see the first pass, and the
-    # time-averaged ones the second too (the Heun average). The
-    # step's final positions are wrapped with off_next as well (the offset at which the
-    # next step's minimum image reads them; see the note at the one-stage wrap).
+@dataclass(frozen=True)
+class TwoStagePieces:
+    """The loop text of a two-stage (predictor-corrector) step. ``predictor``/``corrector``: the
+    per-disk code of each stage (the adaptive loop reuses them); ``call_fast2``/``fast2_ret``: the
+    second force pass's arguments and results; ``step_src``: the whole fixed step; ``stage_alloc``:
+    its arrays; ``extra_src``: a force pass it needs beside the usual ones ('' if none)."""
+
+    predictor: str
+    corrector: str
+    call_fast2: str
+    fast2_ret: str
+    step_src: str
+    stage_alloc: str
+    extra_src: str
+
+
+# the two-stage step's arrays: r* (pos2), the forces there, and each disk's predictor displacement
+STAGE_ALLOC = "pos2 = np.empty((n, 2))\nforce2 = np.empty((n, 2))\npdisp = np.empty((n_mobile, 2))"
+
+
+def predictor_code(plan, disp: str) -> str:
+    """The predictor (Euler) of both two-stage loops: r* = r + displacement into pos2 (wrapped at
+    t + dt), the displacement into pdisp, and maxp2, r*'s largest squared distance from the list's
+    reference (a NaN sticks: it fails the skin criterion); wall disks move with their wall."""
+    wrap = plan.wrap
     if plan.boundary.walls():
         pred_fixed = f"""
 for i in range(n_mobile, n):
@@ -93,20 +102,7 @@ for i in range(n_mobile, n):
     pos2[i, 0] = pos[i, 0]
     pos2[i, 1] = pos[i, 1]
 """
-    # the corrector of both two-stage loops, per mobile disk: the start-of-step state, the
-    # predictor's displacement and the forces at r*, then the integrator's corrector fragment
-    corrector = f"""
-{indent(DISK_STATE, 0)}
-px = pdisp[i, 0]
-py = pdisp[i, 1]
-fx2 = force2[i, 0]
-fy2 = force2[i, 1]
-{corr.strip(chr(10))}
-""".strip("\n")
-    # the predictor (Euler) of both two-stage loops: r* = r + displacement into pos2 (wrapped
-    # at t + dt), the displacement into pdisp, and maxp2, r*'s largest squared distance from
-    # the list's reference (a NaN sticks: it fails the skin criterion)
-    predictor = f"""
+    return f"""
 # predictor (Euler): r* = r + displacement, and its distance from the list's reference
 maxp2 = 0.0
 for i in range(n_mobile):
@@ -124,21 +120,59 @@ for i in range(n_mobile):
     pos2[i, 1] = y
 {pred_fixed.strip(chr(10))}
 """.strip("\n")
+
+
+def corrector_code(corr: str) -> str:
+    """The corrector of both two-stage loops, per mobile disk: the start-of-step state, the
+    predictor's displacement and the forces at r*, then the integrator's corrector fragment."""
+    return f"""
+{indent(DISK_STATE, 0)}
+px = pdisp[i, 0]
+py = pdisp[i, 1]
+fx2 = force2[i, 0]
+fy2 = force2[i, 1]
+{corr.strip(chr(10))}
+""".strip("\n")
+
+
+def second_pass(plan, obs, second_list: bool) -> tuple[str, str, str, str]:
+    """The force pass at r*: (call_fast2, fast2_ret, the fixed step's statement, extra force-pass
+    source). The forward gap check keeps its own list of pairs in range (``second_list``); with a
+    time-averaged observer sampling, the fixed step runs the observers' pass at r* instead."""
     pairs2 = "sel2, scratch2" if second_list else "sel, scratch"
     call_fast2 = ", ".join(["pos2", "diam", "owner", "start", "nbr", pairs2, "force2", "Lx",
-                            "Ly", "off_next", "reach"] + pot_args)
-    fast2_ret = "rmin2, m2" if gap_mode == "forward" else "rmin2"
+                            "Ly", "off_next", "reach"] + plan.pot_args)
+    fast2_ret = "rmin2, m2" if plan.gap_mode == "forward" else "rmin2"
     fast2_fixed = f"{fast2_ret} = forces_fast({call_fast2})"
-    if averaged and not adaptive:
+    extra_src = ""
+    if obs.averaged and not plan.adaptive:
         # with the observers at r* while a time-averaged one samples (no gap bookkeeping there:
         # the history check belongs to the first pass)
-        name2 = "forces_plain" if gap_mode else "forces"
+        name2 = "forces_plain" if plan.gap_mode else "forces"
         call2 = ", ".join(["pos2", "diam", "start", "nbr", "force2", "Lx", "Ly", "off_next", "band_half",
-                           "reach"] + pot_args + samp_args)
-        fast2_fixed = (f"if {' or '.join(f'samp{k}' for k in averaged)}:\n    res2 = {name2}({call2})\n"
+                           "reach"] + plan.pot_args + obs.samp_args)
+        fast2_fixed = (f"if {' or '.join(f'samp{k}' for k in obs.averaged)}:\n    res2 = {name2}({call2})\n"
                        f"    rmin2 = res2[0]\nelse:\n    {fast2_fixed}")
-        if gap_mode:
+        if plan.gap_mode:
             extra_src = "\n" + forces_source(plan, obs, "forces_plain", None)
+    return call_fast2, fast2_ret, fast2_fixed, extra_src
+
+
+def two_stage_pieces(*, plan, obs, nz, rebuild, samp_set, force_call, batch_call, off_next, move,
+                     second_list) -> TwoStagePieces:
+    """Two force evaluations per step (predictor-corrector).
+
+    The predicted positions r* (time t + dt) go to pos2, wrapped with the offset of t + dt
+    (off_next), the one their minimum image needs; the second pass reuses the neighbour list, so
+    the rebuild criterion is checked for r* too: if r* could hold a pair the list misses, the list
+    is rebuilt at r_n and the step starts again (forces at r_n recomputed: the decision depends only
+    on the state, so runs stay reproducible and independent of the chunking). A list just built
+    that still cannot cover r* means one step moves a disk by about half the skin: status 5 (raise
+    the skin or lower dt). Observers see the first pass, and the time-averaged ones the second too
+    (the Heun average). The step's final positions are wrapped with off_next as well (the offset at
+    which the next step's minimum image reads them; see the note at the one-stage wrap)."""
+    predictor, corrector = predictor_code(plan, nz.disp), corrector_code(nz.corr)
+    call_fast2, fast2_ret, fast2_fixed, extra_src = second_pass(plan, obs, second_list)
     step_src = f"""
 {indent(batch_call, 0)}
 {indent(samp_set, 0)}
@@ -172,8 +206,7 @@ for i in range(n_mobile):
 if status != 0:
     break
 """
-    stage_alloc = "pos2 = np.empty((n, 2))\nforce2 = np.empty((n, 2))\npdisp = np.empty((n_mobile, 2))"
-    return predictor, corrector, call_fast2, fast2_ret, step_src, stage_alloc, extra_src
+    return TwoStagePieces(predictor, corrector, call_fast2, fast2_ret, step_src, STAGE_ALLOC, extra_src)
 
 
 def _after(code: str, level: int) -> str:

@@ -204,14 +204,14 @@ def build(potentials: list[Potential], noise: Noise | None, boundary: Boundary, 
                                   near=near)
         stage_alloc = ""
     else:
-        predictor, corrector, call_fast2, fast2_ret, step_src, stage_alloc, extra = two_stage_pieces(
+        stages = two_stage_pieces(
             plan=plan, obs=obs, nz=nz, rebuild=rebuild, samp_set=obs.samp_set, force_call=force_call,
-            batch_call=nz.batch_call, off_next=bnd.off_next, move=move, call_forces=call_forces,
-            second_list=second_list)
-        forces_src += extra
+            batch_call=nz.batch_call, off_next=bnd.off_next, move=move, second_list=second_list)
+        step_src, stage_alloc = stages.step_src, stages.stage_alloc
+        forces_src += stages.extra_src
     if plan.adaptive:
         # the second pass (at r*) with the observers while a time-averaged one samples
-        fast2_avg = f"{fast2_ret} = forces_fast({call_fast2})"
+        fast2_avg = f"{stages.fast2_ret} = forces_fast({stages.call_fast2})"
         if obs.averaged:
             call_forces2 = forces_call("pos2", "force2", "off_next",
                                        ["sel2", "scratch2"] if second_list else ["sel", "scratch"])
@@ -220,7 +220,7 @@ def build(potentials: list[Potential], noise: Noise | None, boundary: Boundary, 
                          f"    rmin2 = res2[0]{m2}\nelse:\n    {fast2_avg}")
         chunk_src = substep_chunk(
             chunk_args=chunk_args, error_code=error_fragment(integrator), rebuild=rebuild, force_call=force_call, samp_set=obs.samp_set,
-            n_obs=len(observers), off_next=bnd.off_next, predictor=predictor, corrector=corrector,
+            n_obs=len(observers), off_next=bnd.off_next, predictor=stages.predictor, corrector=stages.corrector,
             move_tail=move_tail, fast2=fast2_avg, walls_code=bnd.walls_code, box_code=bnd.box_code,
             finish_code=obs.finish_code, wrap=plan.wrap, noisy=noise is not None, draw_into=nz.draw_into,
             gap_check=gap_check, walls=boundary.walls(), second_list=second_list, averaging=obs.averaging)
