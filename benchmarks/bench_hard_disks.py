@@ -86,7 +86,10 @@ def main(argv=None) -> int:
     ap.add_argument("--bound", type=float, default=0.01, help="systematic error allowed [relative]")
     ap.add_argument("--probe-steps", type=int, default=100_000, help="steps of the soft rate probe at the bound's k_n")
     ap.add_argument("--json", default=None, help="also write the JSON record here")
+    ap.add_argument("--summary", default=None, help="rerun nothing: derive and print the numbers of this record")
     args = ap.parse_args(argv)
+    if args.summary:
+        return report(json.loads(Path(args.summary).read_text()), args.json)
     base = {"system": {"n": args.n, "phi": args.phi, "kT": 1.0, "Pe": args.pe, "seed": 1}, "noise": {"kind": "brownian"},
             "run": {"equilibration_strain": EQUILIBRATION, "strain": args.strain, "chunk": 200_000, "progress": False}}
 
@@ -102,11 +105,7 @@ def main(argv=None) -> int:
         print(f"hard dt = {dt:g}: {r['ns_per_particle_step']:.1f} ns/particle-step, {r['steps_per_strain']:.3g} "
               f"steps/strain, {wall:.0f} core-s; P = {r['P']:.4g} ± {r['P_err']:.2g}, mu = {r['mu']:.4f} ± {r['mu_err']:.4f}",
               flush=True)
-    hard = {"core_seconds": sum(r["core_seconds"] for r in hard_rows)}
-    for name in OBSERVABLES:
-        fit = fit_dt_limit([r["dt"] for r in hard_rows], [r[name] for r in hard_rows],
-                           [r[f"{name}_err"] for r in hard_rows], "sqrt")
-        hard[name], hard[f"{name}_err"], hard[f"{name}_chi2"] = fit.q_inf, fit.q_inf_err, fit.chi2
+    hard = hard_limit(hard_rows)
 
     kn = study_kn(args.phi, args.pe, args.n)
     calibrated = kn is None
@@ -124,9 +123,7 @@ def main(argv=None) -> int:
           f"{soft['steps_per_strain']:.3g} steps/strain, {wall:.0f} core-s; P = {soft['P']:.4g} ± {soft['P_err']:.2g}, "
           f"mu = {soft['mu']:.4f} ± {soft['mu_err']:.4f}", flush=True)
 
-    delta = 1.0 - soft["P"] / hard["P"]
-    delta_err = math.hypot(soft["P_err"] / hard["P"], soft["P"] * hard["P_err"] / hard["P"] ** 2)
-    factor = max(1.0, (abs(delta) / args.bound) ** 2)  # k_n of the bound / k_n of the paper
+    factor = kn_factor(soft, hard, args.bound)
     probe_spec = {**soft_spec, "potentials": [{"kind": "harmonic", "kn": kn * factor}],
                   "run": {"steps": args.probe_steps, "chunk": 50_000, "progress": False}}
     probe = rheosim.Simulation(probe_spec, state=sim.state)
@@ -134,31 +131,75 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     probe.run(steps=args.probe_steps, record=False)
     probe_ns = 1e9 * (time.perf_counter() - t0) / (args.probe_steps * probe.state.n_mobile)
-    per_strain_bound = probe_ns * 1e-9 * probe.state.n_mobile / (probe.gamma_dot * probe.dt)
-    soft_bound_cost = per_strain_bound * (EQUILIBRATION + args.strain)  # counted as the others: the whole run
-    print(f"soft shift from the hard limit at k_n/P = 1e4: {delta:+.2%} ± {delta_err:.2%}; the {args.bound:.0%} bound "
-          f"needs k_n x {factor:.3g} (sqrt law): {probe_ns:.1f} ns/particle-step, "
-          f"{1.0 / (probe.gamma_dot * probe.dt):.3g} steps/strain, {per_strain_bound:.3g} core-s/strain", flush=True)
+    raw = {"args": vars(args), "hard_runs": hard_rows, "soft": soft, "soft_kn_calibrated_here": calibrated,
+           "kn_factor_for_bound": factor, "soft_probe_ns_per_particle_step": probe_ns,
+           "rheosim": rheosim.__version__, "loadavg_1min": os.getloadavg()[0]}
+    return report(raw, args.json)
 
+
+def hard_limit(hard_rows: list) -> dict:
+    """The ladder's cost and its dt -> 0 limits: the dt^1/2 fit (used), the dt^0.4 fit beside it, and
+    their distance (``*_law_sys``: the law's systematic error, as the recipes store it)."""
+    hard = {"core_seconds": sum(r["core_seconds"] for r in hard_rows)}
+    dts = [r["dt"] for r in hard_rows]
+    for name in OBSERVABLES:
+        q, e = [r[name] for r in hard_rows], [r[f"{name}_err"] for r in hard_rows]
+        fit, dense = fit_dt_limit(dts, q, e, "sqrt"), fit_dt_limit(dts, q, e, "dense")
+        hard[name], hard[f"{name}_err"], hard[f"{name}_chi2"] = fit.q_inf, fit.q_inf_err, fit.chi2
+        hard[f"{name}_dense"], hard[f"{name}_law_sys"] = dense.q_inf, abs(dense.q_inf - fit.q_inf)
+    return hard
+
+
+def soft_shift(soft: dict, hard: dict) -> tuple[float, float]:
+    """The soft run's relative shift of P from the hard limit, 1 - P_soft/P_hard, and its error."""
+    delta = 1.0 - soft["P"] / hard["P"]
+    return delta, math.hypot(soft["P_err"] / hard["P"], soft["P"] * hard["P_err"] / hard["P"] ** 2)
+
+
+def kn_factor(soft: dict, hard: dict, bound: float) -> float:
+    """k_n of the bound / k_n of the paper, from the shift by the sqrt law in k_n (at least 1)."""
+    return max(1.0, (abs(soft_shift(soft, hard)[0]) / bound) ** 2)
+
+
+def report(raw: dict, json_path: str | None = None) -> int:
+    """Everything derived from the measurements ``raw``, printed and recorded (also ``--summary``)."""
+    args, soft = raw["args"], raw["soft"]
+    hard = hard_limit(raw["hard_runs"])
+    delta, delta_err = soft_shift(soft, hard)
+    factor = raw["kn_factor_for_bound"]
+    steps_bound = soft["steps_per_strain"] * factor  # dt = 0.05 zeta / k_n
+    per_strain_bound = raw["soft_probe_ns_per_particle_step"] * 1e-9 * args["n"] * steps_bound
+    soft_bound_cost = per_strain_bound * (EQUILIBRATION + args["strain"])  # counted as the others: the whole run
+    for r in raw["hard_runs"]:
+        print(f"hard dt = {r['dt']:g}: {r['ns_per_particle_step']:.1f} ns/particle-step, {r['steps_per_strain']:.3g} "
+              f"steps/strain, {r['core_seconds']:.0f} core-s; P = {r['P']:.4g} ± {r['P_err']:.2g}, "
+              f"mu = {r['mu']:.4f} ± {r['mu_err']:.4f}")
+    print(f"soft k_n = {soft['kn']:.4g} (k_n/P = {soft['kn'] / soft['P']:.3g}): {soft['ns_per_particle_step']:.1f} "
+          f"ns/particle-step, {soft['steps_per_strain']:.3g} steps/strain, {soft['core_seconds']:.0f} core-s; "
+          f"P = {soft['P']:.4g} ± {soft['P_err']:.2g}, mu = {soft['mu']:.4f} ± {soft['mu_err']:.4f}")
+    print(f"soft shift from the hard limit at k_n/P = 1e4: {delta:+.2%} ± {delta_err:.2%}; the {args['bound']:.0%} bound "
+          f"needs k_n x {factor:.3g} (sqrt law): {raw['soft_probe_ns_per_particle_step']:.1f} ns/particle-step, "
+          f"{steps_bound:.3g} steps/strain, {per_strain_bound:.3g} core-s/strain")
     rows = {}
     for name in OBSERVABLES:
         target = soft[f"{name}_err"]
         hard_cost = hard["core_seconds"] * (hard[f"{name}_err"] / target) ** 2
         rows[name] = {"target_err": target, "hard_core_seconds": hard_cost, "soft_paper_core_seconds": soft["core_seconds"],
                       "soft_bound_core_seconds": soft_bound_cost, "ratio_soft_bound_over_hard": soft_bound_cost / hard_cost,
-                      "ratio_soft_paper_over_hard": soft["core_seconds"] / hard_cost}
+                      "ratio_soft_paper_over_hard": soft["core_seconds"] / hard_cost,
+                      "hard_law_sys_rel": hard[f"{name}_law_sys"] / abs(hard[name])}
         r = rows[name]
         print(f"{name}: to ± {target:.3g}: hard {hard_cost:.3g} core-s (limit {hard[name]:.4g} ± {hard[f'{name}_err']:.2g} "
-              f"from {hard['core_seconds']:.0f} s); soft at the bound {soft_bound_cost:.3g} core-s, at the paper's "
-              f"setting {soft['core_seconds']:.3g} (systematic {delta:+.1%} in P); ratio soft/hard {r['ratio_soft_bound_over_hard']:.3g} "
-              f"(paper's setting: {r['ratio_soft_paper_over_hard']:.3g})", flush=True)
-    record = {"args": vars(args), "hard_runs": hard_rows, "hard": hard, "soft": soft, "soft_kn_calibrated_here": calibrated,
-              "soft_shift": delta, "soft_shift_err": delta_err, "kn_factor_for_bound": factor,
-              "soft_probe_ns_per_particle_step": probe_ns, "soft_bound_core_seconds_per_strain": per_strain_bound,
-              "to_target": rows, "rheosim": rheosim.__version__, "loadavg_1min": os.getloadavg()[0]}
+              f"from {hard['core_seconds']:.0f} s; the dt^0.4 law gives {hard[f'{name}_dense']:.4g}: law systematic "
+              f"{r['hard_law_sys_rel']:.1%}); soft at the bound {soft_bound_cost:.3g} core-s, at the paper's setting "
+              f"{soft['core_seconds']:.3g} (systematic {delta:+.1%} in P); ratio soft/hard "
+              f"{r['ratio_soft_bound_over_hard']:.3g} (paper's setting: {r['ratio_soft_paper_over_hard']:.3g})")
+    record = {**raw, "hard": hard, "soft_shift": delta, "soft_shift_err": delta_err,
+              "soft_bound_steps_per_strain": steps_bound, "soft_bound_core_seconds_per_strain": per_strain_bound,
+              "to_target": rows}
     print(json.dumps(record))
-    if args.json:
-        Path(args.json).write_text(json.dumps(record, indent=1) + "\n")
+    if json_path:
+        Path(json_path).write_text(json.dumps(record, indent=1) + "\n")
     return 0
 
 
