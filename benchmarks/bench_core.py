@@ -192,12 +192,13 @@ def bench_case(n: int, noise: str, state0: State, seconds: float, segments: int)
 
     sim = Simulation(spec, state=state)
     hands = {k: Hand(sim, state, k) for k in ("fused",) + LEAN_KERNELS}
-    # warm-up (compilation, caches) and a first speed estimate
-    t = time.perf_counter()
+    # warm-up (compilation, caches), then a first speed estimate from a second, warm run
     sim.run(steps=200)
-    per_step = (time.perf_counter() - t) / 200
     for h in hands.values():
         h.run(200)
+    t = time.perf_counter()
+    sim.run(steps=500)
+    per_step = (time.perf_counter() - t) / 500
     steps = max(50, int(seconds / segments / per_step))
     times = {k: [] for k in ("framework",) + tuple(hands)}
     builds0, steps0 = int(sim._nl[2]), sim.steps_run

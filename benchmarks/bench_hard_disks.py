@@ -21,9 +21,10 @@ What runs (N, phi, Pe and seed of the stiffness study, one strain of equilibrati
    stiffness study measured (an approach that is slower, as at phi = 0.82, needs more: so this is
    a lower bound on the soft cost). Its ns per particle-step is measured by a short run at that
    k_n from the soft run's last state; its steps per strain grow as k_n.
-4. Core-seconds to the soft run's errors, every run's equilibration counted: soft at the bound's
-   setting, its per-strain cost times the same strains (the error per strain is taken as the
-   physics', the same at both k_n); hard, the ladder's cost times (limit error / target error)^2. Printed per observable with the ratio
+4. Core-seconds to the soft run's errors, every run's equilibration counted once: soft at the
+   bound's setting, its per-strain cost times the same strains (the error per strain is taken as
+   the physics', the same at both k_n); hard, the ladder's equilibration plus its production
+   strains times (limit error / target error)^2. Printed per observable with the ratio
    soft/hard, and as one JSON line (``--json`` writes it to a file too).
 """
 from __future__ import annotations
@@ -183,7 +184,9 @@ def report(raw: dict, json_path: str | None = None) -> int:
     rows = {}
     for name in OBSERVABLES:
         target = soft[f"{name}_err"]
-        hard_cost = hard["core_seconds"] * (hard[f"{name}_err"] / target) ** 2
+        # the production strains scale with the squared error ratio, the equilibration does not
+        prod = args["strain"] / (EQUILIBRATION + args["strain"])
+        hard_cost = hard["core_seconds"] * (1.0 - prod + prod * (hard[f"{name}_err"] / target) ** 2)
         rows[name] = {"target_err": target, "hard_core_seconds": hard_cost, "soft_paper_core_seconds": soft["core_seconds"],
                       "soft_bound_core_seconds": soft_bound_cost, "ratio_soft_bound_over_hard": soft_bound_cost / hard_cost,
                       "ratio_soft_paper_over_hard": soft["core_seconds"] / hard_cost,

@@ -10,9 +10,9 @@ What makes it lean:
 * the half pair list of ``build_pairs`` (each pair once; the same list, hence the same force
   sums, as the framework's serial loop), rebuilt on the framework's skin criterion;
 * one function per chunk of steps; every work array allocated once per call, none per step;
-* on the steps that sample nothing, the pair pass leaves out the pairs beyond contact. How is the
-  ``pair_pass`` argument, because which is fastest depends on the scene (``bench_core`` times all
-  five, and takes the fastest as the bound for the case):
+* on the steps that sample nothing, the pair pass leaves out the pairs beyond contact. How it does
+  so is the ``pair_pass`` argument, because which is fastest depends on the scene (``bench_core`` times all
+  five, and takes the fastest as the bound for the case). The argument selects one of:
 
   - ``PASS_BRANCH``: one pass, r^2 < d_ij^2 tested and the rest skipped (fastest athermal, where
     the contacts change slowly and the test is well predicted);
@@ -350,7 +350,7 @@ def run_lean(nsteps, step0, pos, diam, start, nbr, delta, ref_y, force, box, nl,
         elif pair_pass == PASS_COMPACT or pair_pass == PASS_COMPACT_ROWS:
             rmin = _compact_pass(pos, diam, owner, start, nbr, sel, scratch, force, Lx, Ly, off, kn,
                                  pair_pass == PASS_COMPACT_ROWS)
-        elif pair_pass == PASS_ROWS:
+        elif pair_pass == PASS_ROWS:  # owner's array serves as its i column (no other pass reads it in this call)
             rmin = _rows_pass(pos, diam, start, nbr, owner, sel, scratch, force, Lx, Ly, off, kn)
         elif pair_pass == PASS_BRANCH:
             rmin = _branch_pass(pos, diam, start, nbr, force, Lx, Ly, off, kn)

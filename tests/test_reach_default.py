@@ -42,12 +42,31 @@ class ToyShortShoulder(Potential):
 
     def stiffness(self, ctx):
         return 10.0
+
+
+@register
+class ToyContactOnlyWithReach(Potential):
+    """Declares contact_only (the fast passes then test r < d_ij alone) and a reach of 0.2 d: contradictory."""
+
+    kind: Literal["toy_contact_with_reach"] = "toy_contact_with_reach"
+    kernel = shoulder_force
+    contact_only = True
+
+    def parameters(self, ctx):
+        return (1.0,)
+
+    def reach(self, ctx):
+        return 0.2
+
+    def stiffness(self, ctx):
+        return 10.0
 '''
 
 
 @pytest.fixture(scope="module")
 def toy(tmp_path_factory, toy_plugin_module):
-    with toy_plugin_module(tmp_path_factory.mktemp("toy_reach"), "toy_rheosim_reach", TOY, [("potential", "toy_short_shoulder")]) as module:
+    with toy_plugin_module(tmp_path_factory.mktemp("toy_reach"), "toy_rheosim_reach", TOY, [("potential", "toy_short_shoulder"),
+                                                                                                   ("potential", "toy_contact_with_reach")]) as module:
         yield module
 
 
@@ -62,6 +81,14 @@ def test_an_underestimated_reach_is_caught_by_default(toy):
     with pytest.raises(SimulationError, match=r"run.check_reach: potential 'toy_short_shoulder' \(potentials\[1\]\)"):
         sim.run(steps=100)
     assert sim.state.step == 0  # before the first step
+
+
+def test_a_contact_only_potential_with_a_reach_is_refused_before_anything_runs(toy):
+    """contact_only promises no force beyond contact, on which the fast passes drop every pair
+    with r >= d_ij: a potential that also declares a reach would lose its force there unseen."""
+    scene = {**_scene(), "potentials": [{"kind": "harmonic", "kn": 1000.0}, {"kind": "toy_contact_with_reach"}]}
+    with pytest.raises(ValueError, match="'toy_contact_with_reach' declares contact_only .* reach\\(\\) is 0.2 d"):
+        rheosim.Simulation(scene)
 
 
 def test_off_when_asked(toy):

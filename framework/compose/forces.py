@@ -118,7 +118,8 @@ force[ju, 1] -= fy"""
 
 
 # Steps on which no pair observer samples use this path: no observer code, and the pairs
-# beyond d_ij + reach (the kernels' contract: force 0 there; most of the skin's pairs) are
+# beyond d_ij + reach (d_ij for contact-only potentials, Plan.range2; the kernels' contract:
+# force 0 there; most of the skin's pairs) are
 # dropped by a branch-free first pass, so the sqrt, the division and the kernels run only
 # on pairs in range. Same forces, bitwise, as forces() (the sums run in the same order,
 # only additions of +-0.0 are left out); rmin is taken over the pairs in range only.

@@ -144,6 +144,10 @@ class Simulation:
         self.observer_columns = [o.values(ctx) for o in spec.observers]
         self.reaches = [float(p.reach(ctx)) for p in spec.potentials]
         self.reach = max(self.reaches)
+        for p, r in zip(spec.potentials, self.reaches):  # the fast passes rely on it (Potential.contact_only)
+            if p.contact_only and r != 0.0:
+                raise ValueError(f"potential {p.kind!r} declares contact_only (force 0 beyond contact) but its "
+                                 f"reach() is {r:g} d: set contact_only = False, or return 0 from reach()")
         # an adaptive integrator scales the noise by sqrt(h) itself: its amplitude is per unit time
         noise_ctx = Context(**{**ctx.__dict__, "dt": 1.0}) if self.adaptive else ctx
         self.noise_amp = spec.noise.amplitude(noise_ctx) if spec.noise is not None else 0.0
