@@ -117,6 +117,51 @@ force[ju, 0] -= fx
 force[ju, 1] -= fy"""
 
 
+def branch_fast_source(plan, name: str) -> str:
+    """The pass over the pairs in range for scenes without noise: one pass over the listed pairs,
+    each tested (r^2 against the range) and skipped when out of range. Without noise the contacts
+    change slowly and the test is well predicted, which beats the two-pass gather below (measured:
+    docs/performance.md); the same pairs are summed in the same order, so the forces are the same,
+    bit for bit. Same arguments and result as :func:`fast_source`'s pass."""
+    args = ["pos", "diam", "owner", "start", "nbr", "sel", "scratch", "force", "Lx", "Ly", "off",
+            "reach"] + plan.pot_args
+    return f"""
+@njit(cache=True, error_model="numpy")
+def {name}({", ".join(args)}):
+    n = pos.shape[0]
+    for i in range(n):
+        force[i, 0] = 0.0
+        force[i, 1] = 0.0
+    # one pass: each listed pair tested, those in range summed (no noise: the test is well predicted)
+    rmin = math.inf
+    for i in range(n):
+        xi = pos[i, 0]
+        yi = pos[i, 1]
+        di = diam[i]
+        fxi = 0.0
+        fyi = 0.0
+        for k in range(start[i], start[i + 1]):
+            j = nbr[k]
+            ju = np.uint64(j)  # unsigned indices: no negative-index wraparound code
+            dx, dy = {plan.mi}(xi - pos[ju, 0], yi - pos[ju, 1], Lx, Ly, off)
+            dij = 0.5 * (di + diam[ju])
+            rc = dij + reach
+            r2 = dx * dx + dy * dy
+            if r2 < {plan.range2}:
+                r = math.sqrt(r2)
+                if r < rmin * dij:
+                    rmin = r / dij
+{indent(pair_force(plan.force_expr), 4)}
+                fxi += fx
+                fyi += fy
+                force[ju, 0] -= fx
+                force[ju, 1] -= fy
+        force[i, 0] += fxi
+        force[i, 1] += fyi{bond_loop(plan, "")}
+    return rmin
+"""
+
+
 # Steps on which no pair observer samples use this path: no observer code, and the pairs
 # beyond d_ij + reach (d_ij for contact-only potentials, Plan.range2; the kernels' contract:
 # force 0 there; most of the skin's pairs) are

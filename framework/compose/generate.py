@@ -10,7 +10,7 @@ from rheosim.geometry.pair_lists import ALL_PAIRS_SOURCE
 from rheosim.compose.boundaries import boundary_code
 from rheosim.compose.collisions import COLLISION_ARGS, MAX_STEP_REBUILDS, collision_call, collision_source, resolve_fragment
 from rheosim.compose.fixed_loop import fixed_chunk, move_code, one_stage_step, two_stage_pieces
-from rheosim.compose.forces import GAP_ARGS_OF, fast_source, forces_source
+from rheosim.compose.forces import GAP_ARGS_OF, branch_fast_source, fast_source, forces_source
 from rheosim.compose.gap_check import GAP_SCAN_ARGS, gap_history_scan
 from rheosim.compose.near import (NEAR_ALLOC, NEAR_CHECK, NEAR_GROW, NEAR_REBUILT, NEAR_REFRESH, check_near, near_forces_source,
                    near_header, near_pass, near_refresh_source, near_walls)
@@ -158,7 +158,9 @@ def build(potentials: list[Potential], noise: Noise | None, boundary: Boundary, 
 
     obs = observer_code(plan)
     forces_src = forces_source(plan, obs, "forces", gap_mode)
-    fast_src = fast_source(plan, "forces_fast", False)
+    # without noise (and without the gap check's pair lists) the tested one-pass variant is faster
+    fast_src = (branch_fast_source(plan, "forces_fast") if noise is None and gap_mode is None
+                else fast_source(plan, "forces_fast", False))
     if gap_mode == "history":
         # the first pass of each step checks the closures; a second (Heun's) pass stays plain
         fast_src += "\n" + fast_source(plan, "forces_fast_gap", True) + "\n" + gap_history_scan(plan.mi)
