@@ -5,7 +5,7 @@ from __future__ import annotations
 import textwrap
 
 from rheosim.compose.gap_check import GAP_HISTORY_DETAIL, GAP_HISTORY_FAST, GAP_HISTORY_PAIR
-from rheosim.core.loop_pieces import gather_pair, pair_force, pair_geometry
+from rheosim.core.loop_pieces import ROW_START, ZERO_FORCES, gather_pair, pair_force, pair_geometry
 from rheosim.core.source_text import indent
 
 # the extra arguments of the force passes that carry the gap check's state
@@ -36,15 +36,11 @@ def forces_source(plan, obs, name: str, mode: str | None) -> str:
 @njit(cache=True, error_model="numpy")
 def {name}({forces_args}):
     n = pos.shape[0]
-    for i in range(n):
-        force[i, 0] = 0.0
-        force[i, 1] = 0.0
+{indent(ZERO_FORCES, 1)}
     rmin = math.inf
 {indent(acc_init, 1)}
     for i in range(n):
-        xi = pos[i, 0]
-        yi = pos[i, 1]
-        di = diam[i]
+{indent(ROW_START, 2)}
         fxi = 0.0
         fyi = 0.0
         for k in range(start[i], start[i + 1]):
@@ -129,15 +125,11 @@ def branch_fast_source(plan, name: str) -> str:
 @njit(cache=True, error_model="numpy")
 def {name}({", ".join(args)}):
     n = pos.shape[0]
-    for i in range(n):
-        force[i, 0] = 0.0
-        force[i, 1] = 0.0
+{indent(ZERO_FORCES, 1)}
     # one pass: each listed pair tested, those in range summed (no noise: the test is well predicted)
     rmin = math.inf
     for i in range(n):
-        xi = pos[i, 0]
-        yi = pos[i, 1]
-        di = diam[i]
+{indent(ROW_START, 2)}
         fxi = 0.0
         fyi = 0.0
         for k in range(start[i], start[i + 1]):
@@ -188,16 +180,12 @@ def fast_source(plan, name: str, history: bool) -> str:
 @njit(cache=True, error_model="numpy")
 def {name}({", ".join(args)}):
     n = pos.shape[0]
-    for i in range(n):
-        force[i, 0] = 0.0
-        force[i, 1] = 0.0
+{indent(ZERO_FORCES, 1)}
     # pass 1: keep the pairs in range (store always, advance on a hit: no branch to mispredict),
     # row by row: disk i's coordinates are read once per row, not once per pair
     m = 0
     for i in range(n):
-        xi = pos[i, 0]
-        yi = pos[i, 1]
-        di = diam[i]
+{indent(ROW_START, 2)}
         for k in range(start[i], start[i + 1]):
             j = nbr[k]
             ju = np.uint64(j)  # unsigned indices: no negative-index wraparound code

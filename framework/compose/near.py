@@ -38,6 +38,7 @@ from __future__ import annotations
 
 from rheosim.core.capabilities import features, refusal
 
+from rheosim.core.loop_pieces import ZERO_FORCES
 from rheosim.core.source_text import indent
 
 NEAR_FRACTION = 1.0 / 3.0  # s2 / skin
@@ -194,9 +195,7 @@ def forces_near({args}):
     # 3: the sums, in list order; each row's running sum is written to near_rowx/y (its last
     # write is the row's sum, added once the partners' terms are in) and restarted at the row's
     # end (near_keep 0)
-    for i in range(n):
-        force[i, 0] = 0.0
-        force[i, 1] = 0.0
+{indent(ZERO_FORCES, 1)}
     rmin = math.inf
     fxi = 0.0
     fyi = 0.0

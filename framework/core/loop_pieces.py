@@ -12,6 +12,13 @@ def pair_force(force_expr: str) -> str:
     return f"f = {force_expr}\nfr = f / r\nfx = fr * dx\nfy = fr * dy"
 
 
+# the start of a force pass: every disk's force zeroed (n = pos.shape[0])
+ZERO_FORCES = "for i in range(n):\n    force[i, 0] = 0.0\n    force[i, 1] = 0.0"
+
+# the start of disk i's row of the pair list: its coordinates and diameter, read once for the row
+ROW_START = "xi = pos[i, 0]\nyi = pos[i, 1]\ndi = diam[i]"
+
+
 def pair_geometry(mi: str, xj: str, yj: str, dj: str, rmin: str = "rmin") -> str:
     """A listed pair seen from disk i (``xi``, ``yi``, ``di`` in scope) with partner coordinates
     ``xj``, ``yj`` and diameter ``dj`` (index expressions): the boundary's minimum image ``mi`` of
