@@ -123,8 +123,11 @@ def test_a_violation_that_appears_later_is_caught_within_the_budget(toy, mode):
         sim.run(steps=20_000)
         assert sim.reach_checks == 1
         return
+    # long enough for several budget checks however fast the loop is (200 000 steps took 0.28 s
+    # here, less than 100 times the first check's 7 ms): the run stops at the first check after
+    # the pair has wandered in, so its length costs nothing once the check catches it
     with pytest.raises(SimulationError, match="run.check_reach: potential 'toy_short_shoulder'"):
-        sim.run(steps=200_000)
-    assert 0 < sim.state.step < 200_000 and sim.reach_checks >= 2
+        sim.run(steps=5_000_000)
+    assert 0 < sim.state.step < 5_000_000 and sim.reach_checks >= 2
     last = sim.reach_check_seconds / sim.reach_checks * 3  # one check, generously
     assert sim.reach_check_seconds <= 0.01 * sim.wall_seconds + last, (sim.reach_check_seconds, sim.wall_seconds)
