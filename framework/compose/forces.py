@@ -5,7 +5,7 @@ from __future__ import annotations
 import textwrap
 
 from rheosim.compose.gap_check import GAP_HISTORY_DETAIL, GAP_HISTORY_FAST, GAP_HISTORY_PAIR
-from rheosim.core.loop_pieces import ROW_START, ZERO_FORCES, gather_pair, pair_force, pair_geometry
+from rheosim.core.loop_pieces import ROW_START, ROW_SUMS_START, ZERO_FORCES, gather_pair, pair_force, pair_geometry, pair_separation
 from rheosim.core.source_text import indent
 
 # the extra arguments of the force passes that carry the gap check's state
@@ -40,9 +40,7 @@ def {name}({forces_args}):
     rmin = math.inf
 {indent(acc_init, 1)}
     for i in range(n):
-{indent(ROW_START, 2)}
-        fxi = 0.0
-        fyi = 0.0
+{indent(ROW_SUMS_START, 2)}
         for k in range(start[i], start[i + 1]):
             j = nbr[k]
             # branch-free: every listed pair is evaluated, kernels return 0 out of range
@@ -129,14 +127,11 @@ def {name}({", ".join(args)}):
     # one pass: each listed pair tested, those in range summed (no noise: the test is well predicted)
     rmin = math.inf
     for i in range(n):
-{indent(ROW_START, 2)}
-        fxi = 0.0
-        fyi = 0.0
+{indent(ROW_SUMS_START, 2)}
         for k in range(start[i], start[i + 1]):
             j = nbr[k]
             ju = np.uint64(j)  # unsigned indices: no negative-index wraparound code
-            dx, dy = {plan.mi}(xi - pos[ju, 0], yi - pos[ju, 1], Lx, Ly, off)
-            dij = 0.5 * (di + diam[ju])
+{indent(pair_separation(plan.mi, "pos[ju, 0]", "pos[ju, 1]", "diam[ju]"), 3)}
             rc = dij + reach
             r2 = dx * dx + dy * dy
             if r2 < {plan.range2}:
@@ -189,8 +184,7 @@ def {name}({", ".join(args)}):
         for k in range(start[i], start[i + 1]):
             j = nbr[k]
             ju = np.uint64(j)  # unsigned indices: no negative-index wraparound code
-            dx, dy = {plan.mi}(xi - pos[ju, 0], yi - pos[ju, 1], Lx, Ly, off)
-            dij = 0.5 * (di + diam[ju])
+{indent(pair_separation(plan.mi, "pos[ju, 0]", "pos[ju, 1]", "diam[ju]"), 3)}
             mu = np.uint64(m)
 {indent(gather_pair("mu", hit, h1), 3)}
     # pass 2: the pairs in range, in list order (force 0 for those listed beyond it)

@@ -18,12 +18,20 @@ ZERO_FORCES = "for i in range(n):\n    force[i, 0] = 0.0\n    force[i, 1] = 0.0"
 # the start of disk i's row of the pair list: its coordinates and diameter, read once for the row
 ROW_START = "xi = pos[i, 0]\nyi = pos[i, 1]\ndi = diam[i]"
 
+# ... and, for the passes that sum the row's forces as they go, the row's running sums zeroed
+ROW_SUMS_START = ROW_START + "\nfxi = 0.0\nfyi = 0.0"
 
-def pair_geometry(mi: str, xj: str, yj: str, dj: str, rmin: str = "rmin") -> str:
+
+def pair_separation(mi: str, xj: str, yj: str, dj: str) -> str:
     """A listed pair seen from disk i (``xi``, ``yi``, ``di`` in scope) with partner coordinates
     ``xj``, ``yj`` and diameter ``dj`` (index expressions): the boundary's minimum image ``mi`` of
-    the separation (dx, dy), d_ij, the distance r, and the smallest r / d_ij so far in ``rmin``."""
-    return (f"dx, dy = {mi}(xi - {xj}, yi - {yj}, Lx, Ly, off)\ndij = 0.5 * (di + {dj})\n"
+    the separation (dx, dy), and d_ij."""
+    return f"dx, dy = {mi}(xi - {xj}, yi - {yj}, Lx, Ly, off)\ndij = 0.5 * (di + {dj})"
+
+
+def pair_geometry(mi: str, xj: str, yj: str, dj: str, rmin: str = "rmin") -> str:
+    """:func:`pair_separation`, then the distance r and the smallest r / d_ij so far in ``rmin``."""
+    return (f"{pair_separation(mi, xj, yj, dj)}\n"
             f"r = math.sqrt(dx * dx + dy * dy)\nif r < {rmin} * dij:\n    {rmin} = r / dij")
 
 
