@@ -285,7 +285,7 @@ def test_composition_has_a_second_force_pass_only_for_two_stage_integrators(make
         assert ("pos2" in loop) == (passes == 2) and ("force2" in loop) == (passes == 2)
         assert type(sim.spec.integrator).force_evaluations == passes
         assert sim.composition.components["integrator"] == [sim.spec.integrator.kind]
-    assert "forces_fast(pos2, diam, owner, start, nbr, sel, scratch, force2, Lx, Ly, off_next" in \
+    assert "forces_fast(pos2, diam, start, nbr, sel, scratch, force2, Lx, Ly, off_next" in \
         _source_of_run_chunk(heun)
     # noise: one batch per step for every scheme (LM reuses its next-step batch); none if athermal
     for sim in (em, heun, lm):

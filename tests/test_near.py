@@ -82,7 +82,7 @@ def test_near_pass_equals_the_verlet_pass():
     pair_owners(start, n, owner)
     p0 = sim.potential_params[0]
     f_fast = np.zeros((n, 2))
-    r_fast = mod.forces_fast(pos, diam, owner, start, nbr, np.empty((npairs, 2), dtype=np.int64), np.empty((npairs, 4)),
+    r_fast = mod.forces_fast(pos, diam, start, nbr, np.empty((npairs, 2), dtype=np.int64), np.empty((npairs, 4)),
                              f_fast, Lx, Ly, off, sim.reach, p0)
     ni, nj = np.empty(npairs, dtype=np.int64), np.empty(npairs, dtype=np.int64)
     ndij, nrc2, nkeep = np.empty(npairs), np.empty(npairs), np.empty(npairs)

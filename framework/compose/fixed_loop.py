@@ -140,7 +140,7 @@ def second_pass(plan, obs, second_list: bool) -> tuple[str, str, str, str]:
     source). The forward gap check keeps its own list of pairs in range (``second_list``); with a
     time-averaged observer sampling, the fixed step runs the observers' pass at r* instead."""
     pairs2 = "sel2, scratch2" if second_list else "sel, scratch"
-    call_fast2 = ", ".join(["pos2", "diam", "owner", "start", "nbr", pairs2, "force2", "Lx",
+    call_fast2 = ", ".join(["pos2", "diam", "start", "nbr", pairs2, "force2", "Lx",
                             "Ly", "off_next", "reach"] + plan.pot_args)
     fast2_ret = "rmin2, m2" if plan.gap_mode == "forward" else "rmin2"
     fast2_fixed = f"{fast2_ret} = forces_fast({call_fast2})"

@@ -117,7 +117,7 @@ def branch_fast_source(plan, name: str) -> str:
     change slowly and the test is well predicted, which beats the two-pass gather below (measured:
     docs/performance.md); the same pairs are summed in the same order, so the forces are the same,
     bit for bit. Same arguments and result as :func:`fast_source`'s pass."""
-    args = ["pos", "diam", "owner", "start", "nbr", "sel", "scratch", "force", "Lx", "Ly", "off",
+    args = ["pos", "diam", "start", "nbr", "sel", "scratch", "force", "Lx", "Ly", "off",
             "reach"] + plan.pot_args
     return f"""
 @njit(cache=True, error_model="numpy")
@@ -157,7 +157,7 @@ def {name}({", ".join(args)}):
 # only additions of +-0.0 are left out); rmin is taken over the pairs in range only.
 def fast_source(plan, name: str, history: bool) -> str:
     """The pass over the pairs in range; ``history``: with the fixed-step gap check."""
-    args = ["pos", "diam", "owner", "start", "nbr", "sel", "scratch", "force", "Lx", "Ly", "off",
+    args = ["pos", "diam", "start", "nbr", "sel", "scratch", "force", "Lx", "Ly", "off",
             "reach"] + (["r2hist", "keep", "gap_diag"] if history else []) + plan.pot_args
     # history: the pair's r^2 at the previous step goes to scratch column 4, and a pair in
     # range then (with an open gap) stays listed, so that its opening is checked too

@@ -54,7 +54,7 @@ def check_integrator(integrator: Integrator) -> None:
 STRIPS_CALL = "nstrip, sbase, spair, kfirst, rstrip = build_strips(ref_y, n_mobile, start, nbr, Ly, {periodic_y}, r_list)"
 
 # the arguments of forces_fast() at the start of a step (then the gap history, then the potentials')
-FAST_ARGS = ["pos", "diam", "owner", "start", "nbr", "sel", "scratch", "force", "Lx", "Ly", "off", "reach"]
+FAST_ARGS = ["pos", "diam", "start", "nbr", "sel", "scratch", "force", "Lx", "Ly", "off", "reach"]
 
 
 def _force_call(plan, obs, call_forces, fast=None) -> tuple[str, str, str]:
