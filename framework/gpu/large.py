@@ -25,6 +25,7 @@ from rheosim.core.capabilities import features, refusal
 from rheosim.compose.plan import Plan
 from rheosim.scene.specs import SpecError
 from rheosim.gpu.kernel_parts import device_namespace, observer_fragments, simulated
+from rheosim.gpu.simulator_shared import thread_safe_shared_arrays
 from rheosim.gpu.cells import cell_namespace, grid_of
 from rheosim.gpu.large_source import MAX_THREADS, SAMPLE_CHUNK, combine_rules, large_source
 
@@ -52,6 +53,8 @@ class LargeLoop:
     def __init__(self, sim, threads: int | None = None, window: int | None = None, max_blocks: int | None = None):
         from numba import cuda
 
+        if simulated():
+            thread_safe_shared_arrays()  # step_kernel's block partials are a shared array
         spec = sim.spec
         self.spec = spec
         plan = Plan(list(spec.potentials), spec.noise, spec.boundary, spec.integrator, list(spec.observers))
