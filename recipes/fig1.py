@@ -35,7 +35,7 @@ import xarray as xr
 from rheosim.analysis.fits import fit_lines, fits_dataset
 from rheosim.analysis.rheology import pm
 
-from . import figure_data, figure_style, shared
+from . import figure_data, figure_style, paper, shared
 
 TITLE = "eta_s/eta_f vs Pe and vs phi: our fitted laws (eta_s = eta_f + eta), a user's CSV overlaid"
 MODES = {mode: {"shared": shared.PARAMS[mode]} for mode in ("full", "quick", "smoke")}
@@ -115,6 +115,7 @@ def table(data: xr.Dataset) -> str:
     if "csv_x" in data:
         lines.append(f"Overlaid: {int(data.sizes['csv_point'])} points from {data.attrs.get('csv_files')}")
     lines.append(f"Data from: {data.attrs.get('source', 'run here')}. Paper: {shared.PAPER['eta_H']}")
+    lines += paper.lines(data, "fig1")
     return "\n".join(lines)
 
 

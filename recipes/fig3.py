@@ -27,7 +27,7 @@ import xarray as xr
 from rheosim.analysis.fits import fit_lines, fits_dataset, get_fit
 from rheosim.analysis.rheology import eps_c_from_viscosity, pm
 
-from . import figure_data, figure_style, shared
+from . import figure_data, figure_style, paper, shared
 from .figure_data import get_from
 
 TITLE = "Newtonian plateaus eta_B(phi), eta_H(phi); eta_H ~ (phi_J - phi)^-2 fit, eta_B from Eq. 4"
@@ -89,6 +89,7 @@ def table(data: xr.Dataset) -> str:
                              f"cut-off t = {float(d.t_gk):.3g}   eps_c = {pm(float(d.eps_c_gk), float(d.eps_c_gk_err))}"
                              f"   eta_B used: {str(d.eta_B_source.values)}")
     lines.append(f"Paper: {shared.PAPER['eta_H']}; eta_B = eta_H((1 + eps_c/d)^2 phi) (Eq. 4); {shared.PAPER['eps_c']}")
+    lines += paper.lines(data, "fig3")
     return "\n".join(lines)
 
 

@@ -24,6 +24,10 @@ plateau, found by classify_regimes):
 * ``hb nu free: rigid`` and ``hb nu = 1/2: rigid`` (rheology.herschel_bulkley): the rigid
   reference, one point per phi, on one curve mu(J);
 * ``hb nu = 1/2: <system> phi=<phi>``: per phi (panels b, c).
+Each fit carries systematic errors (fit_systematic): how far its parameters move when every
+point's J and mu move together by their stored systematic errors (J_sys, mu_sys: stiffness, or
+the hard disks' dt law), the largest over the four sign pairs (analysis.fits.with_systematic).
+The table sets the paper's numbers beside them (recipes/paper.py).
 Panel (a) subtracts the mu_c of the analogue's nu = 1/2 fit from the analogue and Brownian
 data, as the paper does, and the rigid fit's own from the rigid data; points with mu <= mu_c
 cannot be drawn on log axes and are counted in the table.
@@ -35,10 +39,10 @@ from __future__ import annotations
 
 import numpy as np
 import xarray as xr
-from rheosim.analysis.fits import fit_lines, fits_dataset, get_fit, hb_shared, try_fit
+from rheosim.analysis.fits import fit_lines, fits_dataset, get_fit, hb_shared, try_fit, with_systematic
 from rheosim.analysis.rheology import classify_regimes, herschel_bulkley
 
-from . import figure_data, figure_style, shared
+from . import figure_data, figure_style, paper, shared
 
 TITLE = "Herschel-Bulkley: mu - mu_c vs J (Brownian, analogue, rigid reference); mu_c(phi), a(phi)"
 MODES = {mode: {"shared": shared.PARAMS[mode]} for mode in ("full", "quick", "smoke")}
@@ -75,6 +79,17 @@ def _settled(data: xr.Dataset, i: int) -> np.ndarray:
     return np.abs(P - 1.0) <= 3 * e + 0.05
 
 
+def _hb(label: str, J, mu, mu_e, J_sys, mu_sys, groups=None, nu: float | None = None):
+    """A Herschel-Bulkley fit, one curve or shared over ``groups`` (the phi of each point), with
+    its systematic errors from the points' (J and mu moved together by J_sys and mu_sys)."""
+    def fit(J, mu):
+        if groups is not None:
+            return hb_shared(label, J, mu, mu_e, groups, nu=nu)
+        return try_fit(label, "herschel_bulkley", herschel_bulkley, J, mu, mu_e, **({} if nu is None else {"nu": nu}))
+
+    return with_systematic(fit(J, mu), fit, {"J": (J, J_sys), "mu": (mu, mu_sys)})
+
+
 def analyse(inputs, mode: str) -> xr.Dataset:
     parts = [figure_data.grid(inputs, k) for k in ("brownian_pair", "analogue_pair", "rigid")]
     if "rigid_pressure" in inputs.keys():
@@ -97,26 +112,29 @@ def analyse(inputs, mode: str) -> xr.Dataset:
     fits, sub = [], {}
     mu_c_phi = np.full((data.sizes["system"], data.sizes["phi"]), np.nan)
     a_phi, mu_c_phi_err, a_phi_err = mu_c_phi.copy(), mu_c_phi.copy(), mu_c_phi.copy()
+    sys_of = {name: (data[f"{name}_sys"].values if f"{name}_sys" in data else np.full(data.mu.shape, np.nan))
+              for name in ("J", "mu")}
     for i, s in enumerate(data.system.values):
         m = use[i]
         J, mu, mu_e = data.J.values[i][m], data.mu.values[i][m], data.mu_err.values[i][m]
+        J_s, mu_s = sys_of["J"][i][m], sys_of["mu"][i][m]
         if s in ONE_CURVE:   # one point per phi (or a phi that is an output): a single curve mu(J)
-            fits.append(try_fit(f"hb nu free: {s}", "herschel_bulkley", herschel_bulkley, J, mu, mu_e))
-            half = try_fit(f"hb nu = 1/2: {s}", "herschel_bulkley", herschel_bulkley, J, mu, mu_e, nu=0.5)
+            fits.append(_hb(f"hb nu free: {s}", J, mu, mu_e, J_s, mu_s))
+            half = _hb(f"hb nu = 1/2: {s}", J, mu, mu_e, J_s, mu_s, nu=0.5)
             fits.append(half)
             sub[s] = half.params.get("mu_c", np.nan)
             continue
         groups = np.array([f"{v:g}" for v in phi_of[m]])
-        fits.append(hb_shared(f"hb shared mu_c, nu free: {s}", J, mu, mu_e, groups))
-        half = hb_shared(f"hb shared mu_c, nu = 1/2: {s}", J, mu, mu_e, groups, nu=0.5)
+        fits.append(_hb(f"hb shared mu_c, nu free: {s}", J, mu, mu_e, J_s, mu_s, groups))
+        half = _hb(f"hb shared mu_c, nu = 1/2: {s}", J, mu, mu_e, J_s, mu_s, groups, nu=0.5)
         fits.append(half)
         sub[s] = half.params.get("mu_c", np.nan)
         for j, phi in enumerate(data.phi.values):
             mj = use[i, j]
             if not mj.any():
                 continue
-            f = try_fit(f"hb nu = 1/2: {s} phi={phi:g}", "herschel_bulkley", herschel_bulkley,
-                               data.J.values[i, j][mj], data.mu.values[i, j][mj], data.mu_err.values[i, j][mj], nu=0.5)
+            f = _hb(f"hb nu = 1/2: {s} phi={phi:g}", data.J.values[i, j][mj], data.mu.values[i, j][mj],
+                    data.mu_err.values[i, j][mj], sys_of["J"][i, j][mj], sys_of["mu"][i, j][mj], nu=0.5)
             fits.append(f)
             if f.ok:
                 mu_c_phi[i, j], mu_c_phi_err[i, j] = f.params["mu_c"], f.errors["mu_c"]
@@ -151,6 +169,7 @@ def table(data: xr.Dataset) -> str:
             lines.append(f"  panel (a), {s}: mu_c subtracted = {float(data.mu_c_subtracted.sel(system=s)):.4g}; "
                          f"{n_neg} of {n_all} points have mu <= mu_c (not drawn)")
     lines.append(f"Paper: {shared.PAPER['mu_c_rigid']}; {shared.PAPER['mu_c_thermal']}; {shared.PAPER['nu']}")
+    lines += paper.lines(data, "fig4")
     return "\n".join(lines)
 
 

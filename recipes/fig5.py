@@ -45,7 +45,7 @@ from rheosim.analysis.equation_of_state import contact_pressure, uniform_moments
 from rheosim.analysis.fits import fit_curve, fit_lines, fits_dataset, try_fit
 from rheosim.analysis.rheology import pm, viscosity_divergence
 
-from . import figure_data, figure_style, shared
+from . import figure_data, figure_style, paper, shared
 
 TITLE = ("rescaled pressure P d^2/kT vs Pe; inset: P(phi) unsheared (with the hard-disk fluid) and at the "
          "lowest sheared Pe (with A (phi_J - phi)^-beta from phi = 0.73, beta free where four phi allow it)")
@@ -195,6 +195,7 @@ def table(data: xr.Dataset) -> str:
                 lines.append(f"  {s:9s} phi = {phi:<5g} Pe = {float(d.Pe[i]):.3g}: {pm(float(d.P_reduced[i]), float(d.P_reduced_err[i]))}"
                              f";  Pe = {float(d.Pe[j]):.3g}: {pm(float(d.P_reduced[j]), float(d.P_reduced_err[j]))}")
     lines.append(f"Paper: {shared.PAPER['P0']}; the analogue lacks the thermal part of the pressure")
+    lines += paper.lines(data, "fig5")
     return "\n".join(lines)
 
 

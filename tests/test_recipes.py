@@ -19,7 +19,7 @@ import pytest
 import xarray as xr
 from rheosim.analysis.fits import get_fit
 from rheosim.sweeps.recipe_runner import RecipeError, available, output_paths, run_recipe
-from rheosim.recipes import fig1, fig3, fig4, figure_data, shared
+from rheosim.recipes import fig1, fig3, fig4, figure_data, paper, shared
 from rheosim.recipes import shared as shared_mod
 
 RECIPES = ["fig1", "fig2", "fig3", "fig4", "fig5", "fig6"]
@@ -190,6 +190,11 @@ def test_smoke_writes_picture_data_and_table(smoke, name):
     for d in DIMS[name]:
         assert d in data.dims, (name, d)
     assert data.attrs["recipe"] == name and data.attrs["recipe_mode"] == "smoke"
+    quoted = paper.expanded([str(v) for v in data.fit.values] if "fit" in data.dims else [], name)
+    assert len(quoted) >= sum(q.recipe == name for q in paper.QUOTED)  # a per-phi one: once per phi at least
+    for q in quoted:  # every number set beside the paper's names a fit the recipe stores
+        assert get_fit(data, q.fit) is not None, (name, q.fit)
+        assert q.name in rep.table, (name, q.name)
 
 
 @pytest.mark.parametrize("name", RECIPES)

@@ -1,9 +1,12 @@
 """Fits for tables and figures: labelled FitResults (a shared Herschel-Bulkley law over groups,
-a weighted line), their Dataset form (on fit x parameter) and one-line summaries. The fit type is
-:class:`rheosim.analysis.rheology.FitResult`, the same as ``rheosim fit``'s."""
+a weighted line), their systematic errors from the points' own, their Dataset form (on fit x
+parameter) and one-line summaries. The fit type is :class:`rheosim.analysis.rheology.FitResult`,
+the same as ``rheosim fit``'s."""
 from __future__ import annotations
 
+import itertools
 import math
+from collections.abc import Callable
 from dataclasses import replace
 
 import numpy as np
@@ -118,6 +121,35 @@ def hb_shared(label: str, J, mu, err, groups, nu: float | None = None) -> FitRes
                      n_points=int(J.size), model=HB, label=label, message=note)
 
 
+def with_systematic(fit: FitResult, refit: Callable[..., FitResult], shifts: dict) -> FitResult:
+    """``fit`` with ``systematic`` set: per parameter, the largest change when the fit is redone,
+    ``refit(**moved)``, with the inputs of ``shifts`` (name: (values, their systematic errors))
+    moved by their systematic errors, every point together and in every combination of signs of
+    the inputs. A point's systematic error has one cause shared by all points (one stiffness
+    rule, one dt law), so the points move together, not independently; and the table's errors
+    are magnitudes, so both directions are tried. A point without an estimate (NaN) stays put;
+    if no point has one, ``fit`` is returned as it is (systematic not estimated). A refit that
+    fails gives NaN systematics."""
+    if not fit.ok:
+        return fit
+    inputs = {k: (np.asarray(v, dtype=float), np.asarray(e, dtype=float)) for k, (v, e) in shifts.items()}
+    if not any(np.isfinite(e).any() for _, e in inputs.values()):
+        return fit
+    worst = {p: 0.0 for p in fit.params}
+    for signs in itertools.product((1.0, -1.0), repeat=len(inputs)):
+        moved = {k: v + s * np.nan_to_num(e, nan=0.0) for s, (k, (v, e)) in zip(signs, inputs.items())}
+        other = refit(**moved)
+        for p in worst:
+            q = other.params.get(p, math.nan) if other.ok else math.nan
+            worst[p] = max(worst[p], abs(q - fit.params[p])) if np.isfinite(q) else math.nan
+    missing = sum(int((~np.isfinite(e) & np.isfinite(v)).sum()) for v, e in inputs.values())
+    notes = [f"systematic: {missing} input value(s) without an estimate kept in place"] if missing else []
+    if any(not np.isfinite(w) for w in worst.values()):
+        notes.append("systematic not estimated: a refit with the points moved failed")
+    message = "; ".join([m for m in [fit.message] if m] + notes)
+    return replace(fit, systematic=worst, message=message)
+
+
 PARAMETER_ORDER = ("mu_c", "a", "nu", "A", "phi_J", "beta", "intercept", "slope")
 
 
@@ -128,14 +160,18 @@ def fits_dataset(fits: list[FitResult]) -> xr.Dataset:
     names += [p for p in dict.fromkeys(k for f in fits for k in f.params) if p not in names]
     val = np.full((len(fits), len(names)), np.nan)
     err = np.full_like(val, np.nan)
+    sys_ = np.full_like(val, np.nan)
     for i, f in enumerate(fits):
         for j, p in enumerate(names):
             val[i, j] = f.params.get(p, np.nan)
             err[i, j] = f.errors.get(p, np.nan)
+            sys_[i, j] = f.systematic.get(p, np.nan)
     labels = np.array([f.label for f in fits], dtype=object)
     return xr.Dataset({
         "fit_value": (("fit", "parameter"), val, {"long_name": "fitted parameter"}),
         "fit_error": (("fit", "parameter"), err, {"long_name": "standard error of the fitted parameter (0: fixed)"}),
+        "fit_systematic": (("fit", "parameter"), sys_, {"long_name": "systematic error of the fitted parameter, "
+                                                                    "from the points' (NaN: not estimated)"}),
         "fit_model": (("fit",), np.array([f.model for f in fits], dtype=object)),
         "fit_message": (("fit",), np.array([f.message for f in fits], dtype=object)),
         "fit_reduced_chi2": (("fit",), np.array([f.reduced_chi2 for f in fits])),
@@ -149,14 +185,16 @@ def fits_from(ds: xr.Dataset) -> list[FitResult]:
     if "fit" not in ds.dims:
         return out
     for i, label in enumerate(ds.fit.values):
-        params, errors = {}, {}
+        params, errors, systematic = {}, {}, {}
         for j, p in enumerate(ds.parameter.values):
             v = float(ds.fit_value.values[i, j])
             if np.isfinite(v):
                 params[str(p)], errors[str(p)] = v, float(ds.fit_error.values[i, j])
+                if "fit_systematic" in ds and not np.isnan(ds.fit_systematic.values[i, j]):
+                    systematic[str(p)] = float(ds.fit_systematic.values[i, j])
         out.append(FitResult(params=params, errors=errors, reduced_chi2=float(ds.fit_reduced_chi2.values[i]),
                              n_points=int(ds.fit_n_points.values[i]), model=str(ds.fit_model.values[i]),
-                             label=str(label), message=str(ds.fit_message.values[i])))
+                             label=str(label), message=str(ds.fit_message.values[i]), systematic=systematic))
     return out
 
 
@@ -174,7 +212,9 @@ def fit_lines(ds: xr.Dataset, width: int = 34) -> list[str]:
         if not f.ok:
             lines.append(f"  {f.label:{width}s} {f.message}")
             continue
-        pars = ", ".join(f"{k} = {pm(v, f.errors.get(k, math.nan))}" for k, v in f.params.items())
+        pars = ", ".join(f"{k} = {pm(v, f.errors.get(k, math.nan))}"
+                         + (f" (sys {f.systematic[k]:.2g})" if k in f.systematic and f.errors.get(k) else "")
+                         for k, v in f.params.items())
         tail = f"; chi2/dof = {f.reduced_chi2:.3g} (n = {f.n_points})" if np.isfinite(f.reduced_chi2) else ""
         lines.append(f"  {f.label:{width}s} {pars}{tail}" + (f" [{f.message}]" if f.message else ""))
     return lines

@@ -46,8 +46,10 @@ class FitResult:
     """A fitted model, or why it failed (``message`` "failed: ..."; no parameters). ``params``/``errors``
     hold every parameter (fixed ones with error 0); ``cov`` is over ``params`` in order (zero rows
     for fixed ones); ``x_range`` is the span of the fitted x (J or phi); ``label`` names it in a
-    figure's table, ``message`` holds notes (errors scaled, fixed parameters) or the failure. The
-    one fit type of ``rheosim fit``, the recipes and the ``ds.rheo`` accessor."""
+    figure's table, ``message`` holds notes (errors scaled, fixed parameters) or the failure.
+    ``systematic``: per parameter, how far the fit moves when its points move by their systematic
+    errors (:func:`rheosim.analysis.fits.with_systematic`; empty: not estimated). The one fit type
+    of ``rheosim fit``, the recipes and the ``ds.rheo`` accessor."""
 
     params: dict[str, float] = field(default_factory=dict)
     errors: dict[str, float] = field(default_factory=dict)
@@ -64,6 +66,7 @@ class FitResult:
     x_range: tuple[float, float] = (math.nan, math.nan)
     label: str = ""
     message: str = ""
+    systematic: dict[str, float] = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
