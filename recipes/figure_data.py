@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import xarray as xr
-from rheosim.analysis.fits import as_fit, failed, fit_curve, linear_fit
+from rheosim.analysis.fits import as_fit, failed, fit_curve, linear_fit, try_fit, with_systematic
 from rheosim.analysis.rheology import LINEAR, FitError, FitResult
 from rheosim.analysis.rigid_limit import fit_dt_limit
 
@@ -134,7 +134,10 @@ def plateau_laws(data: xr.Dataset, system: str = "brownian", n_curve: int = 200)
 
     * eta_B, eta_H: inverse-variance means of eta over the low-/high-Pe plateau points of each
       phi (rheology.fit_dataset, plateaus by classify_regimes);
-    * eta_H = A (phi_J - phi)^-beta fitted with beta = 2 (the paper's law, drawn) and free;
+    * eta_H_sys: the systematic error of eta_H, the same weighted mean of its plateau points'
+      eta_sys (one cause shared by the points: they move together; NaN if one has none);
+    * eta_H = A (phi_J - phi)^-beta fitted with beta = 2 (the paper's law, drawn) and free, with
+      their systematic errors from eta_H_sys (analysis.fits.with_systematic);
     * eps_c(phi) from paper Eq. 4, eta_B(phi) = eta_H((1 + eps_c/d)^2 phi), inverted with the
       beta = 2 law (NaN where (1 + eps_c)^2 phi falls outside the phi range of that fit), and a
       straight line through those points (a constant when fewer than three);
@@ -160,14 +163,22 @@ def plateau_laws(data: xr.Dataset, system: str = "brownian", n_curve: int = 200)
             out[f"{var}_hard_disk"] = ((n_on > 0) & ((on & hard.transpose(*on.dims)).sum("Pe") == n_on)).assign_attrs(
                 long_name=f"{var}: every point of its plateau is the hard-disk dt -> 0 limit (else soft contacts "
                           "in part or in all)")
+    out["eta_H_sys"] = ("phi", _plateau_systematic(data, system, out, "high_pe_plateau"),
+                        {"long_name": "systematic error of eta_H (its plateau points' eta_sys, weighted as eta_H)"})
     fits = []
     raw = {}
     for label, beta in (("eta_H divergence (beta = 2)", 2.0), ("eta_H divergence (beta free)", None)):
         try:
             raw[label] = viscosity_divergence(phi, out.eta_H.values, out.eta_H_err.values, beta=beta)
-            fits.append(as_fit(label, "viscosity_divergence", raw[label]))
         except (FitError, ValueError) as err:
             fits.append(failed(label, "viscosity_divergence", err))
+            continue
+
+        def refit(eta, label=label, beta=beta):
+            return try_fit(label, "viscosity_divergence", viscosity_divergence, phi, eta, out.eta_H_err.values, beta=beta)
+
+        fits.append(with_systematic(as_fit(label, "viscosity_divergence", raw[label]), refit,
+                                    {"eta": (out.eta_H.values, out.eta_H_sys.values)}))
     law = raw.get("eta_H divergence (beta = 2)")
     eps = eps_err = np.full(phi.shape, np.nan)
     if law is not None:
@@ -196,6 +207,25 @@ def plateau_laws(data: xr.Dataset, system: str = "brownian", n_curve: int = 200)
     out["eta_B_eq4"] = ("phi_curve", fit_curve(h2, (1.0 + eps_line) ** 2 * curve),
                         {"long_name": "eta_B from Eq. 4: eta_H((1 + eps_c(phi))^2 phi)"})
     return out, fits
+
+
+def _plateau_systematic(data: xr.Dataset, system: str, out: xr.Dataset, side: str) -> np.ndarray:
+    """Per phi, the inverse-variance weighted mean of eta_sys over the points of one plateau
+    (``side``: out.regime), weighted as the plateau's eta is; NaN where a point has no estimate
+    or the grid has no eta_sys."""
+    res = np.full(out.sizes["phi"], np.nan)
+    if "eta_sys" not in data:
+        return res
+    sel = dict(phi=out.phi.values, Pe=out.Pe.values)
+    sys_ = data.eta_sys.sel(system=system).reindex(**sel).transpose("phi", "Pe").values
+    err = data.eta_err.sel(system=system).reindex(**sel).transpose("phi", "Pe").values
+    on = out.regime.transpose("phi", "Pe").values == side
+    for i in range(res.size):
+        m = on[i]
+        if m.any() and np.isfinite(sys_[i][m]).all():
+            w = 1.0 / err[i][m] ** 2
+            res[i] = float((w * sys_[i][m]).sum() / w.sum())
+    return res
 
 
 def get_from(fits: list, label: str):

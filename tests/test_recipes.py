@@ -457,6 +457,34 @@ def test_plateau_laws_recover_phi_J_and_eps_c():
     assert line.ok and abs(line.params["slope"]) < 0.05
 
 
+def test_plateau_systematic_moves_only_the_amplitude_of_the_divergence():
+    """Every point's eta_sys = 2 % of eta (one stiffness rule): eta_H_sys is 2 % of eta_H, and the
+    divergence eta_H = A (phi_J - phi)^-beta moved by a common factor 1 +- 0.02 keeps phi_J and
+    beta and moves A by 2 % exactly. A grid without eta_sys leaves the fit's systematic unestimated."""
+    phis = np.array([0.50, 0.55, 0.60, 0.65, 0.70])
+    pes = np.logspace(-3, 2, 11)
+    eta_H = 2.0 * (0.84 - phis) ** -2.0
+    eta_B = 2.0 * (0.84 - 1.05 ** 2 * phis) ** -2.0
+    step = 1.0 / (1.0 + (pes / 0.1) ** 2)
+    eta = eta_H[:, None] + (eta_B - eta_H)[:, None] * step[None, :]
+    dims = ("system", "phi", "Pe")
+    ds = xr.Dataset({"eta": (dims, eta[None]), "eta_err": (dims, 0.002 * eta[None])},
+                    coords={"system": ["brownian"], "phi": phis, "Pe": pes})
+    ds["mu"] = ds.eta * 0 + 0.1
+    ds["mu_err"] = ds.mu * 0.01
+    ds["J"] = ds.mu / ds.eta
+    plain_laws, plain = figure_data.plateau_laws(ds)
+    assert np.isnan(plain_laws.eta_H_sys).all()
+    assert all(f.systematic == {} for f in plain if f.label.startswith("eta_H divergence"))
+    ds["eta_sys"] = 0.02 * ds.eta
+    laws, fits = figure_data.plateau_laws(ds)
+    np.testing.assert_allclose(laws.eta_H_sys.values, 0.02 * laws.eta_H.values, rtol=1e-12)
+    for label in ("eta_H divergence (beta = 2)", "eta_H divergence (beta free)"):
+        f = [f for f in fits if f.label == label][0]
+        assert f.systematic["A"] == pytest.approx(0.02 * f.params["A"], rel=1e-4), label
+        assert f.systematic["phi_J"] < 1e-6 and f.systematic["beta"] < 1e-4, (label, f.systematic)
+
+
 def test_green_kubo_estimate_fills_the_missing_plateau_and_its_stiffness_rule():
     """Fig. 3's second eta_B: the Green-Kubo value where the sheared plateau is NaN, the plateau
     elsewhere, eps_c_gk from Eq. 4 with the Green-Kubo values (exact for eta_B = eta_H((1.05)^2 phi));
