@@ -35,6 +35,10 @@ STRAIN = 16.0
 SEED = 1
 DT_FRACTION = 0.05
 RATIOS = (1e2, 3e2, 1e3, 3e3, 1e4, 3e4)
+# a point's run checkpoints every this many steps (about 10 min at N = 200), so that a point of
+# hours (brownian 0.82 at 3e4 P) spans working periods: the killed study, restarted with the
+# same command, goes on from the last checkpoint (run.checkpoint_every, resumed bit for bit)
+CHECKPOINT_EVERY = 100_000_000
 EPS_C = 0.1  # d: the analogue of Figs. 2, 4, 5 (recipes/shared.py EPS_C_LONG)
 
 # (system, phi, Pe, first guess of P [kT/d^2]) in the order they run; the rigid label Pe is gamma_dot
@@ -79,7 +83,8 @@ def scene(system: str, phi: float, pe: float, ratio: float, p_guess: float) -> d
         "boundary": {"kind": "lees_edwards"},
         "integrator": {"kind": "euler_maruyama", "dt_fraction": DT_FRACTION},
         "observers": [{"kind": "stress", "every": every}],
-        "run": {"equilibration_strain": EQUILIBRATION_STRAIN, "strain": STRAIN, "chunk": 200_000},
+        "run": {"equilibration_strain": EQUILIBRATION_STRAIN, "strain": STRAIN, "chunk": 200_000,
+                "checkpoint_every": CHECKPOINT_EVERY},
         "stiffness": {"kn_over_P": ratio, "tolerance": 0.05, "max_iterations": 6,
                       "strain": 0.5, "equilibration_strain": 0.3},
     }
