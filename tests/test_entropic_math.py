@@ -257,3 +257,27 @@ def test_pure_form_and_large_gap_limit():
     frac = (pure_entropic_force(r, dij, kT) - generalized_entropic_force(r, dij, kT, kn)) / (
         pure_entropic_force(r, dij, kT))
     assert abs(frac - (0.1 / 1.1 + s0 / (0.1 + s0))) < 1e-12
+
+
+def test_the_generalized_form_tends_to_its_hard_core_limit_as_kn_grows():
+    """generalized_entropic at k_n -> infinity is kT/(h + s0) - kT/r with s0 = sqrt(pi kT/(2 k_n))
+    -> 0: entropic_log's "generalized_limit" form kT/h - kT/r. At k_n = 1e12 kT/d^2 (s0 = 1.25e-6 d)
+    the two agree to s0/h over the gaps of the cut-off range, and at a fixed gap the difference
+    is kT s0/(h (h + s0)), falling as k_n^-1/2 (the pure form kT/h differs by kT/r, not by s0)."""
+    from rheosim.plugins.potentials.entropic import entropic_log_force
+
+    dij = 1.0
+    limit = np.array([1.0, 0.2, 1.0])   # kT, eps_c, the -kT/r term on
+    pure = np.array([1.0, 0.2, 0.0])
+    for h in (1e-3, 1e-2, 0.05, 0.15):
+        r = dij + h
+        got = generalized_entropic_force(r, dij, 1.0, 1e12)
+        want = entropic_log_force(r, dij, limit)
+        s0 = math.sqrt(math.pi / 2e12)
+        assert abs(got - want) / want < 2 * s0 / h, h
+        assert entropic_log_force(r, dij, pure) - want == pytest.approx(1.0 / r, rel=1e-12)
+    h = 0.01
+    for kn in (1e6, 1e8):  # the difference is exactly kT/h - kT/(h + s0) = kT s0/(h (h + s0)), s0 ~ k_n^-1/2
+        s0 = math.sqrt(math.pi / (2 * kn))
+        diff = entropic_log_force(dij + h, dij, limit) - generalized_entropic_force(dij + h, dij, 1.0, kn)
+        assert diff == pytest.approx(s0 / (h * (h + s0)), rel=1e-6), kn

@@ -14,6 +14,8 @@ POTENTIALS = {
     "harmonic": ({"kind": "harmonic", "kn": KN}, lambda r, dij: KN * max(dij - r, 0.0)),
     "entropic_log": ({"kind": "entropic_log", "eps_c": 0.2},
                      lambda r, dij: 1.0 / (r - dij) if r - dij < 0.2 else 0.0),
+    "entropic_log_generalized_limit": ({"kind": "entropic_log", "eps_c": 0.2, "form": "generalized_limit"},
+                                       lambda r, dij: 1.0 / (r - dij) - 1.0 / r if r - dij < 0.2 else 0.0),
     "generalized_entropic": ({"kind": "generalized_entropic", "kn": KN, "eps_c": 0.2},
                              lambda r, dij: generalized_entropic_force(r, dij, 1.0, KN) if r - dij < 0.2 else 0.0),
 }
@@ -43,7 +45,7 @@ def _pair(make_scene, make_snapshot, pot, gap, direction, strain=0.0, across=Fal
 @pytest.mark.parametrize("gap", [-0.05, -0.001, 0.002, 0.05, 0.15, 0.25])
 def test_two_particle_force_analytic_and_opposite(make_scene, make_snapshot, name, gap):
     pot, exact = POTENTIALS[name]
-    if name == "entropic_log" and gap <= 0:
+    if name.startswith("entropic_log") and gap <= 0:
         pytest.skip("the pure log force is undefined in overlap")
     sim, r, dij, u = _pair(make_scene, make_snapshot, pot, gap, (1.0, 0.37))
     f = sim.forces()

@@ -25,10 +25,11 @@ _EPS_C = Field(0.1, gt=0, le=1.0, description="cut-off gap eps_c beyond which th
 
 @njit
 def entropic_log_force(r, dij, p):
-    """kT / (r - d_ij) for 0 < r - d_ij < eps_c; +inf at or inside contact. p = (kT, eps_c)."""
+    """kT / (r - d_ij) - c kT / r for 0 < r - d_ij < eps_c; +inf at or inside contact.
+    p = (kT, eps_c, c): c = 0 the pure form, c = 1 the k_n -> infinity limit of the generalized one."""
     if r - dij >= p[1]:
         return 0.0
-    return pure_entropic_force(r, dij, p[0])
+    return pure_entropic_force(r, dij, p[0]) - p[2] * p[0] / r
 
 
 @njit
@@ -47,15 +48,20 @@ def generalized_entropic_kernel(r, dij, p):
 
 @register
 class EntropicLog(Potential):
-    """Pure entropic repulsion kT/h (hard-core limit); unbounded at contact, needs an explicit dt."""
+    """Entropic repulsion of a hard core, kT/h (``form = "pure"``, paper Eq. 2) or kT/h - kT/r
+    (``"generalized_limit"``: generalized_entropic at k_n -> infinity, the analogue's rigid limit);
+    unbounded at contact, needs an explicit dt (or the adaptive integrator)."""
 
     kind: Literal["entropic_log"] = "entropic_log"
     family = "analogue"
     eps_c: float = _EPS_C
+    form: Literal["pure", "generalized_limit"] = Field(
+        "pure", description='"pure": f = kT/h (paper Eq. 2); "generalized_limit": f = kT/h - kT/r, the limit '
+                            "k_n -> infinity of generalized_entropic (its contact length s0 -> 0) [-]")
     kernel = entropic_log_force
 
     def parameters(self, ctx: Context) -> tuple[float, ...]:
-        return (float(ctx.kT), float(self.eps_c))
+        return (float(ctx.kT), float(self.eps_c), 1.0 if self.form == "generalized_limit" else 0.0)
 
     def reach(self, ctx: Context) -> float:
         return float(self.eps_c)
