@@ -7,8 +7,8 @@ study (docs/stiffness_study.json) at the same corner, N, seed and strains.
                                                [--tolerances 1e-3 2.5e-4 6.25e-5] [--form generalized_limit]
                                                [--json out.json]
 
-The start has no overlaps: the soft analogue (k_n = 1e5) sheared for 0.3 strain, then run on
-until no pair overlaps. Each setting then runs 1 strain of equilibration and ``--strain`` of
+The start has no overlaps: the soft analogue (k_n = 1e5) sheared for 0.3 strain at Pe <= 0.1,
+then run on until no pair overlaps. Each setting then runs 1 strain of equilibration and ``--strain`` of
 production: the tolerances (the adaptive step's local error bound [d]) at the default gap control
 (run.max_gap_closure = "auto", 0.5: a sub-step closing a gap by more than half is retried
 smaller), then the last tolerance at the tighter ``--gap-closures``. Printed:
@@ -31,8 +31,9 @@ EQUILIBRATION = 1.0  # strain discarded, as the stiffness study
 
 
 def relaxed_start(n: int, phi: float, pe: float, seed: int):
-    """A sheared state of the soft analogue (k_n = 1e5), then relaxed unsheared until no pair overlaps."""
-    base = {"system": {"n": n, "phi": phi, "kT": 1.0, "Pe": pe, "seed": seed},
+    """A sheared state of the soft analogue (k_n = 1e5) at Pe <= 0.1 (faster shear keeps contacts
+    closed), run on until no pair overlaps."""
+    base = {"system": {"n": n, "phi": phi, "kT": 1.0, "Pe": min(pe, 0.1), "seed": seed},
             "potentials": [{"kind": "generalized_entropic", "kn": 1e5, "eps_c": EPS_C}],
             "run": {"steps": 1, "chunk": 20000, "progress": False}}
     sim = rheosim.Simulation(base)
@@ -78,13 +79,16 @@ def main(argv=None) -> int:
     ap.add_argument("--n", type=int, default=200)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--strain", type=float, default=16.0)
-    ap.add_argument("--dt-macro", type=float, default=1e-3)
+    ap.add_argument("--dt-macro", type=float, default=None,
+                    help="the adaptive macro step [time] (default min(1e-3, 1e-4/Pe): at most 1e-4 strain)")
     ap.add_argument("--tolerances", type=float, nargs="+", default=[1e-3, 2.5e-4, 6.25e-5])
     ap.add_argument("--gap-closures", type=float, nargs="*", default=[0.25, 0.125],
                     help="run.max_gap_closure of further runs at the last tolerance (auto: 0.5)")
     ap.add_argument("--form", default="generalized_limit", choices=["generalized_limit", "pure"])
     ap.add_argument("--json", default=None)
     args = ap.parse_args(argv)
+    if args.dt_macro is None:
+        args.dt_macro = min(1e-3, 1e-4 / args.pe)
     t0 = time.perf_counter()
     state = relaxed_start(args.n, args.phi, args.pe, args.seed)
     rows = {"args": vars(args), "start_core_seconds": time.perf_counter() - t0, "runs": []}
