@@ -80,6 +80,10 @@ class Potential(Component):
     # contact_only: the force is 0 for r >= d_ij whatever the parameters (reach() is then 0): the
     # loops' fast passes keep a listed pair on r^2 < d_ij^2 alone, without the reach and its margin
     contact_only: ClassVar[bool] = False
+    # unbounded_at_contact: the force is infinite at r <= d_ij (entropic_log): a scene's own random
+    # packing then opens every contact (rheosim.geometry.start_state), since a start with an overlap
+    # has an infinite force; a given state must have none
+    unbounded_at_contact: ClassVar[bool] = False
 
     def parameters(self, ctx: Context) -> tuple[float, ...]:
         """Kernel parameters (a tuple of floats, passed as ``p``)."""

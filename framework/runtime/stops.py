@@ -10,8 +10,9 @@ from rheosim.core.loop_interface import STOPS, Stop
 STATUS_MESSAGES = {int(code): info.message for code, info in STOPS.items() if code != Stop.LIST_FULL}
 # prefixed to messages 2 and 7 when the state kept (where the chunk started) already has an infinite force
 START_OVERLAP = ("the state at step {step} already has a pair at or inside contact under a potential unbounded "
-                 "there (an infinite force): start from a state without overlaps (the random packing leaves "
-                 "overlaps below 1 %: relax it under generalized_entropic first)")
+                 "there (an infinite force): start from a state without overlaps (a scene's own random packing "
+                 "opens every contact for such a potential in a periodic box; a given state, or a packing between "
+                 "walls, leaves overlaps below 1 %: relax it under generalized_entropic first)")
 
 
 def status_details(sim, status: int) -> dict:

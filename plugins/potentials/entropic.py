@@ -54,6 +54,7 @@ class EntropicLog(Potential):
 
     kind: Literal["entropic_log"] = "entropic_log"
     family = "analogue"
+    unbounded_at_contact = True
     eps_c: float = _EPS_C
     form: Literal["pure", "generalized_limit"] = Field(
         "pure", description='"pure": f = kT/h (paper Eq. 2); "generalized_limit": f = kT/h - kT/r, the limit '
