@@ -40,7 +40,8 @@ brownian_gk_<phi>  brownian at Pe = 0, Green-Kubo eta_B         fig 1, 3
 A Pe scan is stored as two sweeps, ``<key>_lowpe`` (Pe <= 1) and ``<key>_highpe`` (Pe > 1),
 which start the stiffness calibration from different k_n and sample the stress at different
 intervals (see :func:`sheared_base`), or, for a hard-disk Brownian scan, as ``<key>_lowpe_hd<i>``
-(one per dt) and ``<key>_highpe``; figure_data.grid joins them along Pe.
+(one per dt) and ``<key>_highpe``; figure_data.grid joins them along Pe. In the modes with
+``analogue_limit`` the analogue's ``_lowpe`` sweep runs its rigid limit (:func:`analogue_limit_base`).
 """
 from __future__ import annotations
 
@@ -102,6 +103,14 @@ class Params:
     # collision step is validated at Pe = 0.1 and 1: docs/validation.md, "Brownian hard disks")
     hard_dts: tuple[float, ...] = ()
     hard_sample_time: float = 0.05      # time between their stress samples [eta_f d^3/kT]
+    # the analogue's Pe <= 1 points at its rigid limit: entropic_log in its generalized_limit form
+    # (generalized_entropic at k_n -> infinity) under adaptive_heun, no stiffness (analogue_limit_base;
+    # docs/accuracy.md, "The analogue at its rigid limit, run directly"); False keeps soft contacts
+    # at k_n = 1e4 P there. Pe > 1 stays soft (no saving there: same docs)
+    analogue_limit: bool = False
+    analogue_macro_dt: float = 1.0e-3   # the adaptive macro step [eta_f d^3/kT]: the largest sub-step
+    analogue_tolerance: float = 2.5e-4  # its local error bound [d]
+    analogue_sample_time: float = 0.05  # time between stress samples [eta_f d^3/kT]
 
 
 def _half_decades(lo: int, hi: int) -> tuple[float, ...]:
@@ -128,7 +137,7 @@ PARAMS = {
                    precision={"observable": "tau", "rel_error": 0.02, "max_strain": 40.0, "check_strain": 2.0},
                    continuation_strain=1.0, checkpoint_every=50_000_000,  # ~25 min at N = 1000 (~30 ns/disk-step)
                    # the dense ladder of the hard-disk validation (phi = 0.82); 0.05: 20 samples per strain at Pe = 1
-                   hard_dts=(1e-3, 2.5e-4, 6.25e-5), hard_sample_time=0.05),
+                   hard_dts=(1e-3, 2.5e-4, 6.25e-5), hard_sample_time=0.05, analogue_limit=True),
     # N = 100, Pe from 0.01 (the low-Pe plateau at phi = 0.73 lies below: not reached),
     # strain 1 after 0.3, a looser calibration: every figure in under 15 minutes on 2 cores
     "quick": Params(n=100, pe=_half_decades(-2, 2), phi_pair=(0.73, 0.82), phi_map=(0.60, 0.67),
@@ -147,7 +156,8 @@ PARAMS = {
                     j_pressure=(3e-3, 1e-2), pressure_settle_strain=0.02,
                     kn_start=1.0e5, stress_every=5, stress_every_high=5, chunk=20_000,
                     gk_phi=(0.73,), gk_time=1.0, gk_equilibration=0.2,
-                    hard_dts=(2e-3, 1e-3, 5e-4), hard_sample_time=0.005),
+                    hard_dts=(2e-3, 1e-3, 5e-4), hard_sample_time=0.005,
+                    analogue_limit=True, analogue_sample_time=0.005),
 }
 
 
@@ -190,6 +200,25 @@ def hard_disk_base(p: Params, dt: float, n: int | None = None) -> dict:
 HARD_PART = "lowpe_hd"  # the hard-disk sweeps' keys: <key>_lowpe_hd<i>, i along Params.hard_dts
 
 
+def analogue_limit_base(p: Params, eps_c: float, n: int | None = None) -> dict:
+    """The base scene of the analogue's Pe <= 1 sweep at its rigid limit: entropic_log's
+    generalized_limit form (kT/h - kT/r for h < eps_c, generalized_entropic at k_n -> infinity),
+    adaptive_heun with macro step analogue_macro_dt and local error bound analogue_tolerance (a
+    sub-step closing a gap by more than half is retried smaller: run.max_gap_closure "auto"), no
+    stiffness (nothing to calibrate), the stress sampled every analogue_sample_time. The scene's own
+    packing opens every contact (Potential.unbounded_at_contact)."""
+    every = max(1, math.floor(p.analogue_sample_time / p.analogue_macro_dt + 0.5))
+    return {
+        "system": {"n": n or p.n, "phi": p.phi_pair[0], "kT": 1.0, "Pe": 1.0, "seed": p.seed},
+        "potentials": [{"kind": "entropic_log", "eps_c": eps_c, "form": "generalized_limit"}],
+        "boundary": {"kind": "lees_edwards"},
+        "integrator": {"kind": "adaptive_heun", "dt": p.analogue_macro_dt, "tolerance": p.analogue_tolerance},
+        "observers": [{"kind": "stress", "every": every}, {"kind": "contacts", "every": 10 * every}],
+        "run": {"equilibration_strain": p.equilibration_strain, "strain": p.strain, "chunk": p.chunk,
+                **({"checkpoint_every": p.checkpoint_every} if p.checkpoint_every else {})},
+    }
+
+
 def rigid(p: Params) -> dict:
     """Variant: the base as it is (harmonic contacts, no noise)."""
     return {}
@@ -230,13 +259,16 @@ def continuation(p: Params) -> dict | None:
     return {"axis": "system.Pe", "order": "descending", "equilibration_strain": p.continuation_strain}
 
 
-def pe_scan(key: str, p: Params, systems, phis, pes=None, n: int | None = None, hard: bool = False) -> dict:
+def pe_scan(key: str, p: Params, systems, phis, pes=None, n: int | None = None, hard: bool = False,
+            limit_base=None) -> dict:
     """A Pe scan as two sweeps, ``<key>_lowpe`` (Pe <= 1) and ``<key>_highpe`` (Pe > 1), which
     differ only in the calibration's starting k_n and the stress sampling interval (see
     sheared_base). ``systems``: label -> variant, or a function (p, high_pe) -> that dict.
     ``hard`` (a Brownian scan, in a mode with ``hard_dts``): the Pe <= 1 part is one hard-disk
     sweep per dt instead, ``<key>_lowpe_hd<i>`` (hard_disk_base). Read them back as one grid with
-    :func:`figure_data.grid`, which takes the hard-disk points to dt -> 0."""
+    :func:`figure_data.grid`, which takes the hard-disk points to dt -> 0. ``limit_base``: the base
+    of the Pe <= 1 sweep instead of the soft one (the analogue at its rigid limit), its systems'
+    variants then left out."""
     pes = list(p.pe if pes is None else pes)
     out = {}
     for part, high, values in (("lowpe", False, [v for v in pes if v <= 1]), ("highpe", True, [v for v in pes if v > 1])):
@@ -246,6 +278,9 @@ def pe_scan(key: str, p: Params, systems, phis, pes=None, n: int | None = None, 
         hard_here = hard and not high and bool(p.hard_dts)
         bases = ({f"{key}_{HARD_PART}{i}": hard_disk_base(p, dt, n) for i, dt in enumerate(p.hard_dts)}
                  if hard_here else {f"{key}_{part}": sheared_base(p, n, high)})
+        if limit_base is not None and not high:
+            bases = {f"{key}_{part}": limit_base(p, n)}
+            sys_ = {label: {} for label in sys_}
         for name, base in bases.items():
             if p.precision:  # each point stops at its target error (run.strain: the least production)
                 base["precision"] = dict(p.precision)
@@ -265,7 +300,8 @@ def brownian_pair(mode: str) -> dict:
 
 def analogue_pair(mode: str) -> dict:
     p = PARAMS[mode]
-    return pe_scan("analogue_pair", p, _analogue_variant(EPS_C_LONG), p.phi_pair)
+    limit = (lambda p, n: analogue_limit_base(p, EPS_C_LONG, n)) if p.analogue_limit else None
+    return pe_scan("analogue_pair", p, _analogue_variant(EPS_C_LONG), p.phi_pair, limit_base=limit)
 
 
 def brownian_map(mode: str) -> dict:

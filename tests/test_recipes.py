@@ -138,8 +138,9 @@ def test_discovery_lists_every_figure_with_three_modes():
 
 
 def test_full_mode_uses_the_papers_parameters():
-    """The paper's N and stiffness rule, except the Brownian Pe <= 1 points: hard disks (no
-    stiffness), one sweep per dt of the validation's dense ladder."""
+    """The paper's N and stiffness rule, except the Pe <= 1 points of the Brownian scans (hard
+    disks, no stiffness, one sweep per dt of the validation's dense ladder) and of the analogue's
+    (its rigid limit: entropic_log's generalized_limit form under adaptive_heun, no stiffness)."""
     hard_dts = shared.PARAMS["full"].hard_dts
     for name, rec in available().items():
         for key, sw in rec.sweeps("full").items():
@@ -148,7 +149,12 @@ def test_full_mode_uses_the_papers_parameters():
             sizes = [x for x in n if x] or [base["system"]["n"]]
             assert all(800 <= x <= 1800 for x in sizes), (name, key)
             hard = f"_{shared.HARD_PART}" in key
-            if hard:                              # hard disks: the dt of the ladder, no stiffness
+            limit = base["potentials"][0]["kind"] == "entropic_log"
+            if limit:                             # the analogue's rigid limit at Pe <= 1
+                assert key.startswith("analogue_pair") and key.endswith("_lowpe") and max(sw.axes()["Pe"]) <= 1
+                assert base["potentials"][0]["form"] == "generalized_limit" and "stiffness" not in base
+                assert base["integrator"]["kind"] == "adaptive_heun" and set(sw.systems) == {"analogue"}
+            elif hard:                            # hard disks: the dt of the ladder, no stiffness
                 assert base["potentials"] == [{"kind": "hard_core"}] and "stiffness" not in base
                 assert base["integrator"]["kind"] == "heyes_melrose"
                 assert base["integrator"]["dt"] == hard_dts[int(key.rsplit(shared.HARD_PART, 1)[1])]
@@ -159,7 +165,7 @@ def test_full_mode_uses_the_papers_parameters():
                 pots = var.set.get("potentials", base["potentials"])
                 noise = var.set.get("noise", base.get("noise"))
                 if label.startswith("analogue"):
-                    assert pots[0]["kind"] == "generalized_entropic" and noise is None
+                    assert pots[0]["kind"] == ("entropic_log" if limit else "generalized_entropic") and noise is None
                 elif label.startswith("brownian"):
                     assert pots[0]["kind"] == ("hard_core" if hard else "harmonic") and noise == {"kind": "brownian"}
                 else:
@@ -226,8 +232,8 @@ def test_store_grid_is_the_recipes_and_stresses_are_consistent(smoke):
         np.testing.assert_allclose(ds.mu, (ds.tau / ds.P).transpose(*dims), rtol=1e-9)
         np.testing.assert_allclose(ds.J, (ds.Pe * 1.0 / ds.P).transpose(*dims), rtol=1e-9)  # gammadot = Pe kT
         np.testing.assert_allclose(ds.eta, (ds.tau / ds.Pe).transpose(*dims), rtol=1e-9)
-        if "_hd" in key:                                                   # hard disks: no stiffness
-            assert not np.isfinite(ds.kn).any()
+        if "_hd" in key or key == "analogue_pair_lowpe":                   # hard disks, the analogue's limit:
+            assert not np.isfinite(ds.kn).any()                            # no stiffness
         else:
             assert (ds.kn > 1e3 * ds.P).all()                              # the stiffness rule was applied
     rigid = xr.open_zarr(root / STORE / "sweeps" / "rigid", consolidated=False, chunks=None).load()
