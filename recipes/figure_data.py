@@ -214,12 +214,14 @@ def _plateau_systematic(data: xr.Dataset, system: str, out: xr.Dataset, side: st
     (``side``: out.regime), weighted as the plateau's eta is; NaN where a point has no estimate
     or the grid has no eta_sys."""
     res = np.full(out.sizes["phi"], np.nan)
-    if "eta_sys" not in data:
+    if "eta_sys" not in data or "eta_err" not in data:
         return res
     sel = dict(phi=out.phi.values, Pe=out.Pe.values)
     sys_ = data.eta_sys.sel(system=system).reindex(**sel).transpose("phi", "Pe").values
     err = data.eta_err.sel(system=system).reindex(**sel).transpose("phi", "Pe").values
-    on = out.regime.transpose("phi", "Pe").values == side
+    eta = data.eta.sel(system=system).reindex(**sel).transpose("phi", "Pe").values
+    # the plateau's points as its mean takes them (finite eta with a positive finite error)
+    on = (out.regime.transpose("phi", "Pe").values == side) & np.isfinite(eta) & np.isfinite(err) & (err > 0)
     for i in range(res.size):
         m = on[i]
         if m.any() and np.isfinite(sys_[i][m]).all():

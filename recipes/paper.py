@@ -51,9 +51,13 @@ QUOTED = (
     Quoted("eta_H exponent 2 alpha", 2.0, 0.5, "2 alpha ∼ 2 ± 0.5", "fig3", "eta_H divergence (beta free)", "beta"),
     Quoted("eta_H exponent 2 alpha", 2.0, 0.5, "2 alpha ∼ 2 ± 0.5", "fig1", "eta_H divergence (beta free)", "beta"),
     Quoted("phi_J from eta_H (beta = 2)", math.nan, 0.0, "Figs. 1b, 3", "fig3", "eta_H divergence (beta = 2)", "phi_J"),
-    Quoted("P0 exponent, Brownian", 2.0, 0.0, "P0 ∝ (phi_J - phi)^-2", "fig5", "P0 divergence (beta free): brownian",
-           "beta"),
-    Quoted("phi_J from P0, Brownian (beta = 2)", math.nan, 0.0, "Fig. 5 inset", "fig5",
+    # the inset's protocol is most likely the lowest sheared Pe (fig5's docstring): that first, the
+    # unsheared P0 (which follows the hard-disk fluid, not a divergence at phi_J) beside it
+    Quoted("P exponent at the lowest Pe, Brownian", 2.0, 0.0, "P0 ∝ (phi_J - phi)^-2", "fig5",
+           "lowest-Pe P divergence, phi >= 0.73 (beta free): brownian", "beta"),
+    Quoted("P0 exponent unsheared, Brownian", 2.0, 0.0, "P0 ∝ (phi_J - phi)^-2", "fig5",
+           "P0 divergence (beta free): brownian", "beta"),
+    Quoted("phi_J from P0 unsheared, Brownian (beta = 2)", math.nan, 0.0, "Fig. 5 inset", "fig5",
            "P0 divergence (beta = 2): brownian", "phi_J"),
 )
 
@@ -61,7 +65,8 @@ QUOTED = (
 @dataclass(frozen=True)
 class Row:
     """Ours against the paper: ``deviation`` = (value − paper)/hypot(error, systematic, paper_err)
-    (NaN where the paper gives no number or ours is missing); ``systematic`` NaN: not estimated."""
+    (NaN where the paper gives no number or ours is missing); ``systematic`` NaN: not estimated,
+    and then left out of the deviation (the line says so)."""
 
     quoted: Quoted
     value: float

@@ -125,9 +125,10 @@ def with_systematic(fit: FitResult, refit: Callable[..., FitResult], shifts: dic
     """``fit`` with ``systematic`` set: per parameter, the largest change when the fit is redone,
     ``refit(**moved)``, with the inputs of ``shifts`` (name: (values, their systematic errors))
     moved by their systematic errors, every point together and in every combination of signs of
-    the inputs. A point's systematic error has one cause shared by all points (one stiffness
-    rule, one dt law), so the points move together, not independently; and the table's errors
-    are magnitudes, so both directions are tried. A point without an estimate (NaN) stays put;
+    the inputs. The points of one fit usually share the cause (one stiffness rule, one dt law), so
+    they move together, not independently; and the errors are magnitudes, so both directions are
+    tried. (Where a fit mixes points of two causes, as a Brownian scan's hard-disk and soft points,
+    they are still moved with one sign: an estimate, not a bound.) A point without an estimate (NaN) stays put;
     if no point has one, ``fit`` is returned as it is (systematic not estimated). A refit that
     fails gives NaN systematics."""
     if not fit.ok:

@@ -41,6 +41,10 @@ def initial_state(spec) -> State:
         name, _, rest = str(err).partition(": ")
         if name in _PACKING_FIELDS:  # (the packing's own max_overlap is not a scene field)
             rest = rest.replace("; lower phi or raise max_overlap", "; lower system.phi, or pass a State")
+            if open_contacts and name == "phi":
+                rest = (f"system.phi = {s.phi} with every contact open (a potential unbounded at contact: packed at "
+                        f"phi (1 + {OPEN_MARGIN:g})^2 = {s.phi * (1 + OPEN_MARGIN) ** 2:.4g} with overlaps below "
+                        f"{0.5 * OPEN_MARGIN:g}, then stretched) failed: {rest}; or pass a State without overlaps")
             raise SpecError(f"{_PACKING_FIELDS[name]}: {rest}") from None
         raise SpecError(f"system: the initial packing failed: {err}") from None
     positions = np.array(p.positions)
