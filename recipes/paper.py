@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 from dataclasses import replace
 
-from rheosim.analysis.fits import fits_from, get_fit
+from rheosim.analysis.fits import fits_from
 from rheosim.analysis.rheology import pm
 
 
@@ -99,9 +99,9 @@ def expanded(labels: list[str], recipe: str) -> list[Quoted]:
 def rows(data, recipe: str) -> list[Row]:
     """The comparison rows of ``recipe`` from its analysed Dataset (the fits it stored)."""
     out = []
-    labels = [f.label for f in fits_from(data)]
-    for q in expanded(labels, recipe):
-        f = get_fit(data, q.fit)
+    fits = {f.label: f for f in fits_from(data)}
+    for q in expanded(list(fits), recipe):
+        f = fits.get(q.fit)
         if f is None or not f.ok or q.param not in f.params:
             why = "not fitted" if f is None else (f.message if not f.ok else f"no {q.param}")
             out.append(Row(q, math.nan, math.nan, math.nan, math.nan, why))

@@ -440,9 +440,9 @@ def test_fig4_analysis_recovers_a_herschel_bulkley_law():
     assert "mu_c = " in fig4.table(data)
 
 
-def test_plateau_laws_recover_phi_J_and_eps_c():
-    """eta_H = 2 (0.84 - phi)^-2 at high Pe, eta_B = eta_H((1 + 0.05)^2 phi) at low Pe, a
-    thinning step between: the fits give phi_J, beta and eps_c back."""
+def _plateau_grid():
+    """eta_H = 2 (0.84 - phi)^-2 at high Pe, eta_B = eta_H((1 + 0.05)^2 phi) at low Pe, a thinning
+    step between (phi = 0.50 ... 0.70, Pe = 1e-3 ... 100); errors 0.2 %. Returns (ds, phis, pes, eta_B)."""
     phis = np.array([0.50, 0.55, 0.60, 0.65, 0.70])
     pes = np.logspace(-3, 2, 11)
     eta_H = 2.0 * (0.84 - phis) ** -2.0
@@ -454,6 +454,13 @@ def test_plateau_laws_recover_phi_J_and_eps_c():
     ds["mu"] = ds.eta * 0 + 0.1
     ds["mu_err"] = ds.mu * 0.01
     ds["J"] = ds.mu / ds.eta
+    return ds, phis, pes, eta_B
+
+
+def test_plateau_laws_recover_phi_J_and_eps_c():
+    """eta_H = 2 (0.84 - phi)^-2 at high Pe, eta_B = eta_H((1 + 0.05)^2 phi) at low Pe, a
+    thinning step between: the fits give phi_J, beta and eps_c back."""
+    ds, phis, pes, eta_B = _plateau_grid()
     laws, fits = figure_data.plateau_laws(ds)
     free = [f for f in fits if f.label == "eta_H divergence (beta free)"][0]
     assert abs(free.params["phi_J"] - 0.84) < 0.005 and abs(free.params["beta"] - 2.0) < 0.1
@@ -467,18 +474,7 @@ def test_plateau_systematic_moves_only_the_amplitude_of_the_divergence():
     """Every point's eta_sys = 2 % of eta (one stiffness rule): eta_H_sys is 2 % of eta_H, and the
     divergence eta_H = A (phi_J - phi)^-beta moved by a common factor 1 +- 0.02 keeps phi_J and
     beta and moves A by 2 % exactly. A grid without eta_sys leaves the fit's systematic unestimated."""
-    phis = np.array([0.50, 0.55, 0.60, 0.65, 0.70])
-    pes = np.logspace(-3, 2, 11)
-    eta_H = 2.0 * (0.84 - phis) ** -2.0
-    eta_B = 2.0 * (0.84 - 1.05 ** 2 * phis) ** -2.0
-    step = 1.0 / (1.0 + (pes / 0.1) ** 2)
-    eta = eta_H[:, None] + (eta_B - eta_H)[:, None] * step[None, :]
-    dims = ("system", "phi", "Pe")
-    ds = xr.Dataset({"eta": (dims, eta[None]), "eta_err": (dims, 0.002 * eta[None])},
-                    coords={"system": ["brownian"], "phi": phis, "Pe": pes})
-    ds["mu"] = ds.eta * 0 + 0.1
-    ds["mu_err"] = ds.mu * 0.01
-    ds["J"] = ds.mu / ds.eta
+    ds, _, _, _ = _plateau_grid()
     plain_laws, plain = figure_data.plateau_laws(ds)
     assert np.isnan(plain_laws.eta_H_sys).all()
     assert all(f.systematic == {} for f in plain if f.label.startswith("eta_H divergence"))
@@ -495,17 +491,7 @@ def test_green_kubo_estimate_fills_the_missing_plateau_and_its_stiffness_rule():
     """Fig. 3's second eta_B: the Green-Kubo value where the sheared plateau is NaN, the plateau
     elsewhere, eps_c_gk from Eq. 4 with the Green-Kubo values (exact for eta_B = eta_H((1.05)^2 phi));
     the Pe = 0 runs' k_n = 1e4 P0 at the tabulated phi and log-linear between."""
-    phis = np.array([0.50, 0.55, 0.60, 0.65, 0.70])
-    pes = np.logspace(-3, 2, 11)
-    eta_H = 2.0 * (0.84 - phis) ** -2.0
-    eta_B = 2.0 * (0.84 - 1.05 ** 2 * phis) ** -2.0
-    step = 1.0 / (1.0 + (pes / 0.1) ** 2)
-    eta = eta_H[:, None] + (eta_B - eta_H)[:, None] * step[None, :]
-    ds = xr.Dataset({"eta": (("system", "phi", "Pe"), eta[None]), "eta_err": (("system", "phi", "Pe"), 0.002 * eta[None])},
-                    coords={"system": ["brownian"], "phi": phis, "Pe": pes})
-    ds["mu"] = ds.eta * 0 + 0.1
-    ds["mu_err"] = ds.mu * 0.01
-    ds["J"] = ds.mu / ds.eta
+    ds, phis, pes, eta_B = _plateau_grid()
     laws, fits = figure_data.plateau_laws(ds)
     laws["eta_B"][-1] = np.nan                                   # the plateau out of reach at 0.70
     gk = xr.Dataset({"eta_B_gk": ("phi", eta_B[2:]), "eta_B_gk_err": ("phi", 0.01 * eta_B[2:]),

@@ -23,7 +23,10 @@ def thread_safe_shared_arrays() -> bool:
     """Make the simulator's ``cuda.shared.array`` thread safe (once per process). Returns True if
     the simulator's method is now the locked one, False if this Numba's simulator is not the kind
     this fixes (no ``_allocations`` table): then nothing is changed."""
+    import numpy as np
+    from numba.core import types
     from numba.cuda.simulator import kernelapi
+    from numba.np import numpy_support
 
     cls = kernelapi.FakeCUDAShared
     if getattr(cls.array, "rheosim_locked", False):  # done before
@@ -35,10 +38,6 @@ def thread_safe_shared_arrays() -> bool:
     def array(self, shape, dtype):
         if shape == 0:  # dynamic shared memory: one buffer, no look-up
             return unlocked(self, shape, dtype)
-        import numpy as np
-        from numba.core import types
-        from numba.np import numpy_support
-
         if isinstance(dtype, types.Type):
             dtype = numpy_support.as_dtype(dtype)
         frame = sys._getframe(1)
