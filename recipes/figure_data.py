@@ -50,7 +50,7 @@ def hard_disk_limit(inputs, keys: list[str], names=SUMMARY) -> xr.Dataset:
     q_at_dt the runs themselves along ``hd_dt``. wall_time_s is the runs' sum, max_overlap
     their largest; ``hard_disk`` is True on every point."""
     dts = [float(inputs.store(k).sweep.base["integrator"]["dt"]) for k in keys]
-    runs = xr.concat([pick(inputs.grid(k), names) for k in keys], dim=xr.Variable(HARD_DIM, dts))
+    runs = xr.concat([pick(inputs.grid(k), names) for k in keys], dim=xr.Variable(HARD_DIM, dts), join="outer")
     out = xr.Dataset(coords={c: runs[c] for c in runs.coords if c != HARD_DIM})
     for q in names:
         if q in ADDED and q in runs:
@@ -71,6 +71,63 @@ def hard_disk_limit(inputs, keys: list[str], names=SUMMARY) -> xr.Dataset:
         out[f"{q}_at_dt"] = runs[q].assign_attrs(units=units, long_name=f"{q} of each hard-disk run, by its dt")
     out["hard_disk"] = xr.full_like(out[next(q for q in names if q in out)], True, dtype=bool).assign_attrs(
         long_name="point from hard disks (heyes_melrose) at dt -> 0, not soft contacts")
+    return _transfer_bias(out, runs)
+
+
+# The observables whose dt bias a point without its own ladder takes as a ratio from a laddered
+# neighbour (all positive; N1 changes sign and is left NaN there).
+TRANSFERRED = ("tau", "P", "mu", "J", "eta")
+# The relative systematic error of that transfer: the difference of the relative bias r(dt = 1e-3)
+# between Pe = 3e-3 and 0.01 at phi = 0.73 and 0.82, or its error where that is larger
+# (docs/hard_disk_bias_transfer.json; docs/validation.md, "Brownian hard disks", the bias at low Pe).
+TRANSFER_SYS = 0.03
+
+
+def _transfer_bias(out: xr.Dataset, runs: xr.Dataset) -> xr.Dataset:
+    """Points run at the coarsest dt only (below shared.Params.hard_ladder_min_pe) at dt -> 0.
+
+    For each system and phi the reference is the lowest-Pe point with its own limit (a ladder of
+    runs). A point below it with a run at the coarsest dt but no limit gets
+    q_0 = q(dt_0) K, K = q_0/q(dt_0) of the reference: the relative dt bias carried down in Pe,
+    which holds where the bias is set by the near-contact structure that low Pe leaves as at rest
+    (measured: docs/hard_disk_bias_transfer.json). q_err combines the point's and K's errors;
+    q_sys the reference's relative law systematic and TRANSFER_SYS. ``hd_reference_Pe`` is the
+    reference's Pe on such points (NaN on points with their own ladder)."""
+    if "Pe" not in out.dims:
+        return out
+    coarse = runs.isel({HARD_DIM: int(np.argmax(runs[HARD_DIM].values))})
+    order = np.argsort(out.Pe.values)
+    pe = out.Pe.values[order]
+    ref_pe = None
+    for q in TRANSFERRED:
+        if q not in out or f"{q}_sys" not in out:
+            continue
+        dims = [d for d in out[q].dims if d != "Pe"] + ["Pe"]
+        lim, err, sys_ = (out[v].transpose(*dims).values[..., order].copy() for v in (q, f"{q}_err", f"{q}_sys"))
+        q1, e1 = (coarse[v].transpose(*dims).values[..., order] for v in (q, f"{q}_err"))
+        if ref_pe is None:
+            ref_pe, ref_dims = np.full(lim.shape, np.nan), dims
+        for idx in np.ndindex(lim.shape[:-1]):
+            have = np.isfinite(lim[idx])
+            if not have.any():
+                continue
+            r = int(np.argmax(have))  # the lowest laddered Pe
+            k = lim[idx][r] / q1[idx][r]
+            k_rel = math.hypot(err[idx][r] / lim[idx][r], e1[idx][r] / q1[idx][r])
+            sys_rel = math.hypot(sys_[idx][r] / abs(lim[idx][r]), TRANSFER_SYS)
+            below = ~have & np.isfinite(q1[idx]) & (pe < pe[r])
+            lim[idx][below] = q1[idx][below] * k
+            err[idx][below] = np.abs(lim[idx][below]) * np.hypot(e1[idx][below] / q1[idx][below], k_rel)
+            sys_[idx][below] = np.abs(lim[idx][below]) * sys_rel
+            ref_pe[idx][below] = pe[r]
+        back = np.argsort(order)
+        for v, a in ((q, lim), (f"{q}_err", err), (f"{q}_sys", sys_)):
+            out[v] = xr.DataArray(a[..., back], dims=dims, coords={d: out[d] for d in dims}).transpose(
+                *out[v].dims).assign_attrs(out[v].attrs)
+    if ref_pe is not None:
+        out["hd_reference_Pe"] = xr.DataArray(ref_pe[..., np.argsort(order)], dims=ref_dims,
+                                              coords={d: out[d] for d in ref_dims}).assign_attrs(
+            units="1", long_name="Pe of the laddered point whose dt bias this point takes (NaN: its own ladder)")
     return out
 
 

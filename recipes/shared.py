@@ -102,6 +102,10 @@ class Params:
     # (figure_data.grid); () keeps soft contacts at k_n = 1e4 P there. Pe > 1 stays soft (the
     # collision step is validated at Pe = 0.1 and 1: docs/validation.md, "Brownian hard disks")
     hard_dts: tuple[float, ...] = ()
+    # the finer dts (hard_dts[1:]) run only at Pe >= this; a point below runs at hard_dts[0] alone and
+    # takes its dt bias as a ratio from the lowest laddered Pe of its phi (figure_data._transfer_bias;
+    # docs/hard_disk_bias_transfer.json: the bias is flat in Pe there). 0: every point laddered
+    hard_ladder_min_pe: float = 0.0
     hard_sample_time: float = 0.05      # time between their stress samples [eta_f d^3/kT]
     # the analogue's Pe <= 1 points at its rigid limit: entropic_log in its generalized_limit form
     # (generalized_entropic at k_n -> infinity) under adaptive_heun, no stiffness (analogue_limit_base;
@@ -281,10 +285,12 @@ def pe_scan(key: str, p: Params, systems, phis, pes=None, n: int | None = None, 
         if limit_base is not None and not high:
             bases = {f"{key}_{part}": limit_base(p, n)}
             sys_ = {label: {} for label in sys_}
-        for name, base in bases.items():
+        for i, (name, base) in enumerate(bases.items()):
             if p.precision:  # each point stops at its target error (run.strain: the least production)
                 base["precision"] = dict(p.precision)
-            out[name] = sweep(name, base, sys_, {"system.phi": list(phis), "system.Pe": values}, continuation(p))
+            here = [v for v in values if v >= p.hard_ladder_min_pe] if hard_here and i > 0 else values
+            if here:  # the finer dts' ladder: only from hard_ladder_min_pe up
+                out[name] = sweep(name, base, sys_, {"system.phi": list(phis), "system.Pe": here}, continuation(p))
     return out
 
 

@@ -128,6 +128,57 @@ def test_hard_disk_points_are_taken_to_dt_zero_by_the_square_root_law():
     assert np.isnan(float(out.P[0])) and np.isfinite(float(out.P[1]))
 
 
+class _LadderInputs(_HardInputs):
+    """Hard-disk sweeps whose finer dts ran only at Pe >= 0.01 (shared.Params.hard_ladder_min_pe):
+    P = P0(Pe) (1 - r (dt/1e-3)^(1/2)) with one relative bias r at every Pe of a phi."""
+
+    DTS = (1e-3, 2.5e-4, 6.25e-5)
+    PE = {0: [1e-3, 3e-3, 1e-2, 1e-1], 1: [1e-2, 1e-1], 2: [1e-2, 1e-1]}
+
+    def __init__(self, p0, r, err):
+        self.p0, self.r, self.err = np.asarray(p0, float), np.asarray(r, float), err  # p0: (phi, Pe of dt_0)
+
+    def grid(self, key):
+        i = int(key.rsplit(shared.HARD_PART, 1)[1])
+        pe = self.PE[i]
+        keep = [self.PE[0].index(v) for v in pe]
+        p = self.p0[:, keep] * (1 - self.r[:, None] * (self.DTS[i] / 1e-3) ** 0.5)
+        shape, dims = (1, 2, len(pe)), ("system", "phi", "Pe")
+        return xr.Dataset({"P": (dims, p.reshape(shape)), "P_err": (dims, self.err * p.reshape(shape)),
+                           "wall_time_s": (dims, np.full(shape, 1.0))},
+                          coords={"system": ["brownian"], "phi": [0.73, 0.82], "Pe": pe})
+
+
+def test_points_below_the_ladder_take_its_relative_dt_bias():
+    """Runs at dt_0 alone below Pe = 0.01: the limit is P(dt_0) times the ratio P0/P(dt_0) of the
+    lowest laddered Pe, exact when the relative bias r is the same at every Pe; their error
+    combines the point's and the ratio's (relative errors in quadrature), their systematic error
+    is at least TRANSFER_SYS; hd_reference_Pe says which point gave the ratio."""
+    p0 = np.array([[10.0, 10.2, 10.5, 13.7], [48.0, 52.0, 59.0, 120.0]])
+    r = np.array([0.07, 0.16])
+    out = figure_data.grid(_LadderInputs(p0, r, 0.01), "b").squeeze("system")
+    np.testing.assert_allclose(out.P.transpose("phi", "Pe"), p0, rtol=1e-12)
+    low = out.sel(Pe=[1e-3, 3e-3])
+    np.testing.assert_array_equal(low.hd_reference_Pe, 0.01)
+    assert np.isnan(out.hd_reference_Pe.sel(Pe=[1e-2, 1e-1])).all()
+    ref = out.sel(Pe=0.01)
+    k_rel = np.hypot(ref.P_err / ref.P, 0.01)  # the ratio's: the reference's limit and its dt_0 run
+    np.testing.assert_allclose(low.P_err / low.P, np.hypot(0.01, k_rel).broadcast_like(low.P), rtol=1e-12)
+    np.testing.assert_allclose(low.P_sys / low.P, np.hypot(ref.P_sys / ref.P, figure_data.TRANSFER_SYS)
+                               .broadcast_like(low.P), rtol=1e-12)
+    assert (low.P_err > ref.P_err * low.P / ref.P).all()  # a transferred point is never more precise
+
+
+def test_the_ladder_runs_only_from_its_lowest_pe():
+    """hard_ladder_min_pe keeps the finer dts' sweeps to Pe >= it; the coarsest dt runs everywhere."""
+    import dataclasses
+    p = dataclasses.replace(shared.PARAMS["smoke"], pe=(1e-3, 1e-2, 0.1, 3.0), hard_ladder_min_pe=0.01)
+    scan = shared.pe_scan("b", p, {"brownian": shared.brownian(p)}, p.phi_pair, hard=True)
+    assert scan["b_lowpe_hd0"].axes()["Pe"] == [1e-3, 1e-2, 0.1]
+    assert scan["b_lowpe_hd1"].axes()["Pe"] == scan["b_lowpe_hd2"].axes()["Pe"] == [1e-2, 0.1]
+    assert scan["b_highpe"].axes()["Pe"] == [3.0]
+
+
 def test_discovery_lists_every_figure_with_three_modes():
     recipes = available()
     assert list(recipes) == RECIPES

@@ -1,6 +1,13 @@
 """The cost of the full-mode hard-disk Brownian scans (recipes, Pe <= 1), from measured rates.
 
     python docs/examples/hard_disk_cost.py [--n 1000] [--markdown]
+    python docs/examples/hard_disk_cost.py --ladder docs/figure_pieces/fig4_full_brownian_pair_lowpe_hd0.json
+
+``--ladder``: the cost of the finer dts from the coarsest dt's runs themselves (a figure_piece
+summary): each point's measured wall time, times the steps ratio dt_0/dt, times the validation's
+ratio of the cost per disk-step at dt to that at dt_0 (the same phi, its Pe or the nearest of
+0.01, 0.1, 1: fewer sweeps per step at a smaller dt), for every ladder's lowest Pe
+(shared.Params.hard_ladder_min_pe).
 
 An estimate, not a run: the rates are the hard-disk validation's sheared runs
 (docs/validation_hard_disks.json, N = 200, 17 strains each, wall time per disk-step at each
@@ -69,11 +76,53 @@ def estimate(n: int) -> list[dict]:
     return rows
 
 
+def step_cost_ratio(r: dict, phi: float, pe: float, dt: float, dt0: float) -> float:
+    """The validation's cost per disk-step at dt over that at dt0 (phi, the nearest measured Pe in
+    log), interpolated in log-log between its measured dt; outside them, the nearest measured dt's
+    cost (the cost per step falls with dt, so this overstates a smaller dt's)."""
+    import math
+
+    import numpy as np
+    pes = sorted({k[1] for k in r if k[0] == phi})
+    near = min(pes, key=lambda x: abs(math.log(x / pe)))
+    runs = sorted((k[2], v) for k, v in r.items() if k[0] == phi and k[1] == near)
+    x, y = np.log([d for d, _ in runs]), np.log([v for _, v in runs])
+    return float(np.exp(np.interp(math.log(dt), x, y) - np.interp(math.log(dt0), x, y)))
+
+
+def ladder_cost(pieces: Path, min_pes=(0.0, 0.01, 0.03, 0.1), dts=DTS) -> list[dict]:
+    """Core-hours of the ladder's finer dts (dts[1:]) over the done points of the coarsest dt's
+    sweep at Pe >= each lowest Pe, and its longest point."""
+    r = rates()
+    points = json.loads(pieces.read_text())["points"]
+    rows = []
+    for lo in min_pes:
+        hours = []
+        for pt in points:
+            if pt["Pe"] < lo:
+                continue
+            for dt in dts[1:]:
+                hours.append((pt["wall_time_s"] * (dts[0] / dt) * step_cost_ratio(r, pt["phi"], pt["Pe"], dt, dts[0])
+                              / 3600.0, pt["phi"], pt["Pe"], dt))
+        rows.append({"ladder_min_pe": lo, "points": len(hours), "core_hours": sum(h[0] for h in hours),
+                     "longest_point_hours": max(h[0] for h in hours), "longest_at": max(hours)[1:]})
+    return rows
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--n", type=int, default=1000)
     ap.add_argument("--markdown", action="store_true")
+    ap.add_argument("--ladder", type=Path, default=None, help="a figure_piece summary of the coarsest dt's sweep")
     args = ap.parse_args(argv)
+    if args.ladder:
+        print("| ladder from Pe | runs at the finer dts | core-hours | longest run [h] (φ, Pe, dt) |")
+        print("|---|---|---|---|")
+        for row in ladder_cost(args.ladder):
+            at = row["longest_at"]
+            print(f"| {row['ladder_min_pe']:g} | {row['points']} | {row['core_hours']:.1f} | "
+                  f"{row['longest_point_hours']:.2f} ({at[0]:g}, {at[1]:g}, {at[2]:g}) |")
+        return 0
     rows = estimate(args.n)
     if args.markdown:
         print("| φ | dt [η_f d³/kT] | core-hours (7 Pe ≤ 1) | longest point [h] (Pe) |")
