@@ -81,6 +81,8 @@ def analyse(inputs, mode: str, csv=None, source=None) -> xr.Dataset:
     if "hard_disk" in b:  # the points that are the hard-disk limit (Pe <= 1), the others soft contacts
         data["hard_disk"] = (b.hard_disk.fillna(0) == 1).assign_attrs(
             long_name="point is the hard-disk dt -> 0 limit (else soft contacts, k_n = 1e4 P)")
+    if "hd_reference_Pe" in b:  # hard-disk points whose dt bias is their laddered neighbour's
+        data["hd_reference_Pe"] = b.hd_reference_Pe
     data = xr.merge([data, fits_dataset(fits)], combine_attrs="drop")
     gk = figure_data.gk_grid(inputs)
     if gk is not None:  # the Green-Kubo eta_B at Pe = 0 (Fig. 3's second estimate)

@@ -113,6 +113,8 @@ def analyse(inputs, mode: str) -> xr.Dataset:
     if "hard_disk" in sheared:  # the Brownian points that are the hard-disk limit (Pe <= 1)
         data["hard_disk"] = (sheared.hard_disk.fillna(0) == 1).assign_attrs(
             long_name="point is the hard-disk dt -> 0 limit (else soft contacts, k_n = 1e4 P)")
+    if "hd_reference_Pe" in sheared:  # hard-disk points whose dt bias is their laddered neighbour's
+        data["hd_reference_Pe"] = sheared.hd_reference_Pe
     z = figure_data.grid(inputs, "zero_shear", ("P", "max_overlap")).isel(Pe=0, drop=True)
     z = z.rename(phi="phi_zero", system="system_zero")
     data["P0_reduced"] = (z.P / kT).assign_attrs(units="1", long_name="zero-shear P d^2/kT (particle-borne)")

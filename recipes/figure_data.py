@@ -128,6 +128,10 @@ def _transfer_bias(out: xr.Dataset, runs: xr.Dataset) -> xr.Dataset:
         out["hd_reference_Pe"] = xr.DataArray(ref_pe[..., np.argsort(order)], dims=ref_dims,
                                               coords={d: out[d] for d in ref_dims}).assign_attrs(
             units="1", long_name="Pe of the laddered point whose dt bias this point takes (NaN: its own ladder)")
+        transferred = np.isfinite(out["hd_reference_Pe"])
+        for v in ADDED:  # such a point's cost and overlaps are its one run's
+            if v in out and v in coarse:
+                out[v] = xr.where(transferred, coarse[v], out[v]).assign_attrs(out[v].attrs)
     return out
 
 

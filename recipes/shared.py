@@ -141,7 +141,10 @@ PARAMS = {
                    precision={"observable": "tau", "rel_error": 0.02, "max_strain": 40.0, "check_strain": 2.0},
                    continuation_strain=1.0, checkpoint_every=50_000_000,  # ~25 min at N = 1000 (~30 ns/disk-step)
                    # the dense ladder of the hard-disk validation (phi = 0.82); 0.05: 20 samples per strain at Pe = 1
-                   hard_dts=(1e-3, 2.5e-4, 6.25e-5), hard_sample_time=0.05, analogue_limit=True),
+                   hard_dts=(1e-3, 2.5e-4, 6.25e-5), hard_sample_time=0.05, analogue_limit=True,
+                   # the ladder from Pe = 0.01 down to no lower: the relative dt bias at Pe = 3e-3 is
+                   # that at 0.01 (docs/hard_disk_bias_transfer.json); Pe = 1e-3 and 3e-3 take it
+                   hard_ladder_min_pe=0.01),
     # N = 100, Pe from 0.01 (the low-Pe plateau at phi = 0.73 lies below: not reached),
     # strain 1 after 0.3, a looser calibration: every figure in under 15 minutes on 2 cores
     "quick": Params(n=100, pe=_half_decades(-2, 2), phi_pair=(0.73, 0.82), phi_map=(0.60, 0.67),

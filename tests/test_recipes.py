@@ -167,6 +167,8 @@ def test_points_below_the_ladder_take_its_relative_dt_bias():
     np.testing.assert_allclose(low.P_sys / low.P, np.hypot(ref.P_sys / ref.P, figure_data.TRANSFER_SYS)
                                .broadcast_like(low.P), rtol=1e-12)
     assert (low.P_err > ref.P_err * low.P / ref.P).all()  # a transferred point is never more precise
+    np.testing.assert_array_equal(out.wall_time_s.sel(Pe=[1e-3, 3e-3]), 1.0)  # its one run's
+    np.testing.assert_array_equal(out.wall_time_s.sel(Pe=[1e-2, 1e-1]), 3.0)  # the ladder's three
 
 
 def test_the_ladder_runs_only_from_its_lowest_pe():
@@ -227,6 +229,10 @@ def test_full_mode_uses_the_papers_parameters():
     pes = sum((sw.axes()["Pe"] for sw in parts.values()), [])
     assert all(sw.axes()["phi"] == [0.73, 0.82] for sw in parts.values())
     assert min(pes) <= 1e-3 and max(pes) >= 100 and max(parts["brownian_pair_lowpe_hd0"].axes()["Pe"]) <= 1
+    # the finer dts from Pe = 0.01 up (below, the coarsest dt alone and the transferred bias)
+    low = parts["brownian_pair_lowpe_hd0"].axes()["Pe"]
+    for i in (1, 2):
+        assert parts[f"brownian_pair_lowpe_hd{i}"].axes()["Pe"] == [v for v in low if v >= 0.01]
     # the stress is sampled at the same times whatever dt: 20 samples per strain at Pe = 1
     times = [sw.base["observers"][0]["every"] * sw.base["integrator"]["dt"] for k, sw in parts.items() if "_hd" in k]
     assert times == pytest.approx([0.05] * 3)
