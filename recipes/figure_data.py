@@ -77,10 +77,11 @@ def hard_disk_limit(inputs, keys: list[str], names=SUMMARY) -> xr.Dataset:
 # The observables whose dt bias a point without its own ladder takes as a ratio from a laddered
 # neighbour (all positive; N1 changes sign and is left NaN there).
 TRANSFERRED = ("tau", "P", "mu", "J", "eta")
-# The relative systematic error of that transfer: the difference of the relative bias r(dt = 1e-3)
-# between Pe = 3e-3 and 0.01 at phi = 0.73 and 0.82, or its error where that is larger
-# (docs/hard_disk_bias_transfer.json; docs/validation.md, "Brownian hard disks", the bias at low Pe).
-TRANSFER_SYS = 0.03
+# The relative systematic error of that transfer in q_0: the difference of the relative bias
+# r(dt = 1e-3) between Pe = 3e-3 and 0.01, or its error where that is larger, over 1 - r, the larger
+# of phi = 0.73 (0.023) and 0.82 (0.035) (docs/hard_disk_bias_transfer.json; docs/validation.md,
+# "Brownian hard disks", the dt bias at low Pe; tests/test_hard_disk_bias_transfer.py holds it to it).
+TRANSFER_SYS = 0.036
 
 
 def _transfer_bias(out: xr.Dataset, runs: xr.Dataset) -> xr.Dataset:

@@ -9,12 +9,14 @@ Pe = 0 up to some Pe, the dear low-Pe points need only the coarsest dt and the f
 measured at rest or at a neighbouring Pe, instead of a ladder of ever longer runs.
 
 Measured at phi = 0.73 and 0.82 (N = 200, Brownian hard disks): at rest (Pe = 0) and at
-Pe = 3e-3, each at dt = 1e-3, 2.5e-4, 6.25e-5; the sheared Pe = 0.01, 0.1 and 1 are read from the
+Pe = 3e-3 and 1e-3, each at dt = 1e-3, 2.5e-4, 6.25e-5; the sheared Pe = 0.01, 0.1 and 1 are read from the
 hard-disk validation record (docs/validation_hard_disks.json, the same N and seed). For each
 (phi, Pe) and observable (P; tau under shear) the fit q = q0 + c dt^(1/2) gives r(1e-3) =
 -c (1e-3)^(1/2) / q0 with its error (the fit's covariance propagated), and its chi^2.
 
-    python docs/examples/hard_disk_bias_transfer.py rest shear003 table   # about 1.5 h of one core
+    python docs/examples/hard_disk_bias_transfer.py rest shear table          # Pe = 3e-3: 50 min of one core
+    python docs/examples/hard_disk_bias_transfer.py shear --pe 1e-3 --strain 3 table   # about 70 min
+    python docs/examples/hard_disk_bias_transfer.py rest --phi 0.73 --t-run 2000 table # 10 min
 """
 from __future__ import annotations
 
@@ -111,8 +113,11 @@ def entries(record: dict) -> list[dict]:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser()
-    ap.add_argument("parts", nargs="*", choices=["rest", "shear003", "table"])
+    ap.add_argument("parts", nargs="*", choices=["rest", "shear", "table"])
     ap.add_argument("--phi", nargs="*", type=float, default=[0.73, 0.82])
+    ap.add_argument("--pe", type=float, default=3e-3, help="shear: the Pe")
+    ap.add_argument("--strain", type=float, default=6.0, help="shear: production strain (after 1)")
+    ap.add_argument("--t-run", type=float, default=200.0, help="rest: production time [eta_f d^3/kT]")
     ap.add_argument("--record", type=Path, default=RECORD)
     args = ap.parse_args(argv)
     record = json.loads(args.record.read_text()) if args.record.exists() else {}
@@ -121,9 +126,9 @@ def main(argv=None) -> int:
     for part in args.parts:
         for phi in args.phi:
             if part == "rest":
-                record.setdefault("rest", {})[f"{phi:g}"] = run_rest(phi)
-            elif part == "shear003":  # 6 strains after 1: P to ~1 %, tau to a few per cent
-                record.setdefault("shear", {})[f"{phi:g}_Pe0.003"] = run_shear(phi, 3e-3, DTS, strain=6.0)
+                record.setdefault("rest", {})[f"{phi:g}"] = run_rest(phi, t_run=args.t_run)
+            elif part == "shear":  # Pe = 3e-3: 6 strains after 1 (P to ~1 %); 1e-3: 3 after 1
+                record.setdefault("shear", {})[f"{phi:g}_Pe{args.pe:g}"] = run_shear(phi, args.pe, DTS, strain=args.strain)
             args.record.write_text(json.dumps(record, indent=1))
     record["entries"] = entries(record)
     args.record.write_text(json.dumps(record, indent=1))
