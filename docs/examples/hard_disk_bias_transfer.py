@@ -15,8 +15,8 @@ hard-disk validation record (docs/validation_hard_disks.json, the same N and see
 -c (1e-3)^(1/2) / q0 with its error (the fit's covariance propagated), and its chi^2.
 
     python docs/examples/hard_disk_bias_transfer.py rest shear table          # Pe = 3e-3: 50 min of one core
-    python docs/examples/hard_disk_bias_transfer.py shear --pe 1e-3 --strain 3 table   # about 70 min
-    python docs/examples/hard_disk_bias_transfer.py rest --phi 0.73 --t-run 2000 table # 10 min
+    python docs/examples/hard_disk_bias_transfer.py shear table --pe 1e-3 --strain 3   # about 70 min
+    python docs/examples/hard_disk_bias_transfer.py rest table --phi 0.73 --t-run 2000 # 10 min
 """
 from __future__ import annotations
 
