@@ -4,6 +4,8 @@
                                              [--store runs/fig4_full.zarr] [--workers 1]
     python docs/examples/figure_piece.py summary --recipe fig4 --sweep rigid [--mode full]
                                              [--store runs/fig4_full.zarr] [--out docs/figure_pieces]
+    python docs/examples/figure_piece.py pack    --recipe fig4 --sweep rigid [--carry docs/figure_pieces/carry]
+    python docs/examples/figure_piece.py restore --recipe fig4 --sweep rigid [--carry docs/figure_pieces/carry]
 
 A full figure costs tens of core-hours; a working period has a few. ``run`` runs the named
 sweeps of the recipe (``recipe.sweeps(mode)[key]``) into the recipe's own store layout
@@ -15,6 +17,12 @@ time limit (``timeout 2h python ...``) loses only the points in flight.
 coordinates, tau, P, mu, J, eta with their statistical errors and stiffness systematic
 estimates, k_n, dt, steps and wall time; and the sweep's cost in core-hours and its longest
 point; ``--png`` draws mu against J. On a fresh machine these records are what survives.
+
+``pack`` writes ``<carry>/<recipe>_<mode>_<key>.carry.zip`` (``rheosim carry pack``: the done
+points without their time series, their final states, and the checkpoints of points still
+running), tens of KiB per point; ``restore`` unpacks it into ``<store>/sweeps/<key>`` on a fresh
+machine, so that ``run`` goes on from there: a continued point from its carried predecessor, a
+point killed mid-run from its carried checkpoint (``run.checkpoint_every``), bit for bit.
 """
 from __future__ import annotations
 
@@ -45,6 +53,44 @@ def run(args) -> None:
         report = run_sweep(spec, path, workers=args.workers, progress=False)
         print(f"{key}: {report.ran} run now, {report.done_before} done before, "
               f"{len(report.failed)} failed", flush=True)
+
+
+def _carry_file(args, key: str) -> Path:
+    return Path(args.carry) / f"{args.recipe}_{args.mode}_{key}.carry.zip"
+
+
+def pack(args) -> None:
+    from rheosim.results.store import SweepStore
+    from rheosim.results.store_carry import pack as pack_store, read_meta
+    Path(args.carry).mkdir(parents=True, exist_ok=True)
+    for key in _sweeps(args.recipe, args.mode, args.sweep):
+        out = _carry_file(args, key)
+        if out.exists():  # renewed only by a store that holds all it carries (restored, then run on)
+            store = SweepStore.open(Path(args.store) / "sweeps" / key)
+            done = {st.key for st in store.statuses() if st.state == "done"}
+            lost = sorted(set(read_meta(out)["points"]) - done)
+            if lost:
+                sys.exit(f"{out}: carries {len(lost)} done points the store lacks ({lost[0]}, ...): "
+                         f"run `restore` before `run`, then pack")
+        rep = pack_store(Path(args.store) / "sweeps" / key, out, overwrite=True)  # the carry is ours to renew
+        print(f"{key}: {len(rep.done)} done, {len(rep.resume)} checkpoints -> {out} "
+              f"({out.stat().st_size / 1024:.0f} KiB)", flush=True)
+
+
+def restore(args) -> None:
+    from rheosim.results.store_carry import read_meta, unpack
+    for key, spec in _sweeps(args.recipe, args.mode, args.sweep).items():
+        carry = _carry_file(args, key)
+        if not carry.exists():
+            print(f"{key}: no carry file {carry}; nothing to restore", flush=True)
+            continue
+        theirs = read_meta(carry)["sweep_digest"]
+        if theirs != spec.digest():
+            sys.exit(f"{carry}: carries sweep digest {theirs}, but the recipe's {key} is now {spec.digest()}: "
+                     "the recipe changed since it was packed; its points would not be this sweep's")
+        rep = unpack(carry, Path(args.store) / "sweeps" / key)
+        print(f"{key}: {len(rep.done)} done and {len(rep.resume)} checkpoints restored, {len(rep.kept)} kept",
+              flush=True)
 
 
 def _scalar(ds, name: str) -> float | None:
@@ -114,7 +160,7 @@ def _plot_mu_j(rows: list[dict], title: str, png: str) -> None:
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ap.add_subparsers(dest="command", required=True)
-    for name in ("run", "summary"):
+    for name in ("run", "summary", "pack", "restore"):
         p = sub.add_parser(name)
         p.add_argument("--recipe", required=True)
         p.add_argument("--sweep", action="append", required=True, help="a sweep key (repeatable)")
@@ -122,13 +168,15 @@ def main(argv=None) -> None:
         p.add_argument("--store", default=None, help="default runs/<recipe>_<mode>.zarr")
         if name == "run":
             p.add_argument("--workers", type=int, default=1)
+        elif name in ("pack", "restore"):
+            p.add_argument("--carry", default="docs/figure_pieces/carry", help="folder of the carry files")
         else:
             p.add_argument("--out", default="docs/figure_pieces")
             p.add_argument("--png", default=None, help="mu against J of the sweep's points (when they have both)")
     args = ap.parse_args(argv)
     if args.store is None:
         args.store = f"runs/{args.recipe}_{args.mode}.zarr"
-    run(args) if args.command == "run" else summary(args)
+    {"run": run, "summary": summary, "pack": pack, "restore": restore}[args.command](args)
 
 
 if __name__ == "__main__":

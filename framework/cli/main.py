@@ -1,5 +1,5 @@
 """The ``rheosim`` command line: run, validate, schema, loop, plugins, sweep, status, fit, converge, recipe,
-export.
+export, carry.
 
 Exit codes: 0 done, 1 some sweep points failed, 2 refused before anything ran (a bad scene, a
 bad input path, an output that exists or cannot be written: the message says what to do),
@@ -505,6 +505,11 @@ def export(run: Path = typer.Argument(..., metavar="RUN", help="a run's store (r
 from rheosim.cli.recipes import recipe_app  # noqa: E402
 
 app.add_typer(recipe_app, name="recipe")
+
+# moving a sweep store between machines (rheosim carry ...): framework/cli/carry.py
+from rheosim.cli.carry import carry_app  # noqa: E402
+
+app.add_typer(carry_app, name="carry")
 
 
 def main() -> None:  # pragma: no cover
