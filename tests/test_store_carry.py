@@ -96,6 +96,7 @@ def test_a_point_resumes_from_a_carried_checkpoint_bit_for_bit(whole, tmp_path):
     assert rep.ran == 2
     attrs = SweepStore.open(moved).run_dataset(HEAD).attrs
     assert 0 < attrs["resumed_from_step"] < sim.state.step and attrs["resumed_from_step"] % 400 == 0
+    assert attrs["wall_time_s"] > attrs["wall_time_before_resume_s"] > 0  # the point's cost counts both parts
     assert _same_grid(_grid(whole), _grid(moved)) == []
 
 

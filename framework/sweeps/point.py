@@ -88,6 +88,7 @@ def _resumed(store, key: str, scene, provenance: dict):
         return None
     sim = Simulation.resume(path)
     provenance["resumed_from_step"] = int(sim.state.step)
+    provenance["wall_time_before_resume_s"] = float(sim.wall_seconds)  # the runs before the checkpoint
     return sim
 
 
@@ -126,7 +127,7 @@ def commit_done(store, point: Point, sim, t0: float, provenance: dict | None = N
     from rheosim.results.io import results_dataset
 
     ds = results_dataset(sim)
-    wall = time.perf_counter() - t0
+    wall = time.perf_counter() - t0 + (provenance or {}).get("wall_time_before_resume_s", 0.0)  # the whole point
     attrs = {**_who(), "wall_time_s": wall, "run_wall_time_s": float(sim.wall_seconds),
              "steps_per_second": float(sim.steps_per_second), "steps": int(sim.steps_run),
              "dt": float(sim.dt), "phi_actual": float(sim.phi), "kn": _point_kn(sim.spec), **sim.calibration,
