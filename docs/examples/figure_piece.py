@@ -6,6 +6,8 @@
                                              [--store runs/fig4_full.zarr] [--out docs/figure_pieces]
     python docs/examples/figure_piece.py pack    --recipe fig4 --sweep rigid [--carry docs/figure_pieces/carry]
     python docs/examples/figure_piece.py restore --recipe fig4 --sweep rigid [--carry docs/figure_pieces/carry]
+                                             [--from-record]
+    python docs/examples/figure_piece.py verify  --recipe fig4 --sweep rigid [--point KEY]
 
 A full figure costs tens of core-hours; a working period has a few. ``run`` runs the named
 sweeps of the recipe (``recipe.sweeps(mode)[key]``) into the recipe's own store layout
@@ -23,6 +25,9 @@ points without their time series, their final states, and the checkpoints of poi
 running), tens of KiB per point; ``restore`` unpacks it into ``<store>/sweeps/<key>`` on a fresh
 machine, so that ``run`` goes on from there: a continued point from its carried predecessor, a
 point killed mid-run from its carried checkpoint (``run.checkpoint_every``), bit for bit.
+``restore --from-record`` takes, where a sweep has no carry file, its summary record's points
+(summary only: no series, no final state); ``verify`` reruns one of them afresh and compares its
+numbers with the record bit for bit, which shows the record is what today's code computes.
 """
 from __future__ import annotations
 
@@ -35,6 +40,7 @@ from pathlib import Path
 import numpy as np
 
 QUANTITIES = ("tau", "P", "mu", "J", "eta")
+EXTRAS = ("kn", "steps", "dt", "wall_time_s", "phi_actual", "precision_reached", "precision_rel_error", "start")
 
 
 def _sweeps(recipe: str, mode: str, keys: list[str]) -> dict:
@@ -77,10 +83,43 @@ def pack(args) -> None:
               f"({out.stat().st_size / 1024:.0f} KiB)", flush=True)
 
 
+def _record_file(args, key: str) -> Path:
+    return Path(args.records) / f"{args.recipe}_{args.mode}_{key}.json"
+
+
+def _restore_record(args, key: str, spec) -> None:
+    """Commit the points of a summary record (made before carry files) as summary-only points:
+    tau, P, mu, J, eta with _err and _sys, and the bookkeeping the record kept; no series, no final
+    state (a point continued from one of them starts afresh, and says so), the other summary
+    variables NaN. `verify` reruns one of them to show the record is this code's result."""
+    import xarray as xr
+    from rheosim.results.store import SweepStore
+    record = _record_file(args, key)
+    rows = json.loads(record.read_text())["points"]
+    store = SweepStore.create_or_open(Path(args.store) / "sweeps" / key, spec)
+    names = [q + sfx for q in QUANTITIES for sfx in ("", "_err", "_sys")]
+    added = 0
+    for row in rows:
+        if row["key"] not in store.by_key:
+            sys.exit(f"{record}: point {row['key']} is not a point of the recipe's {key} now")
+        if store.point_status(row["key"]).state == "done":
+            continue
+        ds = xr.Dataset({n: xr.DataArray(float(row[n])) for n in names if n in row})
+        attrs = {k: row[k] for k in EXTRAS if k in row}
+        attrs["carried_from"] = (f"summary record {record.name}: tau, P, mu, J, eta and their errors only "
+                                 "(no series, no final state)")
+        store.commit(store.by_key[row["key"]], ds, attrs)
+        added += 1
+    print(f"{key}: {added} points restored from the summary record {record} (summary only)", flush=True)
+
+
 def restore(args) -> None:
     from rheosim.results.store_carry import read_meta, unpack
     for key, spec in _sweeps(args.recipe, args.mode, args.sweep).items():
         carry = _carry_file(args, key)
+        if not carry.exists() and args.from_record and _record_file(args, key).exists():
+            _restore_record(args, key, spec)
+            continue
         if not carry.exists():
             print(f"{key}: no carry file {carry}; nothing to restore", flush=True)
             continue
@@ -91,6 +130,31 @@ def restore(args) -> None:
         rep = unpack(carry, Path(args.store) / "sweeps" / key)
         print(f"{key}: {len(rep.done)} done and {len(rep.resume)} checkpoints restored, {len(rep.kept)} kept",
               flush=True)
+
+
+def verify(args) -> None:
+    """Rerun one point of a summary record afresh (default: the record's cheapest point that started
+    fresh) and compare its tau, P, mu, J, eta and errors with the record, bit for bit."""
+    import tempfile
+    from rheosim.results.store import SweepStore
+    from rheosim.sweeps.point import run_point
+    for key, spec in _sweeps(args.recipe, args.mode, args.sweep).items():
+        rows = {r["key"]: r for r in json.loads(_record_file(args, key).read_text())["points"]}
+        fresh = [r for r in rows.values() if r.get("start", "fresh") == "fresh"]
+        pick = args.point or min(fresh, key=lambda r: r.get("wall_time_s", math.inf))["key"]
+        with tempfile.TemporaryDirectory(dir=args.tmp) as tmp:
+            store = SweepStore.create_or_open(Path(tmp) / "verify.zarr", spec)
+            res = run_point(str(store.path), store.by_key[pick])
+            if res["state"] != "done":
+                sys.exit(f"{key}: {pick} did not finish: {res['message']}")
+            ds = store.run_dataset(pick)
+            names = [q + sfx for q in QUANTITIES for sfx in ("", "_err", "_sys") if q + sfx in rows[pick]]
+            differ = [n for n in names if _scalar(ds, n) != rows[pick][n]]
+        verdict = "the same bits" if not differ else f"DIFFERENT in {differ}"
+        print(f"{key}: {pick} rerun in {res['wall_time_s']:.0f} s: {len(names)} numbers against the record: {verdict}",
+              flush=True)
+        if differ:
+            sys.exit(1)
 
 
 def _scalar(ds, name: str) -> float | None:
@@ -118,18 +182,23 @@ def summary(args) -> None:
                     v = _scalar(ds, q + suffix)
                     if v is not None:
                         row[q + suffix] = v
-            for extra in ("kn", "steps", "dt", "wall_time_s", "phi_actual", "precision_reached",
-                          "precision_rel_error", "start"):
+            for extra in EXTRAS:
                 if extra in attrs:
                     row[extra] = attrs[extra]
             rows.append(row)
+        stem = out / f"{args.recipe}_{args.mode}_{key}"
+        if stem.with_suffix(".json").exists():  # never a record with fewer points than it had
+            had = {r["key"] for r in json.loads(stem.with_suffix(".json").read_text())["points"]}
+            lost = sorted(had - {r["key"] for r in rows})
+            if lost:
+                sys.exit(f"{stem}.json: holds {len(lost)} points the store lacks ({lost[0]}, ...): "
+                         "`restore --from-record` first, or write to another --out")
         walls = [r["wall_time_s"] for r in rows if "wall_time_s" in r]
         record = {"recipe": args.recipe, "mode": args.mode, "sweep": key,
                   "points_done": len(rows), "points_total": len(store.points),
                   "core_hours": round(sum(walls) / 3600.0, 3) if walls else None,
                   "longest_point_hours": round(max(walls) / 3600.0, 3) if walls else None,
                   "points": rows}
-        stem = out / f"{args.recipe}_{args.mode}_{key}"
         stem.with_suffix(".json").write_text(json.dumps(record, indent=1, default=str) + "\n")
         print(f"{key}: {len(rows)}/{len(store.points)} points, {record['core_hours']} core-hours, longest "
               f"{record['longest_point_hours']} h -> {stem}.json")
@@ -160,7 +229,7 @@ def _plot_mu_j(rows: list[dict], title: str, png: str) -> None:
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ap.add_subparsers(dest="command", required=True)
-    for name in ("run", "summary", "pack", "restore"):
+    for name in ("run", "summary", "pack", "restore", "verify"):
         p = sub.add_parser(name)
         p.add_argument("--recipe", required=True)
         p.add_argument("--sweep", action="append", required=True, help="a sweep key (repeatable)")
@@ -170,13 +239,21 @@ def main(argv=None) -> None:
             p.add_argument("--workers", type=int, default=1)
         elif name in ("pack", "restore"):
             p.add_argument("--carry", default="docs/figure_pieces/carry", help="folder of the carry files")
+            if name == "restore":
+                p.add_argument("--from-record", action="store_true",
+                               help="where no carry file exists, restore the summary record's points (summary only)")
+                p.add_argument("--records", default="docs/figure_pieces")
+        elif name == "verify":
+            p.add_argument("--records", default="docs/figure_pieces")
+            p.add_argument("--point", default=None, help="a point key (default: the cheapest fresh start)")
+            p.add_argument("--tmp", default=None, help="folder for the temporary store")
         else:
             p.add_argument("--out", default="docs/figure_pieces")
             p.add_argument("--png", default=None, help="mu against J of the sweep's points (when they have both)")
     args = ap.parse_args(argv)
     if args.store is None:
         args.store = f"runs/{args.recipe}_{args.mode}.zarr"
-    {"run": run, "summary": summary, "pack": pack, "restore": restore}[args.command](args)
+    {"run": run, "summary": summary, "pack": pack, "restore": restore, "verify": verify}[args.command](args)
 
 
 if __name__ == "__main__":

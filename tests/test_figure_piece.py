@@ -1,0 +1,79 @@
+"""docs/examples/figure_piece.py, the script that runs the full figures across working periods:
+a sweep run, summarised, packed and restored on a "fresh machine" keeps its numbers bit for bit;
+a sweep known only from its summary record restores those numbers, and `verify` reruns a point and
+finds the record's bits; a record or carry is never renewed from a store with fewer points."""
+from __future__ import annotations
+
+import json
+import shutil
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "docs" / "examples"))
+import figure_piece  # noqa: E402
+
+from rheosim.results.store import SweepStore  # noqa: E402
+
+NAMES = ("tau", "P", "mu", "J", "eta", "tau_err", "P_err", "mu_err", "J_err", "eta_err")
+
+
+def _grid(path):
+    ds = SweepStore.open(path).dataset()
+    return {n: ds[n].values.copy() for n in NAMES}
+
+
+@pytest.fixture(scope="module")
+def ran(tmp_path_factory):
+    root = tmp_path_factory.mktemp("piece")
+    common = ["--recipe", "fig4", "--sweep", "rigid", "--mode", "smoke"]
+    figure_piece.main(["run", *common, "--store", str(root / "a.zarr")])
+    figure_piece.main(["summary", *common, "--store", str(root / "a.zarr"), "--out", str(root / "records")])
+    return root, common
+
+
+def test_packed_and_restored_elsewhere_the_numbers_are_the_same(ran):
+    root, common = ran
+    figure_piece.main(["pack", *common, "--store", str(root / "a.zarr"), "--carry", str(root / "carry")])
+    figure_piece.main(["restore", *common, "--store", str(root / "b.zarr"), "--carry", str(root / "carry")])
+    a, b = (_grid(root / x / "sweeps" / "rigid") for x in ("a.zarr", "b.zarr"))
+    assert all(np.array_equal(a[n], b[n], equal_nan=True) for n in NAMES)
+    assert np.isfinite(a["P"]).all()
+
+
+def test_a_summary_record_restores_its_numbers_and_verify_finds_its_bits(ran, capsys):
+    root, common = ran
+    records = str(root / "records")
+    figure_piece.main(["restore", *common, "--store", str(root / "c.zarr"), "--carry", str(root / "none"),
+                       "--from-record", "--records", records])
+    a, c = (_grid(root / x / "sweeps" / "rigid") for x in ("a.zarr", "c.zarr"))
+    assert all(np.array_equal(a[n], c[n], equal_nan=True) for n in NAMES)
+    store = SweepStore.open(root / "c.zarr" / "sweeps" / "rigid")
+    assert all("summary record" in store.run_dataset(p.key).attrs["carried_from"] for p in store.points)
+    figure_piece.main(["verify", *common, "--records", records, "--tmp", str(root)])
+    assert "the same bits" in capsys.readouterr().out
+    # a record whose number is off by one ulp is caught
+    path = Path(records) / "fig4_smoke_rigid.json"
+    rec = json.loads(path.read_text())
+    bad = root / "bad"
+    bad.mkdir()
+    for r in rec["points"]:
+        r["P"] = float(np.nextafter(r["P"], np.inf))
+    (bad / path.name).write_text(json.dumps(rec))
+    with pytest.raises(SystemExit):
+        figure_piece.main(["verify", *common, "--records", str(bad), "--tmp", str(root)])
+    assert "DIFFERENT in ['P']" in capsys.readouterr().out
+
+
+def test_a_record_or_carry_is_never_renewed_from_a_store_with_fewer_points(ran):
+    root, common = ran
+    shutil.copytree(root / "a.zarr", root / "d.zarr")
+    shutil.rmtree(root / "d.zarr" / "sweeps" / "rigid" / "runs" / SweepStore.open(
+        root / "d.zarr" / "sweeps" / "rigid").points[0].key)
+    with pytest.raises(SystemExit, match="the store lacks"):
+        figure_piece.main(["summary", *common, "--store", str(root / "d.zarr"), "--out", str(root / "records")])
+    figure_piece.main(["pack", *common, "--store", str(root / "a.zarr"), "--carry", str(root / "carry2")])
+    with pytest.raises(SystemExit, match="the store lacks"):
+        figure_piece.main(["pack", *common, "--store", str(root / "d.zarr"), "--carry", str(root / "carry2")])
