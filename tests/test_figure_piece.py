@@ -77,3 +77,17 @@ def test_a_record_or_carry_is_never_renewed_from_a_store_with_fewer_points(ran):
     figure_piece.main(["pack", *common, "--store", str(root / "a.zarr"), "--carry", str(root / "carry2")])
     with pytest.raises(SystemExit, match="the store lacks"):
         figure_piece.main(["pack", *common, "--store", str(root / "d.zarr"), "--carry", str(root / "carry2")])
+
+
+def test_the_figure_of_the_points_done_so_far(ran, capsys):
+    """Fig. 4's analysis on a store where one sweep of eight has run: the others are empty
+    templates, their points NaN; the table counts the points and the rigid fit is there."""
+    root, _ = ran
+    store = root / "f.zarr"
+    shutil.copytree(root / "a.zarr", store)
+    txt, png = root / "f.txt", root / "f.png"
+    figure_piece.main(["figure", "--recipe", "fig4", "--mode", "smoke", "--store", str(store),
+                       "--txt", str(txt), "--png", str(png)])
+    text = txt.read_text()
+    assert "rigid 2/2" in text and "brownian_pair_highpe 0/1" in text and "analogue_pair_lowpe 0/1" in text
+    assert "hb nu = 1/2: rigid " in text and png.stat().st_size > 10_000

@@ -8,6 +8,7 @@
     python docs/examples/figure_piece.py restore --recipe fig4 --sweep rigid [--carry docs/figure_pieces/carry]
                                              [--from-record]
     python docs/examples/figure_piece.py verify  --recipe fig4 --sweep rigid [--point KEY]
+    python docs/examples/figure_piece.py figure  --recipe fig4 [--txt T] [--png P]
 
 A full figure costs tens of core-hours; a working period has a few. ``run`` runs the named
 sweeps of the recipe (``recipe.sweeps(mode)[key]``) into the recipe's own store layout
@@ -28,6 +29,7 @@ point killed mid-run from its carried checkpoint (``run.checkpoint_every``), bit
 ``restore --from-record`` takes, where a sweep has no carry file, its summary record's points
 (summary only: no series, no final state); ``verify`` reruns one of them afresh and compares its
 numbers with the record bit for bit, which shows the record is what today's code computes.
+``figure`` runs the recipe's analysis (fits, table, PNG) on the points done so far.
 """
 from __future__ import annotations
 
@@ -157,6 +159,30 @@ def verify(args) -> None:
             sys.exit(1)
 
 
+def figure(args) -> None:
+    """The recipe's analysis (fits, table, PNG) on what the store holds now: sweeps not yet run are
+    empty (their points NaN, as failed points are). The table's header counts the points per sweep."""
+    from rheosim.results.store import SweepStore
+    from rheosim.sweeps import recipe_runner
+    recipe = recipe_runner.get(args.recipe)
+    paths, counts = {}, []
+    for key, spec in recipe.sweeps(args.mode).items():
+        path = Path(args.store) / "sweeps" / key
+        store = SweepStore.create_or_open(path, spec)  # an empty template where the sweep has not run
+        done = sum(st.state == "done" for st in store.statuses())
+        counts.append(f"{key} {done}/{len(store.points)}")
+        paths[key] = path
+    data = recipe.module.analyse(recipe_runner.RecipeInputs(paths), args.mode)
+    data.attrs["recipe_mode"] = args.mode
+    head = (f"{args.recipe} ({args.mode} mode) from the points done so far: " + ", ".join(counts) + "\n")
+    text = head + recipe.module.table(data).rstrip() + "\n"
+    if args.txt:
+        Path(args.txt).write_text(text)
+    print(text, flush=True)
+    if args.png:
+        recipe.module.plot(data, args.png)
+
+
 def _scalar(ds, name: str) -> float | None:
     if name not in ds:
         return None
@@ -229,10 +255,14 @@ def _plot_mu_j(rows: list[dict], title: str, png: str) -> None:
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ap.add_subparsers(dest="command", required=True)
-    for name in ("run", "summary", "pack", "restore", "verify"):
+    for name in ("run", "summary", "pack", "restore", "verify", "figure"):
         p = sub.add_parser(name)
         p.add_argument("--recipe", required=True)
-        p.add_argument("--sweep", action="append", required=True, help="a sweep key (repeatable)")
+        if name == "figure":
+            p.add_argument("--txt", default=None, help="write the table here")
+            p.add_argument("--png", default=None, help="draw the figure here")
+        else:
+            p.add_argument("--sweep", action="append", required=True, help="a sweep key (repeatable)")
         p.add_argument("--mode", default="full")
         p.add_argument("--store", default=None, help="default runs/<recipe>_<mode>.zarr")
         if name == "run":
@@ -247,13 +277,14 @@ def main(argv=None) -> None:
             p.add_argument("--records", default="docs/figure_pieces")
             p.add_argument("--point", default=None, help="a point key (default: the cheapest fresh start)")
             p.add_argument("--tmp", default=None, help="folder for the temporary store")
-        else:
+        elif name != "figure":
             p.add_argument("--out", default="docs/figure_pieces")
             p.add_argument("--png", default=None, help="mu against J of the sweep's points (when they have both)")
     args = ap.parse_args(argv)
     if args.store is None:
         args.store = f"runs/{args.recipe}_{args.mode}.zarr"
-    {"run": run, "summary": summary, "pack": pack, "restore": restore, "verify": verify}[args.command](args)
+    {"run": run, "summary": summary, "pack": pack, "restore": restore, "verify": verify,
+     "figure": figure}[args.command](args)
 
 
 if __name__ == "__main__":
