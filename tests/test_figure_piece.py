@@ -91,3 +91,22 @@ def test_the_figure_of_the_points_done_so_far(ran, capsys):
     text = txt.read_text()
     assert "rigid 2/2" in text and "brownian_pair_highpe 0/1" in text and "analogue_pair_lowpe 0/1" in text
     assert "hb nu = 1/2: rigid " in text and png.stat().st_size > 10_000
+
+
+def test_a_carry_holding_a_checkpoint_is_not_renewed_from_a_store_without_it(ran, tmp_path):
+    """A carry with a running point's checkpoint, then `run` on a fresh machine without `restore`:
+    `pack` refuses rather than lose the checkpoint."""
+    from rheosim.results.store_carry import pack as pack_store
+    root, common = ran
+    store = tmp_path / "s.zarr"
+    shutil.copytree(root / "a.zarr", store)
+    sweep = store / "sweeps" / "rigid"
+    key = SweepStore.open(sweep).points[0].key
+    shutil.rmtree(sweep / "runs" / key)
+    (sweep / "states" / f"{key}.resume.npz").write_bytes(b"a checkpoint")
+    carry = tmp_path / "carry"
+    carry.mkdir()
+    pack_store(sweep, carry / "fig4_smoke_rigid.carry.zip")
+    (sweep / "states" / f"{key}.resume.npz").unlink()  # the fresh machine's store has no checkpoint
+    with pytest.raises(SystemExit, match="points or checkpoints the store lacks"):
+        figure_piece.main(["pack", *common, "--store", str(store), "--carry", str(carry)])

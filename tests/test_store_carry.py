@@ -70,7 +70,9 @@ def test_a_continued_point_resumes_from_a_carried_final_state_bit_for_bit(whole,
     store = SweepStore.open(moved)
     assert "carried_from" in store.run_dataset(HEAD).attrs
     end_a, end_b = SweepStore.open(whole).final_state(HEAD), store.final_state(HEAD)
-    assert end_a.step == end_b.step and np.array_equal(end_a.positions, end_b.positions)
+    assert end_a.step == end_b.step and end_a.integrator == end_b.integrator
+    assert all(np.array_equal(getattr(end_a, f), getattr(end_b, f)) for f in ("positions", "diameters", "wall"))
+    assert (end_a.Lx, end_a.Ly, end_a.strain, end_a.offset) == (end_b.Lx, end_b.Ly, end_b.strain, end_b.offset)
     rep = run_sweep(_sweep(), moved, workers=1)
     assert rep.ran == 1 and rep.done_before == 1
     assert store.run_dataset(TAIL).attrs["continued_from"] == HEAD
@@ -96,7 +98,8 @@ def test_a_point_resumes_from_a_carried_checkpoint_bit_for_bit(whole, tmp_path):
     assert rep.ran == 2
     attrs = SweepStore.open(moved).run_dataset(HEAD).attrs
     assert 0 < attrs["resumed_from_step"] < sim.state.step and attrs["resumed_from_step"] % 400 == 0
-    assert attrs["wall_time_s"] > attrs["wall_time_before_resume_s"] > 0  # the point's cost counts both parts
+    # the point's cost counts both parts: more than its whole run time, of which this process ran a part
+    assert attrs["wall_time_before_resume_s"] > 0 and attrs["wall_time_s"] >= attrs["run_wall_time_s"]
     assert _same_grid(_grid(whole), _grid(moved)) == []
 
 
@@ -109,7 +112,7 @@ def test_unpacking_writes_over_nothing_and_refuses_another_sweep(whole, tmp_path
     assert _same_grid(before, _grid(whole)) == []
     other = tmp_path / "other.zarr"
     SweepStore.create_or_open(other, _sweep(name="another"))
-    with pytest.raises(StoreError, match="holds another sweep"):
+    with pytest.raises(StoreError, match="holds sweep 'another'.*unpack into a new path"):
         unpack(carry, other)
 
 
@@ -121,11 +124,62 @@ def test_the_command_line_packs_unpacks_and_refuses_to_write_over(whole, tmp_pat
     runner = CliRunner()
     carry = tmp_path / "c.zip"
     res = runner.invoke(app, ["carry", "pack", str(whole), str(carry)])
-    assert res.exit_code == 0 and "2 done points, 0 checkpoints" in res.output
+    assert res.exit_code == 0 and "2 done points, 0 failed points, 0 checkpoints" in res.output
     res = runner.invoke(app, ["carry", "pack", str(whole), str(carry)])
     assert res.exit_code == 2 and "overwrite" in res.output
     res = runner.invoke(app, ["carry", "unpack", str(carry), str(tmp_path / "new.zarr")])
-    assert res.exit_code == 0 and "2 done points and 0 checkpoints added" in res.output
+    assert res.exit_code == 0 and "2 done points, 0 failed points and 0 checkpoints added" in res.output
     assert _same_grid(_grid(whole), _grid(tmp_path / "new.zarr")) == []
     res = runner.invoke(app, ["carry", "unpack", str(tmp_path / "none.zip"), str(tmp_path / "x.zarr")])
     assert res.exit_code == 2 and "no such carry file" in res.output
+    (tmp_path / "junk.zip").write_text("not a zip")
+    res = runner.invoke(app, ["carry", "unpack", str(tmp_path / "junk.zip"), str(tmp_path / "y.zarr")])
+    assert res.exit_code == 2 and "not a carry file" in res.output and not (tmp_path / "y.zarr").exists()
+    res = runner.invoke(app, ["carry", "pack", str(whole), str(tmp_path / "no" / "c.zip")])
+    assert res.exit_code == 2 and "does not exist" in res.output
+    res = runner.invoke(app, ["carry", "pack", str(whole), str(tmp_path / "z.zip"), "--max-values", "0"])
+    assert res.exit_code == 2 and not (tmp_path / "z.zip").exists()
+
+
+def test_a_failed_point_travels_failed_and_scalars_always_travel(whole, tmp_path):
+    import xarray as xr
+
+    broken = tmp_path / "broken.zarr"  # the tail point blew up
+    shutil.copytree(whole, broken)
+    shutil.rmtree(broken / "runs" / TAIL)
+    (broken / "states" / f"{TAIL}{FINAL_STATE}").unlink()
+    store = SweepStore.open(broken)
+    store.commit(store.by_key[TAIL], None, {"message": "NaN in positions at step 7", "error_type": "SimulationError"},
+                 extra=xr.Dataset({"diameters": (("disk",), np.ones(5))}))
+    carry = tmp_path / "broken.zip"
+    rep = pack(broken, carry, max_values=1)
+    assert rep.done == [HEAD] and rep.failed == [TAIL]
+    kept = read_meta(carry)["points"][HEAD]["data_vars"]
+    assert {"tau", "P", "mu", "tau_err"} <= set(kept) and "tau_series" not in kept  # scalars travel at any limit
+    moved = tmp_path / "moved.zarr"
+    assert unpack(carry, moved).failed == [TAIL]
+    st = SweepStore.open(moved).point_status(TAIL)
+    assert st.state == "failed" and "NaN in positions" in st.message
+    assert run_sweep(_sweep(), moved, workers=1).ran == 0  # failed points rerun only with retry_failed
+    # a target's own failed point is kept, not replaced by a carried done one
+    assert unpack(_packed(whole, tmp_path), moved).kept == [HEAD, TAIL]
+    assert SweepStore.open(moved).point_status(TAIL).state == "failed"
+
+
+def _packed(store, tmp_path):
+    out = tmp_path / "packed.zip"
+    pack(store, out, overwrite=True)
+    return out
+
+
+def test_a_damaged_carry_file_is_refused_before_anything_is_written(whole, tmp_path):
+    carry = tmp_path / "c.zip"
+    pack(whole, carry)
+    meta = read_meta(carry)
+    meta["resume"] = [TAIL]  # a checkpoint listed, its file absent
+    damaged = tmp_path / "damaged.zip"
+    with zipfile.ZipFile(damaged, "w") as z:
+        z.writestr("carry.json", __import__("json").dumps(meta))
+    with pytest.raises(StoreError, match="checkpoints listed but absent"):
+        unpack(damaged, tmp_path / "t.zarr")
+    assert not (tmp_path / "t.zarr").exists()

@@ -68,17 +68,23 @@ def _carry_file(args, key: str) -> Path:
 
 
 def pack(args) -> None:
-    from rheosim.results.store import SweepStore
+    from rheosim.results.store import StoreError, SweepStore
     from rheosim.results.store_carry import pack as pack_store, read_meta
     Path(args.carry).mkdir(parents=True, exist_ok=True)
     for key in _sweeps(args.recipe, args.mode, args.sweep):
         out = _carry_file(args, key)
-        if out.exists():  # renewed only by a store that holds all it carries (restored, then run on)
+        try:
             store = SweepStore.open(Path(args.store) / "sweeps" / key)
-            done = {st.key for st in store.statuses() if st.state == "done"}
-            lost = sorted(set(read_meta(out)["points"]) - done)
+        except StoreError as err:
+            sys.exit(f"{key}: {err}")
+        if out.exists():  # renewed only by a store that holds all it carries (restored, then run on)
+            meta = read_meta(out)
+            statuses = {st.key: st.state for st in store.statuses()}
+            lost = sorted(k for k in meta["points"] if statuses.get(k) not in ("done", "failed"))
+            lost += sorted(k for k in meta.get("resume", []) if statuses.get(k) != "done"
+                           and not store.resume_path(k, create=False).exists())
             if lost:
-                sys.exit(f"{out}: carries {len(lost)} done points the store lacks ({lost[0]}, ...): "
+                sys.exit(f"{out}: carries {len(lost)} points or checkpoints the store lacks ({lost[0]}, ...): "
                          f"run `restore` before `run`, then pack")
         rep = pack_store(Path(args.store) / "sweeps" / key, out, overwrite=True)  # the carry is ours to renew
         print(f"{key}: {len(rep.done)} done, {len(rep.resume)} checkpoints -> {out} "
@@ -143,6 +149,11 @@ def verify(args) -> None:
     for key, spec in _sweeps(args.recipe, args.mode, args.sweep).items():
         rows = {r["key"]: r for r in json.loads(_record_file(args, key).read_text())["points"]}
         fresh = [r for r in rows.values() if r.get("start", "fresh") == "fresh"]
+        if args.point is not None and args.point not in {r["key"] for r in fresh}:
+            sys.exit(f"{key}: {args.point!r} is not a point of the record that started fresh (a continued point "
+                     f"needs its predecessor's final state); those are {sorted(r['key'] for r in fresh)}")
+        if not fresh:
+            sys.exit(f"{key}: the record has no point that started fresh, so none can be rerun alone")
         pick = args.point or min(fresh, key=lambda r: r.get("wall_time_s", math.inf))["key"]
         with tempfile.TemporaryDirectory(dir=args.tmp) as tmp:
             store = SweepStore.create_or_open(Path(tmp) / "verify.zarr", spec)
@@ -162,13 +173,16 @@ def verify(args) -> None:
 def figure(args) -> None:
     """The recipe's analysis (fits, table, PNG) on what the store holds now: sweeps not yet run are
     empty (their points NaN, as failed points are). The table's header counts the points per sweep."""
-    from rheosim.results.store import SweepStore
+    from rheosim.results.store import StoreError, SweepStore
     from rheosim.sweeps import recipe_runner
     recipe = recipe_runner.get(args.recipe)
     paths, counts = {}, []
     for key, spec in recipe.sweeps(args.mode).items():
         path = Path(args.store) / "sweeps" / key
-        store = SweepStore.create_or_open(path, spec)  # an empty template where the sweep has not run
+        try:
+            store = SweepStore.create_or_open(path, spec)  # an empty template where the sweep has not run
+        except StoreError as err:
+            sys.exit(f"{key}: {err}")
         done = sum(st.state == "done" for st in store.statuses())
         counts.append(f"{key} {done}/{len(store.points)}")
         paths[key] = path
@@ -225,7 +239,9 @@ def summary(args) -> None:
                   "core_hours": round(sum(walls) / 3600.0, 3) if walls else None,
                   "longest_point_hours": round(max(walls) / 3600.0, 3) if walls else None,
                   "points": rows}
-        stem.with_suffix(".json").write_text(json.dumps(record, indent=1, default=str) + "\n")
+        tmp = stem.with_suffix(".json.tmp")  # written whole, then renamed: a kill leaves the old record
+        tmp.write_text(json.dumps(record, indent=1, default=str) + "\n")
+        tmp.replace(stem.with_suffix(".json"))
         print(f"{key}: {len(rows)}/{len(store.points)} points, {record['core_hours']} core-hours, longest "
               f"{record['longest_point_hours']} h -> {stem}.json")
         if args.png and all("mu" in r and "J" in r for r in rows) and rows:

@@ -16,7 +16,8 @@ carry_app = typer.Typer(no_args_is_help=True, add_completion=False,
 @carry_app.command("pack")
 def carry_pack(store: Path = typer.Argument(..., help="sweep store"),
                out: Path = typer.Argument(..., help="carry file to write (a .zip)"),
-               max_values: int = typer.Option(512, help="run variables with more values than this stay behind"),
+               max_values: int = typer.Option(512, min=1, help="run variables with more values than this stay behind "
+                                                              "(the summary scalars always travel)"),
                overwrite: bool = typer.Option(False, "--overwrite", help="replace an existing carry file")):
     """Pack a sweep store's done points and checkpoints into one file."""
     from rheosim.results.store import StoreError
@@ -24,10 +25,10 @@ def carry_pack(store: Path = typer.Argument(..., help="sweep store"),
 
     try:
         rep = pack(store, out, max_values=max_values, overwrite=overwrite)
-    except (StoreError, FileExistsError) as err:
+    except (StoreError, FileExistsError, ValueError, OSError) as err:
         _refuse(err)
-    console.print(f"{escape(str(out))}: {len(rep.done)} done points, {len(rep.resume)} checkpoints "
-                  f"({out.stat().st_size / 1024:.0f} KiB); {len(rep.failed)} failed points not carried (they rerun)",
+    console.print(f"{escape(str(out))}: {len(rep.done)} done points, {len(rep.failed)} failed points, "
+                  f"{len(rep.resume)} checkpoints ({out.stat().st_size / 1024:.0f} KiB)",
                   soft_wrap=True)
 
 
@@ -42,8 +43,9 @@ def carry_unpack(carry: Path = typer.Argument(..., help="carry file (rheosim car
         _refuse(FileNotFoundError(f"{carry}: no such carry file"))
     try:
         rep = unpack(carry, store)
-    except StoreError as err:
+    except (StoreError, OSError) as err:
         _refuse(err)
-    console.print(f"{escape(str(store))}: {len(rep.done)} done points and {len(rep.resume)} checkpoints added, "
+    console.print(f"{escape(str(store))}: {len(rep.done)} done points, {len(rep.failed)} failed points and "
+                  f"{len(rep.resume)} checkpoints added, "
                   f"{len(rep.kept)} kept as they were; resume with `rheosim sweep <file> --out {escape(str(store))}`",
                   soft_wrap=True)
