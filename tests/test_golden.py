@@ -51,6 +51,8 @@ LM = {"kind": "leimkuhler_matthews"}
 HEUN = {"kind": "heun"}
 AD = {"kind": "adaptive_heun", "tolerance": 1e-3}
 AD_TIGHT = dict(AD, tolerance=1e-5)  # binds on the athermal analogue (815 rejections in 240 steps)
+HARD = {"kind": "hard_core"}
+HM = {"kind": "heyes_melrose", "dt": 1e-3}
 GAP_DT = 1e-5  # the gap check (run.max_gap_closure) on the analogue: a step that keeps it quiet
 GAP_TRIP_DT = 2e-5  # ... and one that trips it (Euler-Maruyama, f = 0.5: stops at step 57)
 GAP_RETRY_DT = 1e-4  # adaptive, walls, f = 0.9: 23 rejections, all from the gap check (0 with it off)
@@ -82,6 +84,10 @@ CASES = {
     "adaptive_walls_gen_athermal_gap": _case([GEN], False, WALLS, dict(AD, dt=GAP_RETRY_DT), OBS_STRESS, gap=0.9),
     "em_le_gen_athermal_gap_trips": _case([GEN], False, LE, dict(EM, dt=GAP_TRIP_DT), OBS_STRESS, gap=0.5, chunk=20),
     "em_le_harm_gen_two_pots": _case([HARM, dict(GEN, kn=500.0)], True, LE, EM, OBS_STRESS),
+    # hard disks: the collision step's sweeps (many in the first steps from the soft packing's overlaps)
+    "hm_le_hard_noise_all": _case([HARD], True, LE, HM, OBS_ALL, phi=0.78),
+    "hm_walls_hard_noise": _case([HARD], True, WALLS, HM, OBS_STRESS),
+    "hm_le_hard_noise_dense": _case([HARD], True, LE, dict(HM, dt=2.5e-4), OBS_STRESS, phi=0.82, drag="per_size"),
 }
 
 STEPS = 240
@@ -122,8 +128,11 @@ def fingerprint(case: dict) -> dict:
                 "positions": _digest(err.state.positions), "sim_positions": _digest(sim.state.positions)}
     out = {"positions": _digest(sim.state.positions), "box": _digest(sim.loop_box)}
     stats = sim.integrator_stats
-    if stats:
+    if "accepted" in stats:
         out["attempts"] = f"accepted={stats['accepted']},rejected={stats['rejected']}"
+    if "collision_pushes" in stats:  # a hard-core integrator's collision step: its pushes and sweeps
+        out["collisions"] = (f"pushes={stats['collision_pushes']},sweeps_per_step={stats['collision_sweeps_per_step']!r},"
+                             f"max_sweeps={stats['collision_max_sweeps']},rebuilds={stats['collision_list_rebuilds']}")
     for name, s in sorted(sim.samples.items()):
         out[f"samples.{name}"] = _digest(s.steps, s.values)
     ds = rheosim.results_dataset(sim)
