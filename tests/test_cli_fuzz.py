@@ -31,6 +31,7 @@ BASES = {
     "export": (["export"], ["run.zarr", "-o", "t.gsd"]),
     "recipe": (["recipe", "fig4"], ["--smoke", "-o", "nodir/r.zarr", "--no-progress"]),
     "recipe fig1": (["recipe", "fig1"], ["--smoke", "-o", "nodir/r.zarr", "--no-progress"]),
+    "carry pack": (["carry", "pack"], ["run.zarr", "nodir/c.zip"]),
 }
 
 
@@ -69,7 +70,7 @@ def _cases():
         base = BASES.get(verb) or BASES.get(verb.split()[0])
         if base is None or verb == "recipe list":
             continue
-        words = verb.split() if verb.startswith("recipe ") else base[0]
+        words = verb.split() if verb.startswith(("recipe ", "carry ")) else base[0]
         for opt in _value_options(cmd):
             cases.append(pytest.param(words, base[1], opt.opts[0], id=f"{verb}:{opt.opts[0]}"))
     return cases
@@ -100,7 +101,7 @@ def ws(tmp_path, monkeypatch):
 def test_every_verb_with_value_options_is_fuzzed():
     """The walk finds the verbs (a renamed verb without a base here would be fuzzed silently less)."""
     verbs = {c.values[0][0] if len(c.values[0]) == 1 else " ".join(c.values[0]) for c in _cases()}
-    assert {"run", "sweep", "converge", "export", "recipe fig4", "recipe fig1"} <= verbs, verbs
+    assert {"run", "sweep", "converge", "export", "recipe fig4", "recipe fig1", "carry pack"} <= verbs, verbs
     assert len(_cases()) >= 25
 
 
