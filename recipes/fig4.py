@@ -168,6 +168,7 @@ def table(data: xr.Dataset) -> str:
         if n_all:
             lines.append(f"  panel (a), {s}: mu_c subtracted = {float(data.mu_c_subtracted.sel(system=s)):.4g}; "
                          f"{n_neg} of {n_all} points have mu <= mu_c (not drawn)")
+    lines += figure_data.systematic_lines(data)
     lines.append(f"Paper: {shared.PAPER['mu_c_rigid']}; {shared.PAPER['mu_c_thermal']}; {shared.PAPER['nu']}")
     lines += paper.lines(data, "fig4")
     return "\n".join(lines)

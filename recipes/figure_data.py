@@ -77,11 +77,12 @@ def hard_disk_limit(inputs, keys: list[str], names=SUMMARY) -> xr.Dataset:
 # The observables whose dt bias a point without its own ladder takes as a ratio from a laddered
 # neighbour (all positive; N1 changes sign and is left NaN there).
 TRANSFERRED = ("tau", "P", "mu", "J", "eta")
-# The relative systematic error of that transfer in q_0: the difference of the relative bias
-# r(dt = 1e-3) between Pe = 3e-3 and 0.01, or its error where that is larger, over 1 - r, the larger
-# of phi = 0.73 (0.023) and 0.82 (0.035) (docs/hard_disk_bias_transfer.json; docs/validation.md,
-# "Brownian hard disks", the dt bias at low Pe; tests/test_hard_disk_bias_transfer.py holds it to it).
-TRANSFER_SYS = 0.036
+# The relative systematic error of that transfer in q_0: the largest difference of the relative
+# bias r(dt = 1e-3) between a Pe below 0.01 (3e-3, 1e-3) and 0.01, or its error where that is larger,
+# over 1 - r: phi = 0.73, Pe = 1e-3 (0.048 +- 0.027 over 1 - 0.070: 0.051; the others 0.023-0.035)
+# (docs/hard_disk_bias_transfer.json; docs/validation.md, "Brownian hard disks", the dt bias at low
+# Pe; tests/test_hard_disk_bias_transfer.py holds it to it).
+TRANSFER_SYS = 0.052
 
 
 def _transfer_bias(out: xr.Dataset, runs: xr.Dataset) -> xr.Dataset:
@@ -155,7 +156,49 @@ def grid(inputs, key: str, names=SUMMARY) -> xr.Dataset:
     if hard and len(parts) > 1:
         out = xr.merge([out, limit[extra]], join="outer", combine_attrs="drop_conflicts")
     out.attrs = {}
-    return out
+    return with_systematic_check(out)
+
+
+CHECKED = ("tau", "P", "mu")  # the observables whose systematic error a point is checked for
+
+
+def with_systematic_check(ds: xr.Dataset) -> xr.Dataset:
+    """``systematic_check`` per point: 0 where tau, P and mu each have a systematic estimate (_sys:
+    stiffness, or the hard disks' dt law and transfer) below half their statistical error, 1 where
+    one is at or above half (the point's systematic error is not negligible: a fit must carry it),
+    2 where one has no estimate; NaN-valued (missing) points are 2 as well. The issue's target:
+    every full-mode point at 0, or flagged."""
+    have = [q for q in CHECKED if q in ds and f"{q}_err" in ds]
+    if not have:
+        return ds
+    big = xr.zeros_like(ds[have[0]], dtype=bool)
+    unknown = xr.zeros_like(big)
+    for q in have:
+        err = ds[f"{q}_err"]
+        sys_ = ds[f"{q}_sys"] if f"{q}_sys" in ds else xr.full_like(err, np.nan)
+        unknown = unknown | ~np.isfinite(sys_) | ~np.isfinite(err)
+        big = big | (sys_ >= 0.5 * err)
+    check = xr.where(unknown, 2, xr.where(big, 1, 0)).astype(np.int8)
+    ds["systematic_check"] = check.assign_attrs(
+        flag_values=np.array([0, 1, 2], dtype=np.int8),
+        flag_meanings="sys_below_half_err sys_at_or_above_half_err sys_not_estimated",
+        long_name=f"systematic error of {', '.join(have)} against half the statistical error")
+    return ds
+
+
+def systematic_lines(data: xr.Dataset) -> list[str]:
+    """Per system, how many of its done points have each ``systematic_check`` value."""
+    if "systematic_check" not in data:
+        return []
+    lines = ["Systematic error of tau, P, mu against half the statistical error (systematic_check), per system:"]
+    for s in data.system.values:
+        c = data.systematic_check.sel(system=s).values
+        done = np.isfinite(data.mu.sel(system=s).values)
+        n = [int(((c == v) & done).sum()) for v in (0, 1, 2)]
+        if done.any():
+            lines.append(f"  {s}: {n[0]} below half, {n[1]} at or above half (flagged), {n[2]} not estimated, "
+                         f"of {int(done.sum())} points")
+    return lines
 
 
 def brownian_grid(inputs) -> xr.Dataset:

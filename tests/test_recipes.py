@@ -29,7 +29,8 @@ DATA_VARS = {
              "eta_sys", "P_dt_chi2"],
     "fig3": ["eta_B", "eta_B_err", "eta_H", "eta_H_err", "eps_c", "eta_H_law", "eta_B_eq4", "fit_value",
              "eta_B_gk", "eta_B_gk_err", "eta_B_used", "eta_B_source", "eps_c_gk"],
-    "fig4": ["mu", "mu_err", "J", "J_err", "mu_reduced", "mu_c_phi", "a_phi", "fit_value", "fit_error"],
+    "fig4": ["mu", "mu_err", "J", "J_err", "mu_reduced", "mu_c_phi", "a_phi", "fit_value", "fit_error",
+             "systematic_check"],
     "fig5": ["P_reduced", "P_reduced_err", "P0_reduced", "P0_reduced_err", "P0_law"],
     "fig6": ["eta_sizes", "eta_sizes_err", "eps_c_visc", "eps_c_gh", "g", "cage_time", "msd"],
 }
