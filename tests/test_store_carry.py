@@ -100,6 +100,7 @@ def test_a_point_resumes_from_a_carried_checkpoint_bit_for_bit(whole, tmp_path):
     assert 0 < attrs["resumed_from_step"] < sim.state.step and attrs["resumed_from_step"] % 400 == 0
     # the point's cost counts both parts: more than its whole run time, of which this process ran a part
     assert attrs["wall_time_before_resume_s"] > 0 and attrs["wall_time_s"] >= attrs["run_wall_time_s"]
+    assert attrs["cpu_time_s"] > attrs["cpu_time_before_resume_s"] > 0  # core-seconds, both parts
     assert _same_grid(_grid(whole), _grid(moved)) == []
 
 

@@ -18,8 +18,9 @@ time limit (``timeout 2h python ...``) loses only the points in flight.
 
 ``summary`` writes, per sweep, ``<out>/<recipe>_<mode>_<key>.json``: per done point the
 coordinates, tau, P, mu, J, eta with their statistical errors and stiffness systematic
-estimates, k_n, dt, steps and wall time; and the sweep's cost in core-hours and its longest
-point; ``--png`` draws mu against J. On a fresh machine these records are what survives.
+estimates, k_n, dt, steps, wall and CPU time; and the sweep's cost in core-hours (wall time per
+point, so it grows when other work shares the cores) and its longest point, and the CPU hours of
+the points that record CPU time; ``--png`` draws mu against J. On a fresh machine these records are what survives.
 
 ``pack`` writes ``<carry>/<recipe>_<mode>_<key>.carry.zip`` (``rheosim carry pack``: the done
 points without their time series, their final states, and the checkpoints of points still
@@ -42,7 +43,8 @@ from pathlib import Path
 import numpy as np
 
 QUANTITIES = ("tau", "P", "mu", "J", "eta")
-EXTRAS = ("kn", "steps", "dt", "wall_time_s", "phi_actual", "precision_reached", "precision_rel_error", "start")
+EXTRAS = ("kn", "steps", "dt", "wall_time_s", "cpu_time_s", "phi_actual", "precision_reached", "precision_rel_error",
+          "start")
 
 
 def _sweeps(recipe: str, mode: str, keys: list[str]) -> dict:
@@ -238,6 +240,9 @@ def summary(args) -> None:
                   "points_done": len(rows), "points_total": len(store.points),
                   "core_hours": round(sum(walls) / 3600.0, 3) if walls else None,
                   "longest_point_hours": round(max(walls) / 3600.0, 3) if walls else None,
+                  # CPU time (load-independent core-hours) of the points that record it (since 2026-12-24)
+                  "cpu_hours": round(sum(r["cpu_time_s"] for r in rows if "cpu_time_s" in r) / 3600.0, 3),
+                  "cpu_points": sum("cpu_time_s" in r for r in rows),
                   "points": rows}
         tmp = stem.with_suffix(".json.tmp")  # written whole, then renamed: a kill leaves the old record
         tmp.write_text(json.dumps(record, indent=1, default=str) + "\n")

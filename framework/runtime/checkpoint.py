@@ -40,6 +40,7 @@ def save_checkpoint(sim, path: str | Path, scene_steps_done: int) -> Path:
             "stiffness_rule": (sim.stiffness_rule.model_dump(mode="json") if sim.calibration else None),
             "scene_steps_done": int(scene_steps_done), "steps_run": int(sim.steps_run),
             "recorded_steps": int(sim.recorded_steps), "wall_seconds": float(sim.wall_seconds),
+            "cpu_seconds": float(sim.cpu_seconds),
             "production_seconds": float(sim.production_seconds), "gamma_dot": float(sim.gamma_dot),
             "step": int(st.step), "integrator": st.integrator}
     tmp = path.with_name(f".{path.name}.tmp.npz")

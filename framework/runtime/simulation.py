@@ -236,6 +236,7 @@ class Simulation:
         self._sample_lists = [[] for _ in spec.observers]
         self._sample_steps = [[] for _ in spec.observers]
         self.wall_seconds = 0.0  # of the runs, the compilation excluded (compile_seconds)
+        self.cpu_seconds = 0.0  # the process's CPU time in the runs (all threads): core-seconds, whatever the load
         self.production_seconds = 0.0  # of the recorded runs
         self.compile_seconds = math.nan  # compiling (or loading from the cache) the loop, before the first step
         self.recorded_steps = 0
@@ -264,6 +265,7 @@ class Simulation:
         sim.collect_samples()
         sim.steps_run, sim.recorded_steps = meta["steps_run"], meta["recorded_steps"]
         sim.wall_seconds, sim.production_seconds = meta["wall_seconds"], meta["production_seconds"]
+        sim.cpu_seconds = meta.get("cpu_seconds", 0.0)  # 0: a checkpoint written before it was kept
         sim.scene_steps_done = meta["scene_steps_done"]
         return sim
 
@@ -328,7 +330,7 @@ class Simulation:
         remaining = int(steps)
         every = self.spec.run.checkpoint_every
         estimated = False  # the run's wall-time estimate, after its first chunk that took steps
-        t_start = time.perf_counter()
+        t_start, c_start = time.perf_counter(), time.process_time()
         try:
             while remaining > 0:
                 self._check_reach()
@@ -358,6 +360,7 @@ class Simulation:
             if bar:
                 bar.close()
             self.wall_seconds += time.perf_counter() - t_start
+            self.cpu_seconds += time.process_time() - c_start
             if record:
                 self.production_seconds += time.perf_counter() - t_start
             self.collect_samples()  # samples of the good chunks survive a blow-up

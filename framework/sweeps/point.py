@@ -46,7 +46,7 @@ def run_point(store_path: str, point: Point, after: str | None = None) -> dict:
     key = point.key
     if not store.claim(key):
         return {"key": key, "state": "skipped", "wall_time_s": 0.0, "message": "held by another process"}
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     try:
         with store.heartbeat(key):
             try:
@@ -65,7 +65,7 @@ def run_point(store_path: str, point: Point, after: str | None = None) -> dict:
                 return commit_stopped(store, point, err, t0)
             except Exception as err:  # bad parameters, a plugin's error: recorded, the sweep goes on
                 return commit_error(store, point, err, t0)
-            return commit_done(store, point, sim, t0, provenance)
+            return commit_done(store, point, sim, t0, provenance, cpu0=cpu0)
     finally:
         store.release(key)
 
@@ -89,6 +89,7 @@ def _resumed(store, key: str, scene, provenance: dict):
     sim = Simulation.resume(path)
     provenance["resumed_from_step"] = int(sim.state.step)
     provenance["wall_time_before_resume_s"] = float(sim.wall_seconds)  # the runs before the checkpoint
+    provenance["cpu_time_before_resume_s"] = float(sim.cpu_seconds)
     return sim
 
 
@@ -122,15 +123,20 @@ def commit_error(store, point: Point, err: Exception, t0: float) -> dict:
     return {"key": point.key, "state": "failed", "wall_time_s": wall, "message": msg}
 
 
-def commit_done(store, point: Point, sim, t0: float, provenance: dict | None = None) -> dict:
-    """Record a point's results Dataset, its bookkeeping and start (``provenance``) and its final state."""
+def commit_done(store, point: Point, sim, t0: float, provenance: dict | None = None, cpu0: float | None = None) -> dict:
+    """Record a point's results Dataset, its bookkeeping and start (``provenance``) and its final state.
+    ``cpu0``: the process's CPU clock at the point's start: ``cpu_time_s`` is then the point's
+    core-seconds (this process's CPU time, plus the runs' before a resumed checkpoint), which unlike
+    ``wall_time_s`` does not grow when other work shares the cores."""
     from rheosim.results.io import results_dataset
 
     ds = results_dataset(sim)
     wall = time.perf_counter() - t0 + (provenance or {}).get("wall_time_before_resume_s", 0.0)  # the whole point
+    cpu = {} if cpu0 is None else {
+        "cpu_time_s": time.process_time() - cpu0 + (provenance or {}).get("cpu_time_before_resume_s", 0.0)}
     attrs = {**_who(), "wall_time_s": wall, "run_wall_time_s": float(sim.wall_seconds),
              "steps_per_second": float(sim.steps_per_second), "steps": int(sim.steps_run),
-             "dt": float(sim.dt), "phi_actual": float(sim.phi), "kn": _point_kn(sim.spec), **sim.calibration,
+             "dt": float(sim.dt), "phi_actual": float(sim.phi), "kn": _point_kn(sim.spec), **cpu, **sim.calibration,
              **(provenance or {"start": "fresh"})}
     if (provenance or {}).get("start") == "continued":
         drift = [v for v in ("tau", "P") if v in ds and "drift" in str(ds[v].attrs.get("error_warning", ""))]
