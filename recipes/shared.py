@@ -139,7 +139,8 @@ PARAMS = {
                    stress_every=500, stress_every_high=50,
                    gk_phi=(0.50, 0.60, 0.65, 0.70, 0.73, 0.76, 0.79, 0.82), gk_time=3000.0, gk_equilibration=200.0,
                    precision={"observable": "tau", "rel_error": 0.02, "max_strain": 40.0, "check_strain": 2.0},
-                   continuation_strain=1.0, checkpoint_every=50_000_000,  # ~25 min at N = 1000 (~30 ns/disk-step)
+                   continuation_strain=1.0, checkpoint_every=50_000_000,  # soft: ~25 min at N = 1000 (~30 ns/disk-step);
+                   # hard disks: 1.8 h at phi = 0.73, 5.4 h at 0.82 (127, 390 us a step); in every digest
                    # the dense ladder of the hard-disk validation (phi = 0.82); 0.05: 20 samples per strain at Pe = 1
                    hard_dts=(1e-3, 2.5e-4, 6.25e-5), hard_sample_time=0.05, analogue_limit=True,
                    # the ladder from Pe = 0.01 down to no lower: the relative dt bias at Pe = 3e-3 is
