@@ -383,7 +383,9 @@ def brownian_gk(mode: str) -> dict:
             "integrator": {"kind": "euler_maruyama", "dt_fraction": 0.05},
             "observers": [{"kind": "stress_correlation", "every": GK_EVERY}, {"kind": "stress", "every": p.stress_every}],
             "run": {"equilibration_steps": int(math.ceil(p.gk_equilibration / dt)),
-                    "steps": int(math.ceil(p.gk_time / dt)), "chunk": p.chunk},
+                    "steps": int(math.ceil(p.gk_time / dt)), "chunk": p.chunk,
+                    # hours at N = 1000 (5e8 steps at phi = 0.82): checkpointed, the correlator with them
+                    **({"checkpoint_every": p.checkpoint_every} if p.checkpoint_every else {})},
         }
         out[gk_key(phi)] = sweep(gk_key(phi), base, {"brownian": brownian(p)},
                                  {"system.phi": [phi], "system.Pe": [0.0]})

@@ -173,3 +173,46 @@ def test_a_sweep_killed_mid_point_resumes_the_point_bit_for_bit(tmp_path):
     ra, rb = a.run_dataset(key).load(), b.run_dataset(key).load()
     assert rb.attrs["resumed_from_step"] > 0 and rb.attrs["resumed_from_step"] % 20000 == 0
     assert _same(ra, rb) == []
+
+
+def test_a_correlator_resumes_with_its_accumulated_state(tmp_path):
+    """The stress_correlation observer keeps no rows: its multiple-tau correlator (sim.observer_params)
+    is the state. A run resumed from a checkpoint goes on accumulating it, so C(t) and the Green-Kubo
+    eta_B equal the uninterrupted run's bit for bit (a correlator restarted empty would hold only
+    the products after the checkpoint: fewer pairs at every lag)."""
+    import tomllib
+
+    scene = tomllib.loads(SCENE)
+    scene["system"].update(Pe=0.0, n=64)
+    scene["observers"] = [{"kind": "stress_correlation", "every": 5}, {"kind": "stress", "every": 50}]
+    scene["run"] = {"equilibration_steps": 2000, "steps": 12000, "chunk": 1000, "checkpoint_every": 5000}
+    whole = rheosim.Simulation(scene)
+    whole.run_scene()
+    first = rheosim.Simulation(scene)
+    first.checkpoint_to = tmp_path / "c.npz"
+    first.run_scene()  # its last checkpoint: step 10000
+    sim = rheosim.Simulation.resume(tmp_path / "c.npz")
+    assert sim.state.step == 10000
+    sim.run_scene()
+    a, b = rheosim.results_dataset(whole), rheosim.results_dataset(sim)
+    assert int(a.gk_pairs.values.ravel()[0]) == 12000 // 5  # every sample of the production paired at lag 0
+    assert _same(a, b) == []
+
+
+def test_a_checkpoint_without_the_correlator_is_refused(tmp_path):
+    """A checkpoint that lacks an observer's state (written before it was kept) cannot resume a
+    run whose observer accumulates one: refused, saying which observer, not resumed wrong."""
+    import tomllib
+
+    scene = tomllib.loads(SCENE)
+    scene["system"].update(Pe=0.0, n=64)
+    scene["observers"] = [{"kind": "stress_correlation", "every": 5}]
+    scene["run"] = {"equilibration_steps": 0, "steps": 6000, "chunk": 1000, "checkpoint_every": 5000}
+    first = rheosim.Simulation(scene)
+    first.checkpoint_to = tmp_path / "c.npz"
+    first.run_scene()
+    with np.load(tmp_path / "c.npz") as f:
+        kept = {k: f[k] for k in f.files if not k.startswith("observer_state_")}
+    np.savez(tmp_path / "old.npz", **kept)
+    with pytest.raises(ValueError, match="stress_correlation"):
+        rheosim.Simulation.resume(tmp_path / "old.npz")

@@ -571,6 +571,11 @@ def test_green_kubo_estimate_fills_the_missing_plateau_and_its_stiffness_rule():
     base = sw["brownian_gk_73"].base
     assert base["system"]["Pe"] == 0.0 and base["potentials"][0]["kn"] == 1e4 * p0[0.73]
     assert base["observers"][0]["kind"] == "stress_correlation"
+    assert "checkpoint_every" not in base["run"]  # minutes: no checkpoints
+    # full mode: hours a point (5e8 steps at phi = 0.82), checkpointed (the correlator with them,
+    # tests/test_checkpoint.py), so that a point may span working periods
+    full = shared_mod.brownian_gk("full")["brownian_gk_82"].base["run"]
+    assert full["checkpoint_every"] < full["steps"] / 5
 
 
 def test_the_figures_mark_which_brownian_points_are_hard_disks(smoke):

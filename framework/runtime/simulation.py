@@ -262,6 +262,13 @@ class Simulation:
         for k in range(len(sim.spec.observers)):
             sim._sample_lists[k] = [arrays[f"samples_{k}_values"]]
             sim._sample_steps[k] = [arrays[f"samples_{k}_steps"]]
+            obs = sim.spec.observers[k]
+            if not obs.keeps_rows:  # its accumulated state (a correlator), not rows
+                if f"observer_state_{k}" not in arrays:
+                    raise ValueError(f"{path}: the checkpoint does not hold the state of observer {k} "
+                                     f"({obs.kind!r}), which accumulates one (written before it was kept); "
+                                     f"resuming would restart it empty: rerun the point from its start")
+                sim.observer_params[k][...] = arrays[f"observer_state_{k}"]
         sim.collect_samples()
         sim.steps_run, sim.recorded_steps = meta["steps_run"], meta["recorded_steps"]
         sim.wall_seconds, sim.production_seconds = meta["wall_seconds"], meta["production_seconds"]
