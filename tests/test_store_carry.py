@@ -184,3 +184,29 @@ def test_a_damaged_carry_file_is_refused_before_anything_is_written(whole, tmp_p
     with pytest.raises(StoreError, match="checkpoints listed but absent"):
         unpack(damaged, tmp_path / "t.zarr")
     assert not (tmp_path / "t.zarr").exists()
+
+
+def test_a_checkpoint_without_its_cpu_time_leaves_the_point_s_cpu_time_unrecorded(tmp_path):
+    """A checkpoint written before the CPU time was kept: the resumed point records no cpu_time_s
+    (its core-seconds before the checkpoint are unknown) and says why, rather than counting only
+    the part after it; its wall time still counts both parts."""
+    import json
+
+    from rheosim.runtime.calibration import calibrated_simulation
+
+    killed = tmp_path / "old.zarr"
+    store = SweepStore.create_or_open(killed, _sweep())
+    sim = calibrated_simulation(parse_scene(store.by_key[HEAD].scene))
+    sim.checkpoint_to = store.resume_path(HEAD)
+    sim.run_scene()
+    path = store.resume_path(HEAD)
+    with np.load(path) as f:
+        arrays = {k: f[k] for k in f.files}
+    meta = json.loads(str(arrays["meta"]))
+    del meta["cpu_seconds"]
+    arrays["meta"] = np.array(json.dumps(meta))
+    np.savez(path, **arrays)
+    run_sweep(_sweep(), killed, workers=1)
+    attrs = SweepStore.open(killed).run_dataset(HEAD).attrs
+    assert attrs["resumed_from_step"] > 0 and attrs["wall_time_before_resume_s"] > 0
+    assert "cpu_time_s" not in attrs and "not recorded" in attrs["cpu_time_note"]

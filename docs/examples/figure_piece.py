@@ -227,6 +227,8 @@ def summary(args) -> None:
             for extra in EXTRAS:
                 if extra in attrs:
                     row[extra] = attrs[extra]
+            if attrs.get("wall_time_before_resume_s", 0.0) > 0 and attrs.get("cpu_time_before_resume_s") == 0.0:
+                row.pop("cpu_time_s", None)  # resumed from a checkpoint that did not keep its CPU time: unknown
             rows.append(row)
         stem = out / f"{args.recipe}_{args.mode}_{key}"
         if stem.with_suffix(".json").exists():  # never a record with fewer points than it had

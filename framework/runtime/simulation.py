@@ -272,7 +272,7 @@ class Simulation:
         sim.collect_samples()
         sim.steps_run, sim.recorded_steps = meta["steps_run"], meta["recorded_steps"]
         sim.wall_seconds, sim.production_seconds = meta["wall_seconds"], meta["production_seconds"]
-        sim.cpu_seconds = meta.get("cpu_seconds", 0.0)  # 0: a checkpoint written before it was kept
+        sim.cpu_seconds = meta.get("cpu_seconds", math.nan)  # NaN: a checkpoint written before it was kept
         sim.scene_steps_done = meta["scene_steps_done"]
         return sim
 

@@ -89,7 +89,11 @@ def _resumed(store, key: str, scene, provenance: dict):
     sim = Simulation.resume(path)
     provenance["resumed_from_step"] = int(sim.state.step)
     provenance["wall_time_before_resume_s"] = float(sim.wall_seconds)  # the runs before the checkpoint
-    provenance["cpu_time_before_resume_s"] = float(sim.cpu_seconds)
+    if math.isfinite(sim.cpu_seconds):
+        provenance["cpu_time_before_resume_s"] = float(sim.cpu_seconds)
+    else:  # a checkpoint written before the CPU time was kept: the point's cpu_time_s is not recorded
+        provenance["cpu_time_note"] = "resumed from a checkpoint without the CPU time before it: not recorded"
+
     return sim
 
 
@@ -132,8 +136,9 @@ def commit_done(store, point: Point, sim, t0: float, provenance: dict | None = N
 
     ds = results_dataset(sim)
     wall = time.perf_counter() - t0 + (provenance or {}).get("wall_time_before_resume_s", 0.0)  # the whole point
-    cpu = {} if cpu0 is None else {
-        "cpu_time_s": time.process_time() - cpu0 + (provenance or {}).get("cpu_time_before_resume_s", 0.0)}
+    prov = provenance or {}
+    cpu = ({} if cpu0 is None or "cpu_time_note" in prov else
+           {"cpu_time_s": time.process_time() - cpu0 + prov.get("cpu_time_before_resume_s", 0.0)})
     attrs = {**_who(), "wall_time_s": wall, "run_wall_time_s": float(sim.wall_seconds),
              "steps_per_second": float(sim.steps_per_second), "steps": int(sim.steps_run),
              "dt": float(sim.dt), "phi_actual": float(sim.phi), "kn": _point_kn(sim.spec), **cpu, **sim.calibration,
