@@ -16,8 +16,11 @@ bulk shear rate fitted to the velocity profile (the walls slip a little) and the
 the output phi (see _pressure_grid); a point whose band pressure is not the imposed one (the
 gap still moving) is left out of the fits ("unsettled").
 
-Fits (all weighted by 1/err^2; the points: every point of a system except its low-Pe Newtonian
-plateau, found by classify_regimes):
+Fits (all weighted by 1/err^2; the points, by classify_regimes along each eta(Pe): for the
+Brownian and analogue systems their shear-thinning points only, the paper's "intermediate Pe
+regime (shear thinning region shown in Fig. 1)" of its Fig. 4 caption: neither the low-Pe
+Newtonian plateau nor the high-Pe one, where J stops moving with Pe and the points pile up at
+one J; for the rigid references every point but a low-Pe plateau):
 * ``hb shared mu_c, nu free: <system>`` (analogue, Brownian): mu = mu_c + a_phi J^nu with one
   mu_c and nu and one a per phi (hb_shared): a depends on phi (panel c), mu_c should not;
 * ``hb shared mu_c, nu = 1/2: <system>``: the same with nu = 1/2 (the paper's grey lines);
@@ -101,7 +104,9 @@ def analyse(inputs, mode: str) -> xr.Dataset:
     for i in range(data.sizes["system"]):
         for j in range(data.sizes["phi"]):
             regime[i, j] = classify_regimes(data.Pe.values, data.eta.values[i, j], data.eta_err.values[i, j])
-            use[i, j] = np.isfinite(data.mu.values[i, j]) & (regime[i, j] != "low_pe_plateau")
+            use[i, j] = np.isfinite(data.mu.values[i, j]) & (
+                (regime[i, j] != "low_pe_plateau") if data.system.values[i] in ONE_CURVE
+                else (regime[i, j] == "shear_thinning"))  # the paper's intermediate-Pe regime only
         if data.system.values[i] == "rigid_pressure":
             ok = _settled(data, i)
             regime[i] = np.where(np.isfinite(data.mu.values[i]) & ~ok, "unsettled", regime[i])
@@ -131,8 +136,8 @@ def analyse(inputs, mode: str) -> xr.Dataset:
         sub[s] = half.params.get("mu_c", np.nan)
         for j, phi in enumerate(data.phi.values):
             mj = use[i, j]
-            if not mj.any():
-                continue
+            if not np.isfinite(data.mu.values[i, j]).any():  # no run at this phi; one without a
+                continue                                        # usable point gives a failed fit, saying why
             f = _hb(f"hb nu = 1/2: {s} phi={phi:g}", data.J.values[i, j][mj], data.mu.values[i, j][mj],
                     data.mu_err.values[i, j][mj], sys_of["J"][i, j][mj], sys_of["mu"][i, j][mj], nu=0.5)
             fits.append(f)
@@ -159,7 +164,8 @@ def analyse(inputs, mode: str) -> xr.Dataset:
 
 def table(data: xr.Dataset) -> str:
     lines = [shared.mode_note(data.attrs.get("recipe_mode", "full")),
-             "Herschel-Bulkley mu = mu_c + a J^nu (paper Eq. 3), low-Pe plateau points left out:"]
+             "Herschel-Bulkley mu = mu_c + a J^nu (paper Eq. 3); Brownian and analogue: their shear-thinning "
+             "points only (the paper's intermediate Pe), rigid: all but a low-Pe plateau:"]
     lines += fit_lines(data, width=30)
     for s in data.system.values:
         r = data.mu_reduced.sel(system=s)

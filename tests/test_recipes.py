@@ -609,3 +609,39 @@ def test_the_figures_mark_which_brownian_points_are_hard_disks(smoke):
     assert figure_style.mark_hard_disks(ax, [1, 2, 3, 4], y, None, labelled) == 0
     assert [h.get_label() for h in ax.get_legend_handles_labels()[0]].count(figure_style.HARD_DISK_LABEL) == 1
     plt.close(fig)
+
+
+def test_fig4_fits_the_thermal_systems_on_their_shear_thinning_points_only():
+    """The paper fits Eq. 3 in the intermediate-Pe regime only (its Fig. 4 caption). A Brownian
+    curve whose high-Pe plateau piles up at one J, with mu still creeping up there, off the law:
+    those points are not fitted (hb_point False, regime high_pe_plateau), and the fit recovers the
+    law of the shear-thinning points (mu_c = 0.04, nu = 1/2); fitted with them it would not."""
+    pes = [1e-3, 3e-3, 0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0, 30.0, 100.0]
+    phis = [0.73, 0.82]
+    thin = np.array(pes[:7])
+    j_thin = np.array([thin / (10 + 30 * thin), thin / (60 + 200 * thin)])
+    law = lambda j, mc, a: mc + a * np.sqrt(j)  # noqa: E731
+    a = np.array([[0.9], [2.5]])
+    j_top = j_thin[:, -1:] * np.array([[1.01, 1.02, 1.025, 1.03]])   # J saturates above Pe = 1
+    J = np.concatenate([j_thin, j_top], axis=1)
+    mu = np.concatenate([law(j_thin, 0.04, a), law(j_top, 0.04, a) * np.array([[1.03, 1.06, 1.09, 1.12]])], axis=1)
+    g = _grid("brownian", phis, pes, mu, J, rel=0.002, seed=5)
+    # eta flat above Pe = 1 (the high-Pe plateau: tau proportional to Pe there)
+    g["eta"][..., 7:] = g["eta"][..., 6:7].values * (1 + 0.001 * np.arange(4))
+    g["eta_err"][..., 7:] = 0.002 * g["eta"][..., 7:]
+    grids = {"brownian_pair": g, "analogue_pair": _grid("analogue", phis, pes[:7], law(j_thin, 0.04, a), j_thin, seed=6)}
+    Jr = np.array([[0.1], [0.03], [0.01], [3e-3], [1e-3]])
+    grids["rigid"] = _grid("rigid", [0.68, 0.74, 0.78, 0.80, 0.815], [1.0], law(Jr, 0.09, 0.8), Jr, seed=7)
+    data = fig4.analyse(_Inputs(grids), "smoke")
+    d = data.sel(system="brownian", phi=phis)
+    assert (d.regime.sel(Pe=pes[7:]) == "high_pe_plateau").all(), d.regime.values
+    assert not d.hb_point.sel(Pe=pes[7:]).any() and d.hb_point.sel(Pe=pes[1:6]).all()
+    f = get_fit(data, "hb shared mu_c, nu free: brownian")
+    assert f.ok and abs(f.params["mu_c"] - 0.04) < 4 * f.errors["mu_c"] + 0.005, f
+    assert abs(f.params["nu"] - 0.5) < 4 * f.errors["nu"] + 0.03, f
+    # the same fit with the plateau points in: off the law by many of its errors
+    m = np.isfinite(d.mu.values)
+    phi_of = np.broadcast_to(d.phi.values[:, None], d.mu.shape)
+    wrong = fig4.hb_shared("with the plateau", d.J.values[m], d.mu.values[m], d.mu_err.values[m],
+                           np.array([f"{v:g}" for v in phi_of[m]]))
+    assert wrong.reduced_chi2 > 10 * max(f.reduced_chi2, 1.0), (wrong, f)
