@@ -9,6 +9,7 @@ Layout of ``store.zarr``::
     runs/<key>    the point's full Dataset (time series, u_x(y), attrs: spec, seed, version,
                   wall time, status, message); a failed point holds only attrs
     claims/<key>.json   a point being run: host, pid, start time; its mtime is a heartbeat
+    claims/<key>.progress.json  how far it has got (strain, steps, wall time; rheosim status)
     claims/events.jsonl one line per commit (who, when, the token its run group carries)
     states/<key>.final_state.npz  a done point's final State (where a continued point starts)
     states/<key>.resume.npz       the last checkpoint of a point still running (run.checkpoint_every):
@@ -162,7 +163,12 @@ class SweepStore:
         claim = self._read_claim(key)
         if claim is not None:
             if _claim_alive(claim, self._claim_path(key)):
-                return PointStatus(key, "running", f"since {time.ctime(claim['started'])}", claim["host"], claim["pid"])
+                from rheosim.results.point_progress import progress_text, read_progress
+
+                progress = read_progress(self.progress_path(key))
+                how = f"; {progress_text(progress)}" if progress else ""
+                return PointStatus(key, "running", f"since {time.ctime(claim['started'])}{how}", claim["host"],
+                                   claim["pid"])
             return PointStatus(key, "pending", f"abandoned by {claim['host']}:{claim['pid']}")
         return PointStatus(key, "pending")
 
@@ -226,7 +232,14 @@ class SweepStore:
         return True
 
     def release(self, key: str) -> None:
+        self.progress_path(key).unlink(missing_ok=True)
         self._claim_path(key).unlink(missing_ok=True)
+
+    def progress_path(self, key: str) -> Path:
+        """``claims/<key>.progress.json``: how far a running point has got (rheosim.results.point_progress)."""
+        from rheosim.results.point_progress import PROGRESS
+
+        return self.path / "claims" / f"{key}{PROGRESS}"
 
     def heartbeat(self, key: str) -> "Heartbeat":
         return Heartbeat(self._claim_path(key))

@@ -89,6 +89,7 @@ class Simulation:
         self.stiffness_rule = given.stiffness  # None unless built by calibrated_simulation
         self.calibration: dict = dict(calibration or {})  # [stiffness]: the calibrated k_n and its runs
         self.checkpoint_to = None  # run.checkpoint_every: where run_scene writes its checkpoints (rheosim.runtime.checkpoint)
+        self.on_chunk = None  # called with the Simulation after each chunk (a sweep point's progress file); reads only
         self.scene_steps_done = 0  # steps of run_scene done (a resumed run goes on from there)
         self._in_scene = False  # [precision] extends the production in run_scene
         self._reach_checked = False  # run.check_reach = "start": done once
@@ -363,6 +364,8 @@ class Simulation:
                     raise Interrupted(signum, self.state.step)
                 if bar:
                     bar.update(done)
+                if self.on_chunk is not None:
+                    self.on_chunk(self)
         finally:
             if bar:
                 bar.close()

@@ -40,6 +40,7 @@ def run_point(store_path: str, point: Point, after: str | None = None) -> dict:
     """Claim, run and commit one point (runs on a worker); ``after``: the key of the point whose final
     state it starts from (continuation). Returns {key, state, wall_time_s, message}."""
     from rheosim.runtime.calibration import calibrated_simulation
+    from rheosim.results.point_progress import PointProgress
     from rheosim.runtime.simulation import SimulationError
 
     store = SweepStore.open_light(store_path)
@@ -60,6 +61,8 @@ def run_point(store_path: str, point: Point, after: str | None = None) -> dict:
                 sim = _resumed(store, key, scene, provenance) or calibrated_simulation(scene, state=start)
                 if scene.run.checkpoint_every is not None:  # a killed sweep resumes the point from its last one
                     sim.checkpoint_to = store.resume_path(key)
+                sim.on_chunk = PointProgress(store.progress_path(key), scene,
+                                             wall_before_s=provenance.get("wall_time_before_resume_s", 0.0))
                 sim.run_scene()
             except SimulationError as err:
                 return commit_stopped(store, point, err, t0)
