@@ -43,7 +43,7 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 from rheosim.analysis.fits import fit_lines, fits_dataset, get_fit, hb_shared, try_fit, with_systematic
-from rheosim.analysis.rheology import classify_regimes, herschel_bulkley
+from rheosim.analysis.rheology import FitResult, classify_regimes, herschel_bulkley
 
 from . import figure_data, figure_style, paper, shared
 
@@ -136,10 +136,16 @@ def analyse(inputs, mode: str) -> xr.Dataset:
         sub[s] = half.params.get("mu_c", np.nan)
         for j, phi in enumerate(data.phi.values):
             mj = use[i, j]
-            if not np.isfinite(data.mu.values[i, j]).any():  # no run at this phi; one without a
-                continue                                        # usable point gives a failed fit, saying why
-            f = _hb(f"hb nu = 1/2: {s} phi={phi:g}", data.J.values[i, j][mj], data.mu.values[i, j][mj],
-                    data.mu_err.values[i, j][mj], sys_of["J"][i, j][mj], sys_of["mu"][i, j][mj], nu=0.5)
+            if not np.isfinite(data.mu.values[i, j]).any():  # no run at this phi
+                continue
+            label = f"hb nu = 1/2: {s} phi={phi:g}"
+            if not mj.any():  # points, but none in the intermediate regime: say which regimes they are in
+                found = sorted({str(r) for r, ok in zip(regime[i, j], np.isfinite(data.mu.values[i, j])) if ok})
+                f = FitResult(label=label, model="herschel_bulkley",
+                              message=f"failed: no shear-thinning point at phi = {phi:g} (its points: {', '.join(found)})")
+            else:
+                f = _hb(label, data.J.values[i, j][mj], data.mu.values[i, j][mj], data.mu_err.values[i, j][mj],
+                        sys_of["J"][i, j][mj], sys_of["mu"][i, j][mj], nu=0.5)
             fits.append(f)
             if f.ok:
                 mu_c_phi[i, j], mu_c_phi_err[i, j] = f.params["mu_c"], f.errors["mu_c"]

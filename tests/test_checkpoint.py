@@ -201,7 +201,8 @@ def test_a_correlator_resumes_with_its_accumulated_state(tmp_path):
 
 def test_a_checkpoint_without_the_correlator_is_refused(tmp_path):
     """A checkpoint that lacks an observer's state (written before it was kept) cannot resume a
-    run whose observer accumulates one: refused, saying which observer, not resumed wrong."""
+    run whose observer accumulates one: refused, saying which observer, not resumed wrong. A sweep
+    point holding one begins afresh instead, says so, and ends as the uninterrupted run."""
     import tomllib
 
     scene = tomllib.loads(SCENE)
@@ -214,5 +215,20 @@ def test_a_checkpoint_without_the_correlator_is_refused(tmp_path):
     with np.load(tmp_path / "c.npz") as f:
         kept = {k: f[k] for k in f.files if not k.startswith("observer_state_")}
     np.savez(tmp_path / "old.npz", **kept)
-    with pytest.raises(ValueError, match="stress_correlation"):
+    with pytest.raises(ValueError, match="stress_correlation.*remove this checkpoint"):
         rheosim.Simulation.resume(tmp_path / "old.npz")
+
+    from rheosim.results.store import SweepStore
+    from rheosim.scene.sweep import parse_sweep
+    from rheosim.sweeps.runner import run_sweep
+
+    sweep = parse_sweep({"name": "gk", "base": scene, "grid": {"system.seed": [scene["system"]["seed"]]}})
+    store = SweepStore.create_or_open(tmp_path / "s.zarr", sweep)
+    key = store.points[0].key
+    np.savez(store.resume_path(key), **kept)
+    assert run_sweep(sweep, tmp_path / "s.zarr", workers=1).ran == 1
+    ds = store.run_dataset(key)
+    assert "remove this checkpoint" in ds.attrs["restarted"] and "resumed_from_step" not in ds.attrs
+    whole = rheosim.Simulation(scene)
+    whole.run_scene()
+    assert _same(rheosim.results_dataset(whole), ds[list(rheosim.results_dataset(whole).data_vars)]) == []

@@ -6,8 +6,9 @@ or without it.
 
 Fields: ``step`` (the State's step), ``scene_steps`` (steps of this point's run_scene, equilibration
 included; a resumed point counts from its checkpoint's), ``strain_run`` (scene_steps gamma_dot dt),
-``planned`` (equilibration_strain, strain, max_strain of [precision], or steps), ``wall_s`` (since
-the point started, plus its time before a resumed checkpoint), ``updated`` (Unix time).
+``planned`` (:func:`planned`: equilibration, least and most steps of run_scene, steps per strain),
+``wall_s`` (since the point started, its calibration included, plus its time before a resumed
+checkpoint), ``updated`` (Unix time). The CPU loops write it (not the GPU ensembles).
 """
 from __future__ import annotations
 
@@ -19,24 +20,32 @@ from pathlib import Path
 PROGRESS = ".progress.json"  # claims/<key> + this
 
 
-def planned(scene) -> dict:
-    """The run's plan: strains (sheared), or steps (an unsheared scene), and precision's most."""
-    run = scene.run
-    out = {k: getattr(run, k) for k in ("equilibration_strain", "strain", "equilibration_steps", "steps")
-           if getattr(run, k, None) is not None}
-    if scene.precision is not None:
-        out["max_strain"] = scene.precision.max_strain
-    return out
+def planned(sim) -> dict:
+    """The run's plan in steps of its run_scene: equilibration, equilibration + the least
+    production, and equilibration + the [precision] budget (None without one)."""
+    r, rule = sim.spec.run, sim.spec.precision
+    sheared = sim.gamma_dot > 0
+    eq = r.equilibration_steps + (sim.steps_for_strain(r.equilibration_strain) if r.equilibration_strain else 0)
+    least = r.steps if r.steps is not None else sim.steps_for_strain(r.strain)
+    most = None
+    if rule is not None:
+        most = (int(math.ceil(rule.max_strain / (sim.gamma_dot * sim.dt))) if sheared and rule.max_strain is not None
+                else rule.max_steps)
+    return {"equilibration_steps": int(eq), "least_steps": int(eq + least),
+            "most_steps": None if most is None else int(eq + most),
+            "steps_per_strain": 1.0 / (sim.gamma_dot * sim.dt) if sheared else None}
 
 
 class PointProgress:
-    """Callable for ``Simulation.on_chunk``: writes the progress file, throttled to ``every_s``."""
+    """Callable for ``Simulation.on_chunk``: writes the progress file, throttled to ``every_s``.
+    ``started``: the point's start on the ``time.perf_counter`` clock (its calibration included),
+    ``wall_before_s``: its time before a resumed checkpoint."""
 
-    def __init__(self, path: Path, scene, wall_before_s: float = 0.0, every_s: float = 20.0):
+    def __init__(self, path: Path, started: float | None = None, wall_before_s: float = 0.0, every_s: float = 20.0):
         self.path = Path(path)
-        self.plan = planned(scene)
         self.every_s = float(every_s)
-        self.t0 = time.perf_counter() - float(wall_before_s)
+        self.t0 = (time.perf_counter() if started is None else float(started)) - float(wall_before_s)
+        self.plan = None
         self._last = -math.inf
 
     def __call__(self, sim) -> None:
@@ -44,6 +53,8 @@ class PointProgress:
         if now - self._last < self.every_s:
             return
         self._last = now
+        if self.plan is None:
+            self.plan = planned(sim)
         steps = int(sim.scene_steps_done)
         record = {"step": int(sim.state.step), "scene_steps": steps,
                   "strain_run": steps * float(sim.gamma_dot) * float(sim.dt), "planned": self.plan,
@@ -64,13 +75,18 @@ def read_progress(path: Path) -> dict | None:
 
 
 def progress_text(p: dict, now: float | None = None) -> str:
-    """'strain 12.3 run (1 + 4 ... 40 planned), 35 min, 20 s ago' (or steps for an unsheared run)."""
+    """'strain 12.3 of 5 (at most 41) run, 35 min, updated 20 s ago' (steps for an unsheared run);
+    an unreadable record: 'progress unreadable'."""
     now = time.time() if now is None else now
-    plan = p.get("planned", {})
-    if "strain" in plan:
-        most = f" ... {plan['max_strain']:g}" if "max_strain" in plan else ""
-        done = f"strain {p['strain_run']:.3g} run ({plan.get('equilibration_strain', 0):g} + {plan['strain']:g}{most} planned)"
-    else:
-        total = plan.get("equilibration_steps", 0) + plan.get("steps", 0)
-        done = f"step {p['scene_steps']:,} of {total:,}"
-    return f"{done}, {p['wall_s'] / 60:.0f} min, updated {max(0.0, now - p['updated']):.0f} s ago"
+    try:
+        plan, steps = p["planned"], p["scene_steps"]
+        most = plan.get("most_steps")
+        per = plan.get("steps_per_strain")
+        if per:
+            done = f"strain {steps / per:.3g} of {plan['least_steps'] / per:.3g}"
+            done += f" (at most {most / per:.3g}) run" if most else " run"
+        else:
+            done = f"step {steps:,} of {plan['least_steps']:,}" + (f" (at most {most:,})" if most else "")
+        return f"{done}, {p['wall_s'] / 60:.0f} min, updated {max(0.0, now - p['updated']):.0f} s ago"
+    except (KeyError, TypeError, ValueError, AttributeError, ZeroDivisionError):
+        return "progress unreadable"

@@ -224,11 +224,13 @@ class SweepStore:
             tmp = path.with_name(f".{path.name}.{mine['token']}")
             tmp.write_text(text)
             os.replace(tmp, path)  # take over an abandoned claim
+            self.progress_path(key).unlink(missing_ok=True)  # the dead run's news is not this run's
             time.sleep(0.05)
             now = self._read_claim(key)
             return now is not None and now.get("token") == mine["token"]
         with os.fdopen(fd, "w") as f:
             f.write(text)
+        self.progress_path(key).unlink(missing_ok=True)
         return True
 
     def release(self, key: str) -> None:

@@ -4,9 +4,9 @@ A run with ``run.checkpoint_every = K`` ends a chunk at every step that is a mul
 rebuilds its neighbour list at the next step, whether a checkpoint is written there or not:
 the list, and with it the order of every force sum, then depends on the state at that step
 alone. A checkpoint written there holds what the run needs to go on: the State, the loop's disk
-order (``ids``) and box, the samples so far, the state of an observer that accumulates one in
-place of rows (``Observer.keeps_rows = False``: the multiple-tau correlator), the counters and how
-far ``run_scene`` had got. A
+order (``ids``) and box, the samples so far, every observer parameter array as it stands (the
+state of one that accumulates in place of rows, ``Observer.keeps_rows = False``: the multiple-tau
+correlator), the counters and how far ``run_scene`` had got. A
 Simulation resumed from it rebuilds its list at the same step, so the rest of the run, and the
 Dataset, are the uninterrupted run's bit for bit (tests/test_checkpoint.py, with a real SIGTERM).
 :meth:`rheosim.Simulation.resume` builds the run from a checkpoint.
@@ -18,6 +18,7 @@ File: one .npz written through a temporary file and a rename (a kill leaves the 
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +27,10 @@ from rheosim.scene.specs import scene_json
 from rheosim.core.state import State
 
 FORMAT = 1
+
+
+class CheckpointError(ValueError):
+    """A checkpoint that cannot resume its run as it was (it lacks state the run needs)."""
 
 
 def save_checkpoint(sim, path: str | Path, scene_steps_done: int) -> Path:
@@ -38,13 +43,13 @@ def save_checkpoint(sim, path: str | Path, scene_steps_done: int) -> Path:
     for k, obs in enumerate(sim.spec.observers):
         samples[f"samples_{k}_values"] = sim.samples[obs.kind].values
         samples[f"samples_{k}_steps"] = sim.samples[obs.kind].steps
-        if not obs.keeps_rows:  # its state is its parameter array (a correlator): kept as it stands
-            samples[f"observer_state_{k}"] = np.asarray(sim.observer_params[k])
+        if isinstance(sim.observer_params[k], np.ndarray):  # an array the chunks may accumulate into (a
+            samples[f"observer_state_{k}"] = sim.observer_params[k]  # correlator): kept as it stands
     meta = {"format": FORMAT, "scene": sim.scene_json, "spec": scene_json(sim.spec), "calibration": sim.calibration,
             "stiffness_rule": (sim.stiffness_rule.model_dump(mode="json") if sim.calibration else None),
             "scene_steps_done": int(scene_steps_done), "steps_run": int(sim.steps_run),
             "recorded_steps": int(sim.recorded_steps), "wall_seconds": float(sim.wall_seconds),
-            "cpu_seconds": float(sim.cpu_seconds),
+            "cpu_seconds": float(sim.cpu_seconds) if math.isfinite(sim.cpu_seconds) else None,
             "production_seconds": float(sim.production_seconds), "gamma_dot": float(sim.gamma_dot),
             "step": int(st.step), "integrator": st.integrator}
     tmp = path.with_name(f".{path.name}.tmp.npz")

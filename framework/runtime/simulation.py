@@ -19,7 +19,7 @@ from rheosim.core.rng import seed_key
 from rheosim.scene.rules import check_boundary_needs, choose_dt, gap_closure
 from rheosim.scene.specs import SpecError, StiffnessSpec, parse_scene, scene_json
 from rheosim.core.capabilities import features
-from rheosim.runtime.checkpoint import load_checkpoint, save_checkpoint
+from rheosim.runtime.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from rheosim.geometry.spatial_sort import sort_mode
 from rheosim.runtime.parallel_mode import parallel_mode
 from rheosim.gpu.backend import check_available, make_loop, unsupported
@@ -264,16 +264,18 @@ class Simulation:
             sim._sample_lists[k] = [arrays[f"samples_{k}_values"]]
             sim._sample_steps[k] = [arrays[f"samples_{k}_steps"]]
             obs = sim.spec.observers[k]
-            if not obs.keeps_rows:  # its accumulated state (a correlator), not rows
-                if f"observer_state_{k}" not in arrays:
-                    raise ValueError(f"{path}: the checkpoint does not hold the state of observer {k} "
-                                     f"({obs.kind!r}), which accumulates one (written before it was kept); "
-                                     f"resuming would restart it empty: rerun the point from its start")
+            if f"observer_state_{k}" in arrays:
                 sim.observer_params[k][...] = arrays[f"observer_state_{k}"]
+            elif not obs.keeps_rows and meta["recorded_steps"] > 0:  # an accumulated state (a correlator) lost
+                raise CheckpointError(f"{path}: the checkpoint does not hold the state of observer {k} "
+                                      f"({obs.kind!r}), which accumulates one (a checkpoint written before it "
+                                      f"was kept); resuming would restart it empty: remove this checkpoint "
+                                      f"and run from the start")
         sim.collect_samples()
         sim.steps_run, sim.recorded_steps = meta["steps_run"], meta["recorded_steps"]
         sim.wall_seconds, sim.production_seconds = meta["wall_seconds"], meta["production_seconds"]
-        sim.cpu_seconds = meta.get("cpu_seconds", math.nan)  # NaN: a checkpoint written before it was kept
+        cpu = meta.get("cpu_seconds")  # absent or None: a checkpoint written before it was kept
+        sim.cpu_seconds = math.nan if cpu is None else cpu
         sim.scene_steps_done = meta["scene_steps_done"]
         return sim
 

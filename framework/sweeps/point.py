@@ -61,7 +61,7 @@ def run_point(store_path: str, point: Point, after: str | None = None) -> dict:
                 sim = _resumed(store, key, scene, provenance) or calibrated_simulation(scene, state=start)
                 if scene.run.checkpoint_every is not None:  # a killed sweep resumes the point from its last one
                     sim.checkpoint_to = store.resume_path(key)
-                sim.on_chunk = PointProgress(store.progress_path(key), scene,
+                sim.on_chunk = PointProgress(store.progress_path(key), started=t0,
                                              wall_before_s=provenance.get("wall_time_before_resume_s", 0.0))
                 sim.run_scene()
             except SimulationError as err:
@@ -76,7 +76,7 @@ def run_point(store_path: str, point: Point, after: str | None = None) -> dict:
 def _resumed(store, key: str, scene, provenance: dict):
     """The point's run resumed from its checkpoint (run.checkpoint_every), when one of this very scene
     exists (a sweep killed while the point ran); else None. The provenance says from which step."""
-    from rheosim.runtime.checkpoint import read_meta
+    from rheosim.runtime.checkpoint import CheckpointError, read_meta
     from rheosim.runtime.simulation import Simulation
 
     path = store.resume_path(key, create=False)
@@ -89,14 +89,18 @@ def _resumed(store, key: str, scene, provenance: dict):
     if not same:  # another start (the continuation's predecessor finished since): begin afresh
         path.unlink(missing_ok=True)
         return None
-    sim = Simulation.resume(path)
+    try:
+        sim = Simulation.resume(path)
+    except CheckpointError as err:  # it cannot resume the run as it was: the point begins afresh, saying why
+        path.unlink(missing_ok=True)
+        provenance["restarted"] = str(err)
+        return None
     provenance["resumed_from_step"] = int(sim.state.step)
     provenance["wall_time_before_resume_s"] = float(sim.wall_seconds)  # the runs before the checkpoint
     if math.isfinite(sim.cpu_seconds):
         provenance["cpu_time_before_resume_s"] = float(sim.cpu_seconds)
     else:  # a checkpoint written before the CPU time was kept: the point's cpu_time_s is not recorded
         provenance["cpu_time_note"] = "resumed from a checkpoint without the CPU time before it: not recorded"
-
     return sim
 
 
