@@ -1,5 +1,5 @@
 """docs/examples/paper_settings_cost.py: its model of a run at the paper's settings (dt = 0.05 zeta/k_n,
-zeta = 3 pi eta_f d/(1 - phi)) is the time step that the full mode's own soft runs took, point by
+zeta = 3 pi eta_f d/(1 - phi), k_n = 1e4 P) is what the full mode's own soft runs did, point by
 point, from their records; its table counts each point once."""
 from __future__ import annotations
 
@@ -20,13 +20,21 @@ def _module():
 
 
 @pytest.mark.parametrize("key", ["brownian_pair_highpe", "rigid"])
-def test_the_paper_run_model_has_the_soft_runs_own_time_step(key):
+def test_the_paper_run_model_is_what_the_soft_runs_did(key):
+    """The runs' time step is the model's at their calibrated k_n; and a continued point, whose
+    calibration starts from its predecessor's steady state, ran the model's steps at k_n = 1e4 x
+    its own measured P within the calibration's spread: its 5 % tolerance on a P measured over
+    0.5 strain, whose statistical error is about sqrt(8) times the production's (1-2 %), so 15 %."""
     mod = _module()
     rec = json.loads((DOCS / "figure_pieces" / f"fig4_full_{key}.json").read_text())
+    continued = 0
     for r in rec["points"]:
         assert r["dt"] == pytest.approx(0.05 * mod.zeta(r["phi"]) / r["kn"], rel=1e-12), r["key"]
-        # one strain at the calibrated k_n (k_n = 1e4 P_cal): 1/(Pe dt) steps
-        assert mod.paper_steps(1.0, r["kn"] / 1.0e4, r["phi"], r["Pe"]) == pytest.approx(1 / (r["Pe"] * r["dt"]))
+        if r.get("start") == "continued":
+            continued += 1
+            strain = r["steps"] * r["dt"] * r["Pe"]
+            assert mod.paper_steps(strain, r["P"], r["phi"], r["Pe"]) == pytest.approx(r["steps"], rel=0.15), r["key"]
+    assert continued >= (5 if key == "brownian_pair_highpe" else 0)
 
 
 def test_the_cost_table_counts_every_recorded_point_once():
@@ -36,9 +44,6 @@ def test_the_cost_table_counts_every_recorded_point_once():
     hard = {(p["phi"], p["Pe"]) for k, r in records.items() if "_lowpe_hd" in k for p in r["points"]}
     soft = sum(len(r["points"]) for k, r in records.items() if "_lowpe_hd" not in k)
     assert res["total"]["points"] == len(hard) + soft
-    # a soft point at the paper's rule costs the same either way; a hard or limit point costs more at it
-    for name, g in res["groups"].items():
-        if "as run" in g["paper_from"]:
-            assert g["paper_hours"] == pytest.approx(g["ours_hours"])
-        else:
-            assert g["paper_hours"] > g["ours_hours"]
+    assert sum(len(g["kn_over_rule"]) for g in res["groups"].values()) == sum(
+        1 for k, r in records.items() if k not in ("rigid_pressure",) for p in r["points"]
+        if p.get("kn") == p.get("kn") and p.get("kn"))
