@@ -128,3 +128,34 @@ def test_full_mode_pe_scans_continue_and_stop_at_their_target():
     for mode in ("quick", "smoke"):  # these keep fresh starts and fixed strains
         for sw in shared.brownian_pair(mode).values():
             assert sw.continuation is None and "precision" not in sw.base
+
+
+def test_a_second_process_leaves_a_chain_held_elsewhere_alone(serial_store, tmp_path):
+    """Two sweep processes on one store. While another live process holds a chain's head, a second
+    runner starts none of the chain (its middle point would otherwise begin afresh: its result
+    would depend on the scheduling); once the head is committed the chain runs continued and
+    ends with the bits of the sweep run in one process."""
+    import json
+    import subprocess
+    import sys
+
+    path = tmp_path / "two.zarr"
+    store = SweepStore.create_or_open(path, _sweep())
+    head, mid, tail = (f"system=brownian__seed=1__Pe={pe:g}" for pe in PES)
+    other = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(120)"])
+    try:
+        claim = {"host": __import__("socket").gethostname(), "pid": other.pid, "started": 0.0, "token": "x"}
+        store._claim_path(head).write_text(json.dumps(claim))
+        rep = run_sweep(_sweep(), path, workers=1)
+        assert rep.ran == 0 and sorted(rep.skipped) == sorted([mid, tail])
+        states = {st.key: st.state for st in store.statuses()}
+        assert states == {head: "running", mid: "pending", tail: "pending"}
+    finally:
+        other.kill()
+        other.wait()
+    # the holder is gone (its claim abandoned): the whole chain runs here, continued
+    rep = run_sweep(_sweep(), path, workers=1)
+    assert rep.ran == 3
+    assert store.run_dataset(tail).attrs["continued_from"] == mid
+    a, b = _values(serial_store), _values(path)
+    assert all(np.array_equal(a[k], b[k], equal_nan=True) for k in a)

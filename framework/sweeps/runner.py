@@ -148,12 +148,22 @@ def run_sweep(sweep: SweepSpec, out: str | Path, *, workers: int | None = None, 
         display.update(res, running)
 
     # a continued point waits for its predecessor (one of todo) to be committed; one whose
-    # predecessor another process holds is left for that process's sweep
-    waiting = [p for p in todo if after[p.key] in held]
-    for p in waiting:
-        record({"key": p.key, "state": "skipped", "wall_time_s": 0.0,
-                "message": f"waits for {after[p.key]}, held by another process"}, 0)
-    todo = [p for p in todo if after[p.key] not in held]
+    # predecessor another process holds is left for that process's sweep, and so is the rest of
+    # its chain (started here, it would begin afresh: its result would depend on the scheduling)
+    blocked = {p.key: after[p.key] for p in todo if after[p.key] in held}
+    grew = True
+    while grew:
+        grew = False
+        for p in todo:
+            if p.key not in blocked and after[p.key] in blocked:
+                blocked[p.key] = blocked[after[p.key]]
+                grew = True
+    for p in todo:
+        if p.key in blocked:
+            why = (f"waits for {after[p.key]}, held by another process" if after[p.key] in held else
+                   f"waits for {after[p.key]}, whose chain waits for {blocked[p.key]}, held by another process")
+            record({"key": p.key, "state": "skipped", "wall_time_s": 0.0, "message": why}, 0)
+    todo = [p for p in todo if p.key not in blocked]
     keys = {p.key for p in todo}
 
     def waves(points):
