@@ -21,19 +21,19 @@ PROGRESS = ".progress.json"  # claims/<key> + this
 
 
 def planned(sim) -> dict:
-    """The run's plan in steps of its run_scene: equilibration, equilibration + the least
-    production, and equilibration + the [precision] budget (None without one)."""
-    r, rule = sim.spec.run, sim.spec.precision
-    sheared = sim.gamma_dot > 0
-    eq = r.equilibration_steps + (sim.steps_for_strain(r.equilibration_strain) if r.equilibration_strain else 0)
-    least = r.steps if r.steps is not None else sim.steps_for_strain(r.strain)
-    most = None
-    if rule is not None:
-        most = (int(math.ceil(rule.max_strain / (sim.gamma_dot * sim.dt))) if sheared and rule.max_strain is not None
-                else rule.max_steps)
+    """The run's plan in steps of its run_scene (Simulation.scene_stages): equilibration,
+    equilibration + the least production, and equilibration + the [precision] budget (None without
+    one; rheosim.scene.precision.precision_steps)."""
+    from rheosim.scene.precision import precision_steps
+
+    stages = sim.scene_stages()
+    eq = sum(steps for steps, recorded in stages if not recorded)
+    least = sum(steps for steps, recorded in stages if recorded)
+    rule = sim.spec.precision
+    most = None if rule is None else precision_steps(sim, rule)[0]
     return {"equilibration_steps": int(eq), "least_steps": int(eq + least),
             "most_steps": None if most is None else int(eq + most),
-            "steps_per_strain": 1.0 / (sim.gamma_dot * sim.dt) if sheared else None}
+            "steps_per_strain": 1.0 / (sim.gamma_dot * sim.dt) if sim.gamma_dot > 0 else None}
 
 
 class PointProgress:

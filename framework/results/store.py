@@ -40,6 +40,7 @@ import numpy as np
 import xarray as xr
 import zarr
 
+from rheosim.results.point_progress import PROGRESS, progress_text, read_progress
 from rheosim.scene.specs import SpecError
 from rheosim.results.store_template import summary_variables, template  # noqa: F401 (re-exported)
 from rheosim.scene.sweep import BOOKKEEPING, STATUS_CODES  # noqa: F401 (re-exported)
@@ -163,8 +164,6 @@ class SweepStore:
         claim = self._read_claim(key)
         if claim is not None:
             if _claim_alive(claim, self._claim_path(key)):
-                from rheosim.results.point_progress import progress_text, read_progress
-
                 progress = read_progress(self.progress_path(key))
                 how = f"; {progress_text(progress)}" if progress else ""
                 return PointStatus(key, "running", f"since {time.ctime(claim['started'])}{how}", claim["host"],
@@ -224,13 +223,14 @@ class SweepStore:
             tmp = path.with_name(f".{path.name}.{mine['token']}")
             tmp.write_text(text)
             os.replace(tmp, path)  # take over an abandoned claim
-            self.progress_path(key).unlink(missing_ok=True)  # the dead run's news is not this run's
             time.sleep(0.05)
             now = self._read_claim(key)
-            return now is not None and now.get("token") == mine["token"]
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        self.progress_path(key).unlink(missing_ok=True)
+            if now is None or now.get("token") != mine["token"]:
+                return False
+        else:
+            with os.fdopen(fd, "w") as f:
+                f.write(text)
+        self.progress_path(key).unlink(missing_ok=True)  # a dead run's news is not this run's
         return True
 
     def release(self, key: str) -> None:
@@ -239,8 +239,6 @@ class SweepStore:
 
     def progress_path(self, key: str) -> Path:
         """``claims/<key>.progress.json``: how far a running point has got (rheosim.results.point_progress)."""
-        from rheosim.results.point_progress import PROGRESS
-
         return self.path / "claims" / f"{key}{PROGRESS}"
 
     def heartbeat(self, key: str) -> "Heartbeat":

@@ -403,16 +403,22 @@ class Simulation:
             self.compile_seconds = time.perf_counter() - t0
         return self.compile_seconds
 
-    def run_scene(self) -> "Simulation":
-        """Run the spec's equilibration (discarded) then its production (recorded); with a
-        ``precision`` rule the production goes on until it is met (``self.precision`` says how)."""
+    def scene_stages(self) -> list[tuple[int, bool]]:
+        """The fixed stages of run_scene as (steps, recorded): equilibration (steps, then strain),
+        then the least production; a [precision] rule may extend the last."""
         r = self.spec.run
-        stages = []  # (steps, recorded)
+        stages = []
         if r.equilibration_steps:
             stages.append((r.equilibration_steps, False))
         if r.equilibration_strain:
             stages.append((self.steps_for_strain(r.equilibration_strain), False))
         stages.append((r.steps if r.steps is not None else self.steps_for_strain(r.strain), True))
+        return stages
+
+    def run_scene(self) -> "Simulation":
+        """Run the spec's equilibration (discarded) then its production (recorded); with a
+        ``precision`` rule the production goes on until it is met (``self.precision`` says how)."""
+        stages = self.scene_stages()
         skip = self.scene_steps_done  # a resumed run (rheosim.runtime.checkpoint) goes on from there
         self._in_scene = True
         try:

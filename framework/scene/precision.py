@@ -82,6 +82,17 @@ def estimate(sim, observable: str):
     return float(est.mean), float(est.stderr), float(est.n_eff), str(est.method)
 
 
+def precision_steps(sim, rule: PrecisionSpec) -> tuple[int, int]:
+    """(budget, segment) of ``rule`` in steps: the most recorded steps the production may reach, and
+    the steps between its checks (from max_strain and check_strain when sheared)."""
+    if sim.gamma_dot > 0 and rule.max_strain is not None:
+        per_strain = 1.0 / (sim.gamma_dot * sim.dt)
+        return int(math.ceil(rule.max_strain * per_strain)), max(1, int(math.ceil(rule.check_strain * per_strain)))
+    if rule.max_steps is None:
+        raise ValueError("precision: an unsheared scene needs precision.max_steps")
+    return rule.max_steps, rule.check_steps
+
+
 def run_to_precision(sim, rule: PrecisionSpec) -> PrecisionOutcome:
     """Continue ``sim``'s production until ``rule`` is met or its budget is spent.
 
@@ -91,13 +102,7 @@ def run_to_precision(sim, rule: PrecisionSpec) -> PrecisionOutcome:
         raise ValueError("precision needs the stress observer in the scene")
     sheared = sim.gamma_dot > 0
     per_strain = 1.0 / (sim.gamma_dot * sim.dt) if sheared else math.nan
-    if sheared and rule.max_strain is not None:
-        budget = int(math.ceil(rule.max_strain * per_strain))
-        chunk = max(1, int(math.ceil(rule.check_strain * per_strain)))
-    else:
-        if rule.max_steps is None:
-            raise ValueError("precision: an unsheared scene needs precision.max_steps")
-        budget, chunk = rule.max_steps, rule.check_steps
+    budget, chunk = precision_steps(sim, rule)
     # the checks fall at the minimum production plus whole segments, counted from the recorded
     # steps: a run resumed inside a segment (rheosim.runtime.checkpoint) first completes it, then checks
     # exactly where the uninterrupted run did

@@ -142,8 +142,8 @@ def commit_done(store, point: Point, sim, t0: float, provenance: dict | None = N
     from rheosim.results.io import results_dataset
 
     ds = results_dataset(sim)
-    wall = time.perf_counter() - t0 + (provenance or {}).get("wall_time_before_resume_s", 0.0)  # the whole point
     prov = provenance or {}
+    wall = time.perf_counter() - t0 + prov.get("wall_time_before_resume_s", 0.0)  # the whole point
     cpu = ({} if cpu0 is None or "cpu_time_note" in prov else
            {"cpu_time_s": time.process_time() - cpu0 + prov.get("cpu_time_before_resume_s", 0.0)})
     attrs = {**_who(), "wall_time_s": wall, "run_wall_time_s": float(sim.wall_seconds),
