@@ -63,13 +63,13 @@ def reduced_run(spec: dict, state, steps: int, piece: int, block: int, series) -
     return np.concatenate(means), time.perf_counter() - t0, sim
 
 
-def run_two(L: float = 3.0, dts=(1e-3, 2.5e-4, 6.25e-5), t_run: float = 20_000.0) -> dict:
+def run_two(L: float = 3.0, dts=(1e-3, 2.5e-4, 6.25e-5), t_run: float = 20_000.0, kind: str = "heyes_melrose") -> dict:
     exact = L * L / (L * L - math.pi) - 1.0
     rows = []
     for dt in dts:
         spec = {"system": {"n": 2, "phi": 0.1, "kT": 1.0, "Pe": 0.0, "seed": SEED, "drag": 1.0},
                 "potentials": [{"kind": "hard_core"}], "noise": {"kind": "brownian"},
-                "integrator": {"kind": "heyes_melrose", "dt": dt, "tolerance": TOLERANCE},
+                "integrator": {"kind": kind, "dt": dt, "tolerance": TOLERANCE},
                 "observers": [{"kind": "stress", "every": 1}], "run": {"steps": 1, "chunk": 2_000_000, "progress": False}}
         state = rheosim.State(positions=np.array([[0.0, 0.0], [1.5, 0.0]]), diameters=np.ones(2), Lx=L, Ly=L)
         # blocks of 1e4 steps (the pair's relative diffusion over d takes 0.5/dt steps)
@@ -83,12 +83,13 @@ def run_two(L: float = 3.0, dts=(1e-3, 2.5e-4, 6.25e-5), t_run: float = 20_000.0
             "deviation_sigma": (fit["limit"] - exact) / fit["limit_err"]}
 
 
-def run_eos(phi: float, n: int = 400, dts=(4e-4, 1e-4, 2.5e-5), t_eq: float = 5.0, t_run: float = 100.0) -> dict:
+def run_eos(phi: float, n: int = 400, dts=(4e-4, 1e-4, 2.5e-5), t_eq: float = 5.0, t_run: float = 100.0,
+            kind: str = "heyes_melrose") -> dict:
     rows = []
     for dt in dts:
         spec = {"system": {"n": n, "phi": phi, "kT": 1.0, "Pe": 0.0, "seed": SEED, "drag": 1.0},
                 "potentials": [{"kind": "hard_core"}], "noise": {"kind": "brownian"},
-                "integrator": {"kind": "heyes_melrose", "dt": dt, "tolerance": TOLERANCE},
+                "integrator": {"kind": kind, "dt": dt, "tolerance": TOLERANCE},
                 "observers": [{"kind": "stress", "every": 20}], "run": {"steps": 1, "chunk": 200_000, "progress": False}}
         sim = rheosim.Simulation(spec)
         t0 = time.perf_counter()
@@ -158,14 +159,15 @@ def soft_limit(phi: float, pe: float, observable: str) -> dict | None:
     return None
 
 
-def run_shear(phi: float, pe: float, dts, n: int = 200, strain: float = 16.0, eq: float = 1.0) -> dict:
+def run_shear(phi: float, pe: float, dts, n: int = 200, strain: float = 16.0, eq: float = 1.0,
+              kind: str = "heyes_melrose") -> dict:
     rows = []
     for dt in dts:
         steps_per_strain = 1.0 / (pe * dt)
         every = max(5, int(steps_per_strain / 200))
         spec = {"system": {"n": n, "phi": phi, "kT": 1.0, "Pe": pe, "seed": 1},
                 "potentials": [{"kind": "hard_core"}], "noise": {"kind": "brownian"},
-                "integrator": {"kind": "heyes_melrose", "dt": dt, "max_sweeps": SHEAR_MAX_SWEEPS},
+                "integrator": {"kind": kind, "dt": dt, "max_sweeps": SHEAR_MAX_SWEEPS},
                 "observers": [{"kind": "stress", "every": every}],
                 "run": {"equilibration_strain": eq, "strain": strain, "chunk": 200_000, "progress": False}}
         sim = rheosim.Simulation(spec)

@@ -26,6 +26,7 @@ from __future__ import annotations
 import textwrap
 
 from rheosim.core.loop_interface import Stop, set_status
+from rheosim.core.rng import pair_exponential
 from rheosim.core.loop_pieces import list_adoption, skin_covers
 from rheosim.compose.names import FragmentError, check_fragment, own_names
 from rheosim.compose.plan import label
@@ -52,14 +53,78 @@ def resolve_fragment(integrator) -> str:
     return f"# {label(integrator)}: resolve_code\n{code}"
 
 
-def collision_source(plan, obs, resolve: str) -> str:
-    """The loop module's ``collide``: the sweeps, the wrap and list bookkeeping of the moved disks,
-    and the observers' pair fragments for the pairs that collided (on sample steps)."""
+def crossing_fragment(integrator) -> str:
+    """The integrator's ``crossing_code``, checked: it reads only its slot's names and sets ov."""
+    code = textwrap.dedent(integrator.crossing_code).strip("\n")
+    check_fragment(code, integrator, "crossing_code")
+    if "ov" not in own_names(code):
+        raise FragmentError(f"{label(integrator)}: its crossing_code fragment must set ov, the separation the pair "
+                            "needs [d] (see rheosim.compose.collisions)")
+    return f"# {label(integrator)}: crossing_code\n{code}"
+
+
+# the arguments the first sweep's crossing rule adds to collide (positions and image offset at the
+# step's start, whether this call is the step's first, the noise that sets each pair's diffusivity)
+CROSSING_ARGS = ["pos0", "off0", "first", "noise_key", "step", "noise_amp", "sz"]
+
+
+def _crossing_sweep(plan, resolve: str, crossing: str) -> str:
+    """The first sweep with a crossing rule: every listed pair, its gaps at the step's start (pos0,
+    off0) and now, the rule's separation shared by resolve_code (see Integrator.crossing_code)."""
+    return f"""
+for i in range(n):
+    izi = iz_all[i] if i < n_mobile else 0.0
+    vi = sz[i] * sz[i] if i < n_mobile else 0.0
+    for k in range(start[i], start[i + 1]):
+        j = nbr[k]
+        izj = iz_all[j] if j < n_mobile else 0.0
+        if izi + izj <= 0.0:
+            continue
+        dx, dy = {plan.mi}(pos[i, 0] - pos[j, 0], pos[i, 1] - pos[j, 1], Lx, Ly, off)
+        dij = 0.5 * (diam[i] + diam[j])
+        r = math.sqrt(dx * dx + dy * dy)
+        h1 = r - dij
+        if h1 < 0.0 and -h1 > worst * dij:
+            worst = -h1 / dij
+        dx0, dy0 = {plan.mi}(pos0[i, 0] - pos0[j, 0], pos0[i, 1] - pos0[j, 1], Lx, Ly, off0)
+        h0 = math.sqrt(dx0 * dx0 + dy0 * dy0) - dij
+        drel_dt = 0.5 * noise_amp * noise_amp * (vi + (sz[j] * sz[j] if j < n_mobile else 0.0))
+        if not (h1 < 0.0 or h0 * h1 < 40.0 * drel_dt):
+            continue
+        e1 = {plan.use(pair_exponential, "pair_exponential")}(noise_key, step, {plan.disk_index("i")}, {plan.disk_index("j")}) if drel_dt > 0.0 else 0.0
+{indent(crossing, 2)}
+        if ov > 0.0:
+{indent(resolve, 3)}
+            ex = dx / r
+            ey = dy / r
+            pos[i, 0] += si * ex
+            pos[i, 1] += si * ey
+            delta[i, 0] += si * ex
+            delta[i, 1] += si * ey
+            pos[j, 0] -= sj * ex
+            pos[j, 1] -= sj * ey
+            delta[j, 0] -= sj * ex
+            delta[j, 1] -= sj * ey
+            imp[k] += si + sj
+            pushes += 1
+            moved[i] = 1
+            moved[j] = 1
+"""
+
+
+def collision_source(plan, obs, resolve: str, crossing: str = "") -> str:
+    """The loop module's ``collide``: the sweeps (the first with the integrator's crossing rule,
+    if it has one), the wrap and list bookkeeping of the moved disks, and the observers' pair
+    fragments for the pairs that collided (on sample steps)."""
     accs = obs.all_accs
     acc_init = "\n".join(f"{a} = 0.0" for a in accs)
     ret = ", ".join(["worst", "sweeps", "maxd2"] + accs)
     args = ", ".join(["pos", "diam", "start", "nbr", "iz_all", "n_mobile", "Lx", "Ly", "off", "delta", "maxd2",
-                      "dt", "band_half", "reach", "col_par", "col_i", "imp"] + obs.samp_args)
+                      "dt", "band_half", "reach", "col_par", "col_i", "imp"] + obs.samp_args
+                     + (CROSSING_ARGS + (["ids"] if plan.sorted else []) if crossing else []))
+    # with a crossing rule a pair may end apart: its force acts at contact, r = d_ij
+    at_contact = ("\n                c = dij / r\n                dx *= c\n                dy *= c\n                r = dij"
+                  if crossing else "")
     sampled = [f"samp{k}" for k, _ in obs.pair_blocks]
     stress = ""
     if sampled:
@@ -73,13 +138,23 @@ if {' or '.join(sampled)}:
                 j = nbr[k]
                 dx, dy = {plan.mi}(pos[i, 0] - pos[j, 0], yi - pos[j, 1], Lx, Ly, off)
                 dij = 0.5 * (diam[i] + diam[j])
-                r = math.sqrt(dx * dx + dy * dy)
+                r = math.sqrt(dx * dx + dy * dy){at_contact}
                 izj = iz_all[j] if j < n_mobile else 0.0
                 f = imp[k] / ((izi + izj) * dt)
                 fx = f * dx / r
                 fy = f * dy / r
 {indent(obs.pair_obs, 4)}
 """
+    first_sweep, settled_init, settled_test = "", "", ""
+    if crossing:
+        settled_init, settled_test = "\n    settled = False", "not settled and "
+        first_sweep = f"""
+    if first:
+        worst = 0.0
+        sweeps = 1
+{indent(_crossing_sweep(plan, resolve, crossing), 2)}
+        # no pair touched and none overlaps: the plain sweeps are not needed
+        settled = pushes == 0 and worst <= tol"""
     return f"""
 @njit(cache=True)
 def collide({args}):
@@ -94,8 +169,8 @@ def collide({args}):
     # moved[i]: the last sweep that moved disk i. A pair neither of whose disks has moved since
     # the sweep before this one was found apart at its last check and still is: skipped, which
     # leaves the sweeps' pushes exactly those of full sweeps
-    moved = np.zeros(n, dtype=np.int64)
-    while sweeps < max_sweeps:
+    moved = np.zeros(n, dtype=np.int64){settled_init}{first_sweep}
+    while {settled_test}sweeps < max_sweeps:
         worst = 0.0
         sweeps += 1
         recent = sweeps - 1
@@ -156,8 +231,13 @@ def collision_call(plan, obs, builder: str) -> str:
     the list is rebuilt there and the sweeps run again (their forces added to the first's). A step
     it cannot resolve stops (status 8: col_par[2] the overlap left; -1: the list was full; -2: the
     list was rebuilt MAX_STEP_REBUILDS times in the step and still did not cover the pushes)."""
-    args = ", ".join(["pos", "diam", "start", "nbr", "iz_all", "n_mobile", "Lx", "Ly", "off_next", "delta", "maxd2",
-                      "dt", "band_half", "reach", "col_par", "col_i", "imp"] + obs.samp_args)
+    base = ["pos", "diam", "start", "nbr", "iz_all", "n_mobile", "Lx", "Ly", "off_next", "delta", "maxd2",
+            "dt", "band_half", "reach", "col_par", "col_i", "imp"] + obs.samp_args
+    # with a crossing rule: the step's start (pos0 at the offset off), and only the first call crosses
+    cross = (lambda first: ["pos0", "off", first, "noise_key", "step", "noise_amp", "sz"]
+             + (["ids"] if plan.sorted else [])) if plan.crossing else (lambda first: [])
+    args = ", ".join(base + cross("True"))
+    args2 = ", ".join(base + cross("False"))
     summed = ", ".join(["cres2[0]", "cres2[1]", "cres2[2]"]
                        + [f"cres[{3 + q}] + cres2[{3 + q}]" for q in range(len(obs.all_accs))])
     return f"""
@@ -185,7 +265,7 @@ while not ({skin_covers("maxd2", "strain + gdot * dt")}):
         break
 {indent(list_adoption(plan.scratch_cols, "strain + gdot * dt"), 1)}
     maxd2 = 0.0
-    cres2 = collide({args})
+    cres2 = collide({args2})
     if not (cres2[0] <= col_par[0]):
         col_par[2] = cres2[0]
         {set_status(Stop.COLLISIONS)}

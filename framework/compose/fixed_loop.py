@@ -32,8 +32,10 @@ pos[i, 1] = y
     return move_tail, move
 
 
-def one_stage_step(*, rebuild, samp_set, force_call, batch_call, off_next, disp, move, near=False) -> str:
-    """One force evaluation per step."""
+def one_stage_step(*, rebuild, samp_set, force_call, batch_call, off_next, disp, move, near=False,
+                   keep_start=False) -> str:
+    """One force evaluation per step (``keep_start``: the positions at its start copied to pos0,
+    for a collision step's crossing rule)."""
     # One force evaluation: forces at r_n, then each disk moves by the displacement. The
     # new positions belong to t + dt, so a disk crossing y = +-Ly/2 is wrapped with the
     # offset of t + dt (off_next), the one the next step's minimum image reads them with
@@ -46,7 +48,7 @@ if rmin < min_ratio:
     {set_status(Stop.OVERLAP)}
     break
 {indent(batch_call, 0)}
-{indent(off_next, 0)}
+{indent(off_next, 0)}{chr(10) + "pos0[:, :] = pos" if keep_start else ""}
 maxd2 = 0.0{chr(10) + "maxe2 = 0.0" if near else ""}
 for i in range(n_mobile):
 {indent(DISK_STATE, 1)}

@@ -8,7 +8,8 @@ from rheosim.core.loop_interface import Stop, set_status
 from rheosim.core.loop_pieces import list_adoption
 from rheosim.geometry.pair_lists import ALL_PAIRS_SOURCE
 from rheosim.compose.boundaries import boundary_code
-from rheosim.compose.collisions import COLLISION_ARGS, MAX_STEP_REBUILDS, collision_call, collision_source, resolve_fragment
+from rheosim.compose.collisions import (COLLISION_ARGS, MAX_STEP_REBUILDS, collision_call, collision_source, crossing_fragment,
+                                        resolve_fragment)
 from rheosim.compose.fixed_loop import fixed_chunk, move_code, one_stage_step, two_stage_pieces
 from rheosim.compose.forces import GAP_ARGS_OF, branch_fast_source, fast_source, forces_source
 from rheosim.compose.gap_check import GAP_SCAN_ARGS, gap_history_scan
@@ -172,7 +173,8 @@ def build(potentials: list[Potential], noise: Noise | None, boundary: Boundary, 
     sampling(plan, obs)
     collide_code = ""
     if plan.collisions:
-        fast_src += "\n" + collision_source(plan, obs, resolve_fragment(integrator))
+        crossing = crossing_fragment(integrator) if plan.crossing else ""
+        fast_src += "\n" + collision_source(plan, obs, resolve_fragment(integrator), crossing)
         collide_code = collision_call(plan, obs, builder_call(plan, "off_next"))
         fast_src += f"\n\nMAX_STEP_REBUILDS = {MAX_STEP_REBUILDS}\n"
     bnd = boundary_code(plan)
@@ -203,8 +205,9 @@ def build(potentials: list[Potential], noise: Noise | None, boundary: Boundary, 
     elif not plan.two_stage:
         step_src = one_stage_step(rebuild=rebuild, samp_set=obs.samp_set, force_call=force_call,
                                   batch_call=nz.batch_call, off_next=bnd.off_next, disp=nz.disp, move=move,
-                                  near=near)
-        stage_alloc = ""
+                                  near=near, keep_start=plan.crossing)
+        # a crossing rule reads the step's start positions (collisions.py)
+        stage_alloc = "pos0 = np.empty((n, 2))" if plan.crossing else ""
     else:
         stages = two_stage_pieces(
             plan=plan, obs=obs, nz=nz, rebuild=rebuild, samp_set=obs.samp_set, force_call=force_call,

@@ -28,6 +28,7 @@ SLOT_NAMES: dict[str, set[str]] = {
     "corrector": _STATE | {"ddx", "ddy", "px", "py", "fx2", "fy2"},
     "error_code": {"i", "ddx", "ddy", "px", "py"},  # adaptive: sets e2 (rheosim.compose.substep_loop)
     "resolve_code": {"i", "j", "dx", "dy", "r", "dij", "ov", "izi", "izj"},  # sets si, sj (compose.collisions)
+    "crossing_code": {"i", "j", "h0", "h1", "dij", "izi", "izj", "drel_dt", "e1"},  # sets ov (compose.collisions)
     "noise_update": {"ddx", "ddy"} | {f"{c}{k}" for c in "nxy" for k in range(8)} | {f"n{c}{k}" for c in "xy"
                                                                                         for k in range(8)},
 }

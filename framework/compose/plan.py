@@ -65,6 +65,8 @@ class Plan:
         self.adaptive = bool(self.integrator.adaptive)
         self.two_stage = self.integrator.force_evaluations == 2
         self.collisions = bool(self.integrator.collisions)  # the collision step (see collisions.py)
+        # its first sweep with the integrator's crossing rule (collisions.py): the step keeps pos0
+        self.crossing = self.collisions and bool(getattr(self.integrator, "crossing_code", "").strip())
         # the gap check: an adaptive integrator tests each attempt before accepting it ("forward"),
         # the fixed-step ones compare each listed pair's distance with the one it had at the
         # previous step ("history"); see gap_check.py

@@ -270,6 +270,17 @@ class Integrator(Component):
     it sets ``si`` and ``sj``, the moves of i and j apart [d]. The separations made are the
     collisional forces F = (si + sj)/((izi + izj) dt) the observers' pair fragments see. One-stage
     integrators only; the counts are in ``Simulation.integrator_stats`` and the Dataset.
+
+    ``crossing_code`` (default empty, with ``collisions``): the rule of the first sweep, for a pair
+    that may have touched *during* the step, not only at its end. It reads the pair's gaps
+    ``h0`` = r - d_ij at the step's start and ``h1`` now (after the move) [d], ``drel_dt`` = the
+    pair's relative diffusivity times dt, (var_i + var_j)/2 from the step's noise [d^2], ``izi``,
+    ``izj``, ``dij``, and ``e1``, an exponential number of mean 1 keyed by the pair's ids and the
+    step (rheosim.core.rng.pair_exponential; drawn only where h1 < 0 or h0 h1 < 40 drel_dt, else
+    the pair is left alone); it sets ``ov``, the separation the pair needs [d] (none if <= 0),
+    which ``resolve_code`` then shares. The later sweeps are the plain ones. With a crossing rule a
+    pair may end the step apart, so the collisional force acts at contact: the observers see the
+    pair at r = d_ij along its line of centres.
     """
 
     component: ClassVar[str] = "integrator"
@@ -285,6 +296,7 @@ class Integrator(Component):
     error_code: ClassVar[str] = ""  # adaptive: the local error estimate e2 [d^2] of one disk (see above)
     collisions: ClassVar[bool] = False  # a hard core kept by the framework's collision step (see above)
     resolve_code: ClassVar[str] = ""  # collisions: the moves si, sj [d] that part one overlapping pair
+    crossing_code: ClassVar[str] = ""  # collisions: the first sweep's separation ov [d] of a pair (see above)
     dt: float | None = Field(None, gt=0, description="time step [time]; default dt_fraction * zeta/k")
     dt_fraction: float = Field(
         0.05, gt=0, le=1.0, description="dt as a fraction of zeta/k (k: the stiffest potential) [-]"

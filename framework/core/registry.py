@@ -30,6 +30,7 @@ _BUILTIN_MODULES = (
     "rheosim.plugins.integrators.heun",
     "rheosim.plugins.integrators.adaptive_heun",
     "rheosim.plugins.integrators.heyes_melrose",
+    "rheosim.plugins.integrators.heyes_melrose_bridge",
     "rheosim.plugins.observers.stress",
     "rheosim.plugins.observers.velocity_profile",
     "rheosim.plugins.observers.contacts",

@@ -13,6 +13,7 @@ Public API (all callable from Python and from jitted code)::
     scaled_normal_pairs(key, step, amp, sz, out)          # out[k] = amp sz[k] normal_pair(key, step, k)
     scaled_normal_pairs_at(key, step, amp, sz, ids, out)  # the same keyed by ids[k]
     u0, u1 = uniform_pair(key, step, index)   # two independent U(0, 1), never 0 or 1
+    e = pair_exponential(key, step, a, b)     # Exp(1) of the disk pair (a, b), symmetric (ids < 2**32)
     w0, w1 = threefry2x64(c0, c1, k0, k1)     # the raw 128-bit block (uint64, uint64)
 
 ``step`` and ``index`` are any integers; they are reinterpreted as uint64
@@ -63,7 +64,7 @@ import numpy as np
 from numba import njit, types
 from numba.extending import overload
 
-__all__ = ["normal_pair", "normal_pairs", "normal_pairs_at", "scaled_normal_pairs", "scaled_normal_pairs_at", "uniform_pair", "seed_key", "threefry2x64"]
+__all__ = ["normal_pair", "normal_pairs", "normal_pairs_at", "scaled_normal_pairs", "scaled_normal_pairs_at", "uniform_pair", "pair_exponential", "seed_key", "threefry2x64"]
 
 _U64 = np.uint64
 
@@ -136,6 +137,7 @@ _DOM_NORMAL = _U64(1 << 32)
 _DOM_UNIFORM = _U64(2 << 32)
 _DOM_RETRY0 = _U64(3 << 32)  # extra words for the first normal of a pair
 _DOM_RETRY1 = _U64(4 << 32)  # extra words for the second normal of a pair
+_DOM_PAIR = _U64(5 << 32)  # the exponentials of a pair of disks (pair_exponential)
 
 _SH12 = _U64(12)
 _SH11 = np.int64(11)
@@ -338,6 +340,16 @@ def uniform_pair(key, step, index):
     """Two independent uniforms in (0, 1) (never exactly 0 or 1), 52-bit resolution."""
     w0, w1 = _tf2x64_13(_U64(step), _U64(index), _U64(key), _DOM_UNIFORM)
     return _unit(w0), _unit(w1)
+
+
+@njit(cache=True)
+def pair_exponential(key, step, a, b):
+    """An exponential number of mean 1 for the pair of disks with ids ``a`` and ``b`` at ``step``:
+    the same for (a, b) and (b, a), independent of every other pair and of the normals and uniforms
+    at the same key (its own domain word)."""
+    lo, hi = (a, b) if a < b else (b, a)
+    w0, w1 = _tf2x64_13(_U64(step), (_U64(lo) << _U64(32)) | _U64(hi), _U64(key), _DOM_PAIR)
+    return -math.log(_unit(w0))
 
 
 _GOLDEN = _U64(0x9E3779B97F4A7C15)
