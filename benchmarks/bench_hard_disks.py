@@ -4,7 +4,7 @@ to reach the statistical error in P and mu of the soft run at the paper's settin
 each at a setting whose systematic error is under ``--bound`` (1 %).
 
     NUMBA_NUM_THREADS=1 python benchmarks/bench_hard_disks.py [--phi 0.82] [--pe 0.01] [--n 200]
-                                                              [--strain 8] [--json out.json]
+                                                              [--strain 8] [--bridge-dts 1e-3] [--json out.json]
 
 What runs (N, phi, Pe and seed of the stiffness study, one strain of equilibration each):
 
@@ -26,6 +26,10 @@ What runs (N, phi, Pe and seed of the stiffness study, one strain of equilibrati
    the physics', the same at both k_n); hard, the ladder's equilibration plus its production
    strains times (limit error / target error)^2. Printed per observable with the ratio
    soft/hard, and as one JSON line (``--json`` writes it to a file too).
+5. ``--bridge-dts``: heyes_melrose_bridge (the contacts within a step, on the Brownian bridge) at
+   each of these dt, one run each and no extrapolation: its deviation from the ladder's limit (its
+   dt bias, as far as the two errors resolve it) and its core-seconds to the same target, with the
+   ratios to soft and to the ladder.
 """
 from __future__ import annotations
 
@@ -84,6 +88,8 @@ def main(argv=None) -> int:
     ap.add_argument("--n", type=int, default=200)
     ap.add_argument("--strain", type=float, default=8.0, help="strains per run, after one of equilibration")
     ap.add_argument("--dts", type=float, nargs="+", default=[1e-3, 2.5e-4, 6.25e-5], help="the hard dt ladder")
+    ap.add_argument("--bridge-dts", type=float, nargs="*", default=[],
+                    help="also run heyes_melrose_bridge at these dt (one run each, no ladder), against the ladder's limit")
     ap.add_argument("--bound", type=float, default=0.01, help="systematic error allowed [relative]")
     ap.add_argument("--probe-steps", type=int, default=100_000, help="steps of the soft rate probe at the bound's k_n")
     ap.add_argument("--json", default=None, help="also write the JSON record here")
@@ -94,18 +100,20 @@ def main(argv=None) -> int:
     base = {"system": {"n": args.n, "phi": args.phi, "kT": 1.0, "Pe": args.pe, "seed": 1}, "noise": {"kind": "brownian"},
             "run": {"equilibration_strain": EQUILIBRATION, "strain": args.strain, "chunk": 200_000, "progress": False}}
 
-    hard_rows = []
-    for dt in args.dts:
+    def hard_run(kind: str, dt: float) -> dict:
         every = max(5, int(1.0 / (args.pe * dt) / 200))
         spec = {**base, "potentials": [{"kind": "hard_core"}],
-                "integrator": {"kind": "heyes_melrose", "dt": dt, "max_sweeps": MAX_SWEEPS},
+                "integrator": {"kind": kind, "dt": dt, "max_sweeps": MAX_SWEEPS},
                 "observers": [{"kind": "stress", "every": every}]}
         sim, wall = run_scene(spec)
-        hard_rows.append(measured(sim, wall))
-        r = hard_rows[-1]
-        print(f"hard dt = {dt:g}: {r['ns_per_particle_step']:.1f} ns/particle-step, {r['steps_per_strain']:.3g} "
+        r = measured(sim, wall)
+        print(f"{kind} dt = {dt:g}: {r['ns_per_particle_step']:.1f} ns/particle-step, {r['steps_per_strain']:.3g} "
               f"steps/strain, {wall:.0f} core-s; P = {r['P']:.4g} ± {r['P_err']:.2g}, mu = {r['mu']:.4f} ± {r['mu_err']:.4f}",
               flush=True)
+        return r
+
+    hard_rows = [hard_run("heyes_melrose", dt) for dt in args.dts]
+    bridge_rows = [hard_run("heyes_melrose_bridge", dt) for dt in args.bridge_dts]
     hard = hard_limit(hard_rows)
 
     kn = study_kn(args.phi, args.pe, args.n)
@@ -132,7 +140,7 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     probe.run(steps=args.probe_steps, record=False)
     probe_ns = 1e9 * (time.perf_counter() - t0) / (args.probe_steps * probe.state.n_mobile)
-    raw = {"args": vars(args), "hard_runs": hard_rows, "soft": soft, "soft_kn_calibrated_here": calibrated,
+    raw = {"args": vars(args), "hard_runs": hard_rows, "bridge_runs": bridge_rows, "soft": soft, "soft_kn_calibrated_here": calibrated,
            "kn_factor_for_bound": factor, "soft_probe_ns_per_particle_step": probe_ns,
            "rheosim": rheosim.__version__, "loadavg_1min": os.getloadavg()[0]}
     return report(raw, args.json)
@@ -160,6 +168,32 @@ def soft_shift(soft: dict, hard: dict) -> tuple[float, float]:
 def kn_factor(soft: dict, hard: dict, bound: float) -> float:
     """k_n of the bound / k_n of the paper, from the shift by the sqrt law in k_n (at least 1)."""
     return max(1.0, (abs(soft_shift(soft, hard)[0]) / bound) ** 2)
+
+
+def bridge_costs(raw: dict, hard: dict, rows: dict, soft_bound_cost: float) -> list:
+    """Each bridge run (one dt, no ladder) against the ladder's limit: its deviation (the estimate of
+    its dt bias, with the combined error) and its core-seconds to the soft run's error, scaled as
+    the ladder's (production strains as err^2, equilibration once), with the ratios to soft."""
+    args, out = raw["args"], []
+    prod = args["strain"] / (EQUILIBRATION + args["strain"])
+    for r in raw.get("bridge_runs", []):
+        row = {"dt": r["dt"]}
+        for name in OBSERVABLES:
+            target = rows[name]["target_err"]
+            cost = r["core_seconds"] * (1.0 - prod + prod * (r[f"{name}_err"] / target) ** 2)
+            dev = r[name] / hard[name] - 1.0
+            dev_err = math.hypot(r[f"{name}_err"] / hard[name], r[name] * hard[f"{name}_err"] / hard[name] ** 2)
+            row[name] = {"value": r[name], "err": r[f"{name}_err"], "vs_ladder_limit": dev, "vs_ladder_limit_err": dev_err,
+                         "core_seconds_to_target": cost, "ratio_soft_bound_over_bridge": soft_bound_cost / cost,
+                         "ratio_soft_paper_over_bridge": raw["soft"]["core_seconds"] / cost,
+                         "ratio_ladder_over_bridge": rows[name]["hard_core_seconds"] / cost}
+            b = row[name]
+            print(f"bridge dt = {r['dt']:g}, {name}: {r[name]:.4g} ± {r[f'{name}_err']:.2g}, {dev:+.1%} ± {dev_err:.1%} from "
+                  f"the ladder's limit; to ± {target:.3g}: {cost:.3g} core-s; soft at the bound / bridge "
+                  f"{b['ratio_soft_bound_over_bridge']:.3g}, soft at the paper's setting / bridge "
+                  f"{b['ratio_soft_paper_over_bridge']:.3g}, ladder / bridge {b['ratio_ladder_over_bridge']:.3g}")
+        out.append(row)
+    return out
 
 
 def report(raw: dict, json_path: str | None = None) -> int:
@@ -197,7 +231,8 @@ def report(raw: dict, json_path: str | None = None) -> int:
               f"{r['hard_law_sys_rel']:.1%}); soft at the bound {soft_bound_cost:.3g} core-s, at the paper's setting "
               f"{soft['core_seconds']:.3g} (systematic {delta:+.1%} in P); ratio soft/hard "
               f"{r['ratio_soft_bound_over_hard']:.3g} (paper's setting: {r['ratio_soft_paper_over_hard']:.3g})")
-    record = {**raw, "hard": hard, "soft_shift": delta, "soft_shift_err": delta_err,
+    bridge = bridge_costs(raw, hard, rows, soft_bound_cost)
+    record = {**raw, "hard": hard, "bridge": bridge, "soft_shift": delta, "soft_shift_err": delta_err,
               "soft_bound_steps_per_strain": steps_bound, "soft_bound_core_seconds_per_strain": per_strain_bound,
               "to_target": rows}
     print(json.dumps(record))

@@ -46,14 +46,13 @@ def _two_disk_pressure(make_scene, make_snapshot, kind: str, dt: float, t_run: f
 
 def test_two_disks_contact_pressure_is_exact_at_a_coarse_dt(make_scene, make_snapshot):
     """d = 1, drag 1, kT = 1 in a periodic 3 x 3 box: P_c A/kT = 0.5363 exactly. At dt = 2e-3 the
-    relative step sqrt(2 D_rel dt) = 0.13 d; the plain step is then about 8 % low. The bridge is
-    exact there within its error, and at dt = 1e-3 too (where the plain step's bias is 5.6 %)."""
+    relative step sqrt(2 D_rel dt) = 0.13 d; the plain step is then about 8 % low (its dt^1/2 bias,
+    resolved in test_hard_disks at 4e-3). The bridge is exact there within its error, and at
+    dt = 1e-3 too (where the plain step's bias is 5.6 %)."""
     L = 3.0
     exact = L * L / (L * L - math.pi) - 1.0
-    plain = _two_disk_pressure(make_scene, make_snapshot, "heyes_melrose", 2e-3, 1500.0)
     coarse = _two_disk_pressure(make_scene, make_snapshot, BRIDGE, 2e-3, 3000.0)
     fine = _two_disk_pressure(make_scene, make_snapshot, BRIDGE, 1e-3, 3000.0)
-    assert exact - plain.mean > 0.05 * exact, (plain, exact)         # the plain step's bias, resolved
     for est in (coarse, fine):
         assert est.stderr < 0.01 * exact, est
         assert abs(est.mean - exact) < 3 * est.stderr + 0.003 * exact, (est, exact)

@@ -33,8 +33,13 @@ def _observed(every: int) -> list[dict]:
     return [{"kind": "stress", "every": every}, {"kind": "contacts", "every": every}]
 
 
-def hm(dt: float, **kw) -> dict:
-    return {"kind": "heyes_melrose", "dt": dt, **kw}
+def hm(dt: float, kind: str = "heyes_melrose", **kw) -> dict:
+    return {"kind": kind, "dt": dt, **kw}
+
+
+# the plain step and the one with contacts within a step (tests/test_hard_disk_bridge.py): the
+# collision step's guarantees hold for both
+KINDS = pytest.mark.parametrize("kind", ["heyes_melrose", "heyes_melrose_bridge"])
 
 
 def sqrt_dt_limit(dts, values, errors) -> tuple[float, float, float]:
@@ -104,12 +109,13 @@ def test_collisions_keep_the_centre_of_mass_and_leave_no_overlap(make_scene):
     assert float(ds.P.values.ravel()[0]) > 0  # the collisions carry a pressure
 
 
-def test_no_overlap_passes_a_step_even_when_the_list_is_rebuilt_inside_it(make_scene):
+@KINDS
+def test_no_overlap_passes_a_step_even_when_the_list_is_rebuilt_inside_it(make_scene, kind):
     """A skin (0.02 d) thinner than a step's moves (~0.045 d, drag 1): the skin criterion fails in
     most steps, and the collision step rebuilds the list at t + dt and sweeps again until it covers.
     After every step, checked over all pairs by brute force, no overlap is left beyond the
     tolerance (without the rebuilds the same run stops at step 110 on an overlap of 0.3 d_ij)."""
-    spec = make_scene(HARD, n=80, phi=0.7, noise=True, Pe=1.0, integrator=hm(1e-3), observers=_observed(10), skin=0.02,
+    spec = make_scene(HARD, n=80, phi=0.7, noise=True, Pe=1.0, integrator=hm(1e-3, kind), observers=_observed(10), skin=0.02,
                       chunk=1)
     spec["system"]["drag"] = 1.0
     sim = Simulation(spec)
@@ -123,10 +129,11 @@ def test_no_overlap_passes_a_step_even_when_the_list_is_rebuilt_inside_it(make_s
     assert sim.integrator_stats["collision_steps"] == 151
 
 
-def test_between_the_rough_walls_no_disk_enters_a_wall_disk(make_scene):
+@KINDS
+def test_between_the_rough_walls_no_disk_enters_a_wall_disk(make_scene, kind):
     """The wall disks do not move in the collision step (mobility 0): a mobile disk is parted from
     them alone, and none overlaps a wall disk after the run; the band's pressure is positive."""
-    spec = make_scene(HARD, n=100, phi=0.7, noise=True, Pe=1.0, boundary={"kind": "walls"}, integrator=hm(5e-4),
+    spec = make_scene(HARD, n=100, phi=0.7, noise=True, Pe=1.0, boundary={"kind": "walls"}, integrator=hm(5e-4, kind),
                       observers=[{"kind": "stress", "every": 10}], steps=2000)
     sim = Simulation(spec)
     walls = sim.state.positions[sim.state.wall != 0].copy()
