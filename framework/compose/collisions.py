@@ -84,8 +84,11 @@ for i in range(n):
         dij = 0.5 * (diam[i] + diam[j])
         r = math.sqrt(dx * dx + dy * dy)
         h1 = r - dij
-        if h1 < 0.0 and -h1 > worst * dij:
-            worst = -h1 / dij
+        if h1 < 0.0:
+            if -h1 > worst * dij:
+                worst = -h1 / dij
+            moved[i] = 1  # the plain sweeps check it again, whatever the rule made of it
+            moved[j] = 1
         dx0, dy0 = {plan.mi}(pos0[i, 0] - pos0[j, 0], pos0[i, 1] - pos0[j, 1], Lx, Ly, off0)
         h0 = math.sqrt(dx0 * dx0 + dy0 * dy0) - dij
         drel_dt = 0.5 * noise_amp * noise_amp * (vi + (sz[j] * sz[j] if j < n_mobile else 0.0))
@@ -122,9 +125,9 @@ def collision_source(plan, obs, resolve: str, crossing: str = "") -> str:
     args = ", ".join(["pos", "diam", "start", "nbr", "iz_all", "n_mobile", "Lx", "Ly", "off", "delta", "maxd2",
                       "dt", "band_half", "reach", "col_par", "col_i", "imp"] + obs.samp_args
                      + (CROSSING_ARGS + (["ids"] if plan.sorted else []) if crossing else []))
-    # with a crossing rule a pair may end apart: its force acts at contact, r = d_ij
-    at_contact = ("\n                c = dij / r\n                dx *= c\n                dy *= c\n                r = dij"
-                  if crossing else "")
+    # with a crossing rule a pair may end apart: its force acts at contact, so the lever arm
+    # (dx, dy) is the contact vector d_ij e; r stays the pair's separation (a contacts count reads it)
+    at_contact = "\n                dx *= dij / r\n                dy *= dij / r" if crossing else ""
     sampled = [f"samp{k}" for k, _ in obs.pair_blocks]
     stress = ""
     if sampled:
@@ -138,11 +141,11 @@ if {' or '.join(sampled)}:
                 j = nbr[k]
                 dx, dy = {plan.mi}(pos[i, 0] - pos[j, 0], yi - pos[j, 1], Lx, Ly, off)
                 dij = 0.5 * (diam[i] + diam[j])
-                r = math.sqrt(dx * dx + dy * dy){at_contact}
+                r = math.sqrt(dx * dx + dy * dy)
                 izj = iz_all[j] if j < n_mobile else 0.0
                 f = imp[k] / ((izi + izj) * dt)
                 fx = f * dx / r
-                fy = f * dy / r
+                fy = f * dy / r{at_contact}
 {indent(obs.pair_obs, 4)}
 """
     first_sweep, settled_init, settled_test = "", "", ""

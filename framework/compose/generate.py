@@ -43,6 +43,9 @@ def check_integrator(integrator: Integrator) -> None:
                                "error_exponent", "error_code") if not hasattr(integrator, a)]
         if missing:
             raise ValueError(f"{name}: an adaptive integrator needs {', '.join(missing)}")
+    if getattr(integrator, "crossing_code", "").strip() and not integrator.collisions:
+        raise ValueError(f"{name}: a crossing_code is the first sweep's rule of a collision step; it needs "
+                         "collisions = True")
     if integrator.collisions:
         if integrator.force_evaluations != 1 or integrator.adaptive:
             raise ValueError(f"{name}: a collision step follows a one-stage fixed step (force_evaluations == 1)")

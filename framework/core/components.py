@@ -278,9 +278,12 @@ class Integrator(Component):
     ``izj``, ``dij``, and ``e1``, an exponential number of mean 1 keyed by the pair's ids and the
     step (rheosim.core.rng.pair_exponential; drawn only where h1 < 0 or h0 h1 < 40 drel_dt, else
     the pair is left alone); it sets ``ov``, the separation the pair needs [d] (none if <= 0),
-    which ``resolve_code`` then shares. The later sweeps are the plain ones. With a crossing rule a
-    pair may end the step apart, so the collisional force acts at contact: the observers see the
-    pair at r = d_ij along its line of centres.
+    which ``resolve_code`` then shares. The later sweeps are the plain ones, and they check every
+    pair that overlapped after the move, whatever the rule made of it. With a crossing rule a pair
+    may end the step apart, so the collisional force acts at contact: the observers' lever arm
+    ``dx, dy`` is the contact vector d_ij e along the line of centres (``r`` stays the pair's
+    separation). ``drel_dt`` assumes the noise's convention, a kick amp sqrt(zeta/zeta_i) N(0, 1)
+    per component (Noise.amplitude; the brownian noise's). Refused without ``collisions``.
     """
 
     component: ClassVar[str] = "integrator"

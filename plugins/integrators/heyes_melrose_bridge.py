@@ -1,8 +1,9 @@
 """Brownian hard disks by overlap removal with the contacts made *within* a step: the Heyes-Melrose
 step (heyes_melrose) whose first collision sweep reflects each pair's gap on the Brownian bridge
 between the step's two ends (Lepingle, Math. Comput. Simul. 38, 119 (1995): the Euler scheme for a
-reflected diffusion that samples the path's minimum; Gobet, ESAIM P&S 5, 261 (2001) for the
-dt^(1/2) error of the plain projection it removes).
+reflected diffusion that samples the path's minimum; for the dt^(1/2) weak error of the plain
+projection it removes, Costantini, Pacchiarotti & Sartoretto, SIAM J. Appl. Math. 58, 73 (1998) and
+Gobet, Monte Carlo Methods Appl. 7, 193 (2001)).
 
 A pair's gap h(t) = r - d_ij over one free step is, to O(dt), a Brownian motion of diffusivity
 D_i + D_j with a constant drift, pinned at its two ends h0 (start) and h1 (after the move). Its
@@ -19,8 +20,8 @@ sweeps are the plain ones (pushes that make new overlaps are removed to contact)
 the core, h0 < 0 (the first step from a soft packing), counts as at contact, h0 = 0; without noise
 (D_rel = 0) the rule is then the plain step's, ov = -h1 for an overlap.
 
-For two disks this makes the contact pressure exact to within 0.5 % at a step 16 times the plain
-step's 4 % point (docs/hard_disks.md); in a dense packing the pairs of one disk are reflected one
+For two disks the contact pressure is then exact within its 0.6 % error at dt = 1e-3 and 1.1 % low
+at 4e-3, where the plain step is 7.6 % and about 14 % low (docs/validation.md); in a dense packing the pairs of one disk are reflected one
 after the other, and the many-body part of the bias is measured, not assumed (docs/validation.md).
 """
 from __future__ import annotations
