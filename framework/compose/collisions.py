@@ -53,6 +53,27 @@ def resolve_fragment(integrator) -> str:
     return f"# {label(integrator)}: resolve_code\n{code}"
 
 
+def push_code(resolve: str, sweep: str) -> str:
+    """One pair parted: the integrator's resolve_code sets si, sj from ov; i and j move apart along
+    their line of centres (positions and list displacements), the separation is kept in imp[k]
+    (the stress), and both disks are marked moved in ``sweep``."""
+    return f"""{resolve}
+ex = dx / r
+ey = dy / r
+pos[i, 0] += si * ex
+pos[i, 1] += si * ey
+delta[i, 0] += si * ex
+delta[i, 1] += si * ey
+pos[j, 0] -= sj * ex
+pos[j, 1] -= sj * ey
+delta[j, 0] -= sj * ex
+delta[j, 1] -= sj * ey
+imp[k] += si + sj
+pushes += 1
+moved[i] = {sweep}
+moved[j] = {sweep}"""
+
+
 def crossing_fragment(integrator) -> str:
     """The integrator's ``crossing_code``, checked: it reads only its slot's names and sets ov."""
     code = textwrap.dedent(integrator.crossing_code).strip("\n")
@@ -97,21 +118,7 @@ for i in range(n):
         e1 = {plan.use(pair_exponential, "pair_exponential")}(noise_key, step, {plan.disk_index("i")}, {plan.disk_index("j")}) if drel_dt > 0.0 else 0.0
 {indent(crossing, 2)}
         if ov > 0.0:
-{indent(resolve, 3)}
-            ex = dx / r
-            ey = dy / r
-            pos[i, 0] += si * ex
-            pos[i, 1] += si * ey
-            delta[i, 0] += si * ex
-            delta[i, 1] += si * ey
-            pos[j, 0] -= sj * ex
-            pos[j, 1] -= sj * ey
-            delta[j, 0] -= sj * ex
-            delta[j, 1] -= sj * ey
-            imp[k] += si + sj
-            pushes += 1
-            moved[i] = 1
-            moved[j] = 1
+{indent(push_code(resolve, "1"), 3)}
 """
 
 
@@ -193,21 +200,7 @@ def collide({args}):
                         ov = dij - r
                         if ov > worst * dij:
                             worst = ov / dij
-{indent(resolve, 6)}
-                        ex = dx / r
-                        ey = dy / r
-                        pos[i, 0] += si * ex
-                        pos[i, 1] += si * ey
-                        delta[i, 0] += si * ex
-                        delta[i, 1] += si * ey
-                        pos[j, 0] -= sj * ex
-                        pos[j, 1] -= sj * ey
-                        delta[j, 0] -= sj * ex
-                        delta[j, 1] -= sj * ey
-                        imp[k] += si + sj
-                        pushes += 1
-                        moved[i] = sweeps
-                        moved[j] = sweeps
+{indent(push_code(resolve, "sweeps"), 6)}
         if worst <= tol:
             break
     col_i[0] += pushes
