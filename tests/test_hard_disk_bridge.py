@@ -19,14 +19,18 @@ import numpy as np
 import pytest
 
 from rheosim.compose import FragmentError, compose
+from rheosim.core.registry import components
 from rheosim.core.rng import pair_exponential, seed_key, uniform_pair
 from rheosim.core.statistics import mean_with_error
-from rheosim.plugins.boundaries.lees_edwards import LeesEdwards
-from rheosim.plugins.integrators.heyes_melrose_bridge import HeyesMelroseBridge
-from rheosim.plugins.noise.brownian import Brownian
-from rheosim.plugins.observers.stress import Stress
-from rheosim.plugins.potentials.hard_core import HardCore
 from rheosim.runtime.simulation import Simulation
+
+# the classes through the registry, which loads the built-ins in their own order (importing a
+# plugin module first would register it first, and the "give one of ..." lists follow that order)
+HardCore = components("potential")["hard_core"]
+Brownian = components("noise")["brownian"]
+LeesEdwards = components("boundary")["lees_edwards"]
+HeyesMelroseBridge = components("integrator")["heyes_melrose_bridge"]
+Stress = components("observer")["stress"]
 
 HARD = [{"kind": "hard_core"}]
 BRIDGE = "heyes_melrose_bridge"
