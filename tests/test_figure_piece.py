@@ -110,3 +110,27 @@ def test_a_carry_holding_a_checkpoint_is_not_renewed_from_a_store_without_it(ran
     (sweep / "states" / f"{key}.resume.npz").unlink()  # the fresh machine's store has no checkpoint
     with pytest.raises(SystemExit, match="points or checkpoints the store lacks"):
         figure_piece.main(["pack", *common, "--store", str(store), "--carry", str(carry)])
+
+
+def test_a_carry_older_than_its_record_is_filled_from_the_record(ran, tmp_path):
+    """A carry packed before a sweep's last point, and the record written after it (a session cut off
+    between `summary` and `pack`): `restore --from-record` unpacks the carry and adds the record's
+    missing point, summary only, so that every number of the record is in the store."""
+    from rheosim.results.store_carry import pack as pack_store
+    root, common = ran
+    store = tmp_path / "old.zarr"
+    shutil.copytree(root / "a.zarr", store)
+    sweep = store / "sweeps" / "rigid"
+    last = SweepStore.open(sweep).points[-1].key
+    shutil.rmtree(sweep / "runs" / last)
+    carry = tmp_path / "carry"
+    carry.mkdir()
+    pack_store(sweep, carry / "fig4_smoke_rigid.carry.zip")
+    figure_piece.main(["restore", *common, "--store", str(tmp_path / "new.zarr"), "--carry", str(carry),
+                       "--from-record", "--records", str(root / "records")])
+    a, new = (_grid(x / "sweeps" / "rigid") for x in (root / "a.zarr", tmp_path / "new.zarr"))
+    assert all(np.array_equal(a[n], new[n], equal_nan=True) for n in NAMES)
+    restored = SweepStore.open(tmp_path / "new.zarr" / "sweeps" / "rigid")
+    kinds = {p.key: "summary record" in restored.run_dataset(p.key).attrs.get("carried_from", "")
+             for p in restored.points}
+    assert kinds[last] and not any(v for k, v in kinds.items() if k != last)

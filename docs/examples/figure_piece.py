@@ -28,7 +28,8 @@ running), tens of KiB per point; ``restore`` unpacks it into ``<store>/sweeps/<k
 machine, so that ``run`` goes on from there: a continued point from its carried predecessor, a
 point killed mid-run from its carried checkpoint (``run.checkpoint_every``), bit for bit.
 ``restore --from-record`` takes, where a sweep has no carry file, its summary record's points
-(summary only: no series, no final state); ``verify`` reruns one of them afresh and compares its
+(summary only: no series, no final state), and where the carry is older than the record, the
+record's points that the carry lacks; ``verify`` reruns one of them afresh and compares its
 numbers with the record bit for bit, which shows the record is what today's code computes.
 ``figure`` runs the recipe's analysis (fits, table, PNG) on the points done so far.
 """
@@ -140,6 +141,8 @@ def restore(args) -> None:
         rep = unpack(carry, Path(args.store) / "sweeps" / key)
         print(f"{key}: {len(rep.done)} done and {len(rep.resume)} checkpoints restored, {len(rep.kept)} kept",
               flush=True)
+        if args.from_record and _record_file(args, key).exists():
+            _restore_record(args, key, spec)   # points the record has and the (older) carry lacks
 
 
 def verify(args) -> None:
