@@ -297,7 +297,8 @@ def main(argv=None) -> None:
             p.add_argument("--carry", default="docs/figure_pieces/carry", help="folder of the carry files")
             if name == "restore":
                 p.add_argument("--from-record", action="store_true",
-                               help="where no carry file exists, restore the summary record's points (summary only)")
+                               help="where no carry file exists, restore the summary record's points (summary only); "
+                                    "after a carry older than the record, the record's points it lacks")
                 p.add_argument("--records", default="docs/figure_pieces")
         elif name == "verify":
             p.add_argument("--records", default="docs/figure_pieces")
