@@ -58,6 +58,33 @@ def make_snapshot():
     return snapshot
 
 
+def le_pair_path(sim, steps, y0):
+    """Run ``sim`` one step at a time and return the path of disk 0 relative to disk 1 (the
+    Lees-Edwards minimum image with each step's own offset), shape (steps, 2) [d], and whether
+    disk 0, started at height y0 > 0, crossed the boundary y = Ly/2 (its wrapped y turned negative)."""
+    L, Ly = sim.state.Lx, sim.state.Ly
+    out, wrapped = [], False
+    for _ in range(steps):
+        sim.run(steps=1)
+        p = sim.state.positions
+        wrapped |= bool(p[0, 1] < 0 < y0)
+        dx, dy = p[0] - p[1]
+        if dy > 0.5 * Ly:
+            dy -= Ly
+            dx -= sim.state.offset
+        elif dy < -0.5 * Ly:
+            dy += Ly
+            dx += sim.state.offset
+        dx -= L * np.round(dx / L)
+        out.append((dx, dy))
+    return np.array(out), wrapped
+
+
+@pytest.fixture
+def pair_path():
+    return le_pair_path
+
+
 # A zero-rest-length spring within a cut-off, as the source of a third-party potential plugin:
 # the generated loop imports its kernel by module and name, so the tests write it to a module.
 SPRING_PLUGIN = '''

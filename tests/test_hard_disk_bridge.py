@@ -85,7 +85,7 @@ def test_without_noise_the_bridge_is_the_plain_step(make_scene):
     np.testing.assert_allclose(s1[1:], s0[1:], rtol=1e-5, atol=1e-9 * np.abs(s0).max())
 
 
-def test_a_pair_crossing_the_lees_edwards_boundary_moves_as_in_the_bulk(make_scene, make_snapshot):
+def test_a_pair_crossing_the_lees_edwards_boundary_moves_as_in_the_bulk(make_scene, make_snapshot, pair_path):
     """Translation in y is a symmetry of Lees-Edwards shear, noise and bridge included (both keyed by
     disk and step): a pair near contact that crosses y = Ly/2 has the relative path of the same pair
     in the middle of the cell. Reading the start of the step with the offset of its end would move a
@@ -97,21 +97,7 @@ def test_a_pair_crossing_the_lees_edwards_boundary_moves_as_in_the_bulk(make_sce
     rel = {}
     for name, y0 in (("crossing", 0.5 * L - 0.3), ("bulk", 0.0)):
         sim = Simulation(spec, state=make_snapshot([[0.2, y0], [0.0, y0 - 1.02]], [1.0, 1.0], L=L, strain=0.37))
-        out, wrapped = [], False
-        for _ in range(200):
-            sim.run(steps=1)
-            p = sim.state.positions
-            wrapped |= bool(p[0, 1] < 0 < y0)
-            dx, dy = p[0] - p[1]
-            if dy > 0.5 * L:
-                dy -= L
-                dx -= sim.state.offset
-            elif dy < -0.5 * L:
-                dy += L
-                dx += sim.state.offset
-            dx -= L * np.round(dx / L)
-            out.append((dx, dy))
-        rel[name] = np.array(out)
+        rel[name], wrapped = pair_path(sim, 200, y0)
         assert wrapped == (name == "crossing")
         assert sim.integrator_stats["collision_pushes"] > 10  # the pair touched, on the way
     np.testing.assert_allclose(rel["crossing"], rel["bulk"], atol=1e-9)

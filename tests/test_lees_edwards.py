@@ -77,7 +77,7 @@ def test_forces_invariant_under_translation_and_relabelling(make_scene, make_sna
 
 
 @pytest.mark.parametrize("integrator", ["euler_maruyama", "heun"])
-def test_a_pair_crossing_the_boundary_moves_as_one_in_the_bulk(make_scene, make_snapshot, integrator):
+def test_a_pair_crossing_the_boundary_moves_as_one_in_the_bulk(make_scene, make_snapshot, pair_path, integrator):
     """Translation in y is a symmetry of Lees-Edwards shear: the relative motion of a repelling
     pair that crosses y = Ly/2 equals that of the same pair in the middle of the cell. (Wrapping
     a crossing disk with the offset of the start of the step instead of t + dt would shift it
@@ -90,20 +90,6 @@ def test_a_pair_crossing_the_boundary_moves_as_one_in_the_bulk(make_scene, make_
     for name, y0 in (("crossing", 0.5 * L - 0.05), ("bulk", 0.0)):
         pos = [[0.3, y0], [0.0, y0 - 0.8]]  # overlapping: the upper disk is pushed up (across)
         sim = Simulation(spec, state=make_snapshot(pos, [1.0, 1.0], L=L, strain=0.37))
-        out, wrapped = [], False
-        for _ in range(60):
-            sim.run(steps=1)
-            p = sim.state.positions
-            wrapped |= bool(p[0, 1] < 0 < y0)
-            dx, dy = p[0] - p[1]
-            if dy > 0.5 * L:  # minimum image with the current offset
-                dy -= L
-                dx -= sim.state.offset
-            elif dy < -0.5 * L:
-                dy += L
-                dx += sim.state.offset
-            dx -= L * np.round(dx / L)
-            out.append((dx, dy))
-        rel[name] = np.array(out)
+        rel[name], wrapped = pair_path(sim, 60, y0)
         assert wrapped == (name == "crossing")  # the upper disk did cross y = Ly/2
     np.testing.assert_allclose(rel["crossing"], rel["bulk"], atol=1e-9)

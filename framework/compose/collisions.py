@@ -23,13 +23,10 @@ sweeps, the largest number of sweeps one step took, the steps.
 """
 from __future__ import annotations
 
-import textwrap
-
 from rheosim.core.loop_interface import Stop, set_status
 from rheosim.core.rng import pair_exponential
 from rheosim.core.loop_pieces import list_adoption, skin_covers
-from rheosim.compose.names import FragmentError, check_fragment, own_names
-from rheosim.compose.plan import label
+from rheosim.compose.names import must_set_fragment
 from rheosim.core.source_text import indent
 
 # the collision step's loop arguments: col_par = [tolerance, max_sweeps, the overlap left by a
@@ -43,14 +40,10 @@ MAX_STEP_REBUILDS = 8
 
 def resolve_fragment(integrator) -> str:
     """The integrator's ``resolve_code``, checked: it reads only its slot's names and sets si and sj."""
-    code = textwrap.dedent(integrator.resolve_code).strip("\n")
-    check_fragment(code, integrator, "resolve_code")
-    missing = {"si", "sj"} - own_names(code)
-    if missing:
-        raise FragmentError(f"{label(integrator)}: its resolve_code fragment must set {' and '.join(sorted(missing))}, "
-                            "the moves of disks i and j apart along their line of centres [d] "
-                            "(see rheosim.compose.collisions)")
-    return f"# {label(integrator)}: resolve_code\n{code}"
+    return must_set_fragment(integrator, "resolve_code",
+                             {"si": "the move of disk i apart along the line of centres [d]",
+                              "sj": "the move of disk j apart along the line of centres [d]"},
+                             "rheosim.compose.collisions")
 
 
 def push_code(resolve: str, sweep: str) -> str:
@@ -76,12 +69,8 @@ moved[j] = {sweep}"""
 
 def crossing_fragment(integrator) -> str:
     """The integrator's ``crossing_code``, checked: it reads only its slot's names and sets ov."""
-    code = textwrap.dedent(integrator.crossing_code).strip("\n")
-    check_fragment(code, integrator, "crossing_code")
-    if "ov" not in own_names(code):
-        raise FragmentError(f"{label(integrator)}: its crossing_code fragment must set ov, the separation the pair "
-                            "needs [d] (see rheosim.compose.collisions)")
-    return f"# {label(integrator)}: crossing_code\n{code}"
+    return must_set_fragment(integrator, "crossing_code", {"ov": "the separation the pair needs [d]"},
+                             "rheosim.compose.collisions")
 
 
 # the arguments the first sweep's crossing rule adds to collide (positions and image offset at the

@@ -11,6 +11,7 @@ from __future__ import annotations
 import ast
 import builtins
 import re
+import textwrap
 
 from rheosim.compose.plan import label
 from rheosim.core.source_text import fill
@@ -107,3 +108,17 @@ def check_fragment(code: str, component, slot: str, extra: set[str] = frozenset(
             f"does not provide there; a {slot} fragment may read {', '.join(sorted(SLOT_NAMES[slot] | COMMON))}"
             + (f", the boundary's {', '.join(sorted(provided))}" if provided else "")
             + " and the names it assigns itself (see docs/plugin-guide.md)")
+
+
+def must_set_fragment(component, slot: str, must_set: dict[str, str], where: str) -> str:
+    """The component's ``slot`` code, dedented and checked (``check_fragment``), refused unless it
+    assigns every name of ``must_set`` (name -> what it means, for the message); returned with a
+    comment line naming its component and slot. ``where`` is the module whose docstring says more."""
+    code = textwrap.dedent(getattr(component, slot)).strip("\n")
+    check_fragment(code, component, slot)
+    missing = sorted(set(must_set) - own_names(code))
+    if missing:
+        raise FragmentError(f"{label(component)}: its {slot} fragment must set {' and '.join(missing)}, "
+                            f"{'; '.join(must_set[n] for n in missing)} (see {where})")
+    return f"# {label(component)}: {slot}\n{code}"
+

@@ -15,14 +15,11 @@ bookkeeping); the integrator brings only its algorithm, through the declared int
 The persisted state between chunks is :class:`rheosim.compose.substep_state.SubstepState`."""
 from __future__ import annotations
 
-import textwrap
-
 from rheosim.core.loop_interface import DIFFERENCE_ERROR, Stop, box_stores, set_status
 from rheosim.core.loop_pieces import MOVE_IN_BOUNDS, skin_covers, skin_spent
 from rheosim.compose.gap_check import gap_check_code
-from rheosim.compose.names import FragmentError, check_fragment, own_names
+from rheosim.compose.names import must_set_fragment
 from rheosim.compose.path_noise import adaptive_noise
-from rheosim.compose.plan import label
 from rheosim.core.source_text import CHUNK_HEAD, DISK_STATE, chunk_scratch, indent
 
 # the loop arguments of the sub-stepping loop, bound by SubstepState.values()
@@ -30,12 +27,8 @@ SUBSTEP_ARGS = ("ad_par", "ad_f", "ad_i", "st_t", "st_w")
 
 def error_fragment(integrator) -> str:
     """The integrator's ``error_code``, checked: it reads only its slot's names and sets ``e2``."""
-    code = textwrap.dedent(integrator.error_code).strip("\n")
-    check_fragment(code, integrator, "error_code")
-    if "e2" not in own_names(code):
-        raise FragmentError(f"{label(integrator)}: its error_code fragment must set e2, the squared local error "
-                            "estimate of disk i [d^2] (see rheosim.compose.substep_loop)")
-    return f"# {label(integrator)}: error_code\n{code}"
+    return must_set_fragment(integrator, "error_code", {"e2": "the squared local error estimate of disk i [d^2]"},
+                             "rheosim.compose.substep_loop")
 
 
 def substep_chunk(*, chunk_args, error_code, rebuild, force_call, samp_set, n_obs, off_next, predictor, corrector,
