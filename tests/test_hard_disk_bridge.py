@@ -60,6 +60,8 @@ def test_two_disks_contact_pressure_is_exact_at_a_coarse_dt(make_scene, make_sna
     for est in (coarse, fine):
         assert est.stderr < 0.015 * exact, est
         assert abs(est.mean - exact) < 3 * est.stderr + 0.003 * exact, (est, exact)
+    # no dt^1/2 trend: the plain step's bias falls by about 3 % of P from 2e-3 to 1e-3
+    assert abs(coarse.mean - fine.mean) < 3 * math.hypot(coarse.stderr, fine.stderr), (coarse, fine)
 
 
 def test_without_noise_the_bridge_is_the_plain_step(make_scene):
