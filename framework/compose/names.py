@@ -121,4 +121,3 @@ def must_set_fragment(component, slot: str, must_set: dict[str, str], where: str
         raise FragmentError(f"{label(component)}: its {slot} fragment must set {' and '.join(missing)}, "
                             f"{'; '.join(must_set[n] for n in missing)} (see {where})")
     return f"# {label(component)}: {slot}\n{code}"
-

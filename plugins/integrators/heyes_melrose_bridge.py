@@ -21,8 +21,9 @@ the core, h0 < 0 (the first step from a soft packing), counts as at contact, h0 
 (D_rel = 0) the rule is then the plain step's, ov = -h1 for an overlap.
 
 For two disks the contact pressure is then exact within its 0.6 % error at dt = 1e-3 and 1.1 % low
-at 4e-3, where the plain step is 7.6 % and about 14 % low (docs/validation.md); in a dense packing the pairs of one disk are reflected one
-after the other, and the many-body part of the bias is measured, not assumed (docs/validation.md).
+at 4e-3, where the plain step is 7.6 % and about 14 % low (docs/validation.md); in a dense packing
+the pairs of one disk are reflected one after the other, and the many-body part of the bias is
+measured, not assumed (docs/validation.md).
 """
 from __future__ import annotations
 
