@@ -215,15 +215,66 @@ GK = ("eta_gk", "G_inf", "t_gk", "P")
 
 def gk_grid(inputs) -> xr.Dataset | None:
     """The Green-Kubo eta_B of the brownian_gk sweeps (one per phi) on phi: eta_B_gk, G_inf, t_gk,
-    P0 with their errors; None when the inputs hold none."""
+    P0 with their errors, and gk_replicas (the independent runs behind each); None when the inputs
+    hold none. A sweep of several replicas (a seed axis, shared.gk_replicas) is pooled by
+    pooled_gk."""
     keys = sorted(k for k in inputs.keys() if k.startswith("brownian_gk_"))
     if not keys:
         return None
-    parts = [pick(inputs.grid(k), GK).sel(system="brownian", drop=True).isel(Pe=0, drop=True) for k in keys]
+    parts = []
+    for k in keys:
+        g = inputs.grid(k).sel(system="brownian", drop=True).isel(Pe=0, drop=True)
+        if "seed" in g.dims:
+            parts.append(pooled_gk(inputs, k, g))
+        else:
+            parts.append(pick(g, GK).assign(gk_replicas=xr.where(np.isfinite(g.eta_gk), 1, 0),
+                                            eta_gk_scatter=xr.full_like(g.eta_gk, np.nan)))
     out = xr.concat(parts, dim="phi").sortby("phi")
     names = {"eta_gk": "eta_B_gk", "eta_gk_err": "eta_B_gk_err", "P": "P0_gk", "P_err": "P0_gk_err"}
     out = out.rename({k: v for k, v in names.items() if k in out})
     out.attrs = {}
+    return out
+
+
+def pooled_gk(inputs, key: str, g: xr.Dataset) -> xr.Dataset:
+    """One Green-Kubo point from its replicas (the done points of sweep ``key`` along ``seed``):
+    their A C(t) pooled lag by lag (multiple_tau.pooled_result; A the stress region's area) and
+    integrated as one run of their summed length, so that the noise floor and the cut-off are the
+    pooled run's (docs/examples/make_validation_gk.py pools its replicas the same way).
+    The replicas' own eta_gk must scatter about it within their errors: where chi^2/dof > 1 the
+    error is scaled by sqrt(chi^2/dof) (eta_gk_scatter). P: the inverse-variance mean."""
+    from rheosim.analysis.green_kubo import green_kubo
+    from rheosim.analysis.sweep_fits import weighted_mean
+    from rheosim.plugins.observers.multiple_tau import pooled_result
+    from rheosim.plugins.observers.stress_correlation import StressCorrelation, correlator_from_dataset
+    from rheosim.results.io import spec_of
+
+    phi = float(g.phi.values[0])
+    results, runs = [], []
+    for s in g.seed.values:
+        ds = inputs.run(key, {"system": "brownian", "phi": phi, "Pe": 0.0, "seed": int(s)})
+        if ds is not None and np.isfinite(float(ds.G_inf.squeeze())):
+            results.append(correlator_from_dataset(ds))
+            runs.append(int(s))
+            obs = StressCorrelation(**next(o for o in spec_of(ds)["observers"] if o["kind"] == "stress_correlation"))
+    out = xr.full_like(pick(g.isel(seed=0, drop=True), GK), np.nan)  # the single run's variables
+    out["eta_gk_scatter"] = xr.full_like(out.eta_gk, np.nan)
+    out["gk_replicas"] = xr.full_like(out.eta_gk, len(runs), dtype=int)
+    if runs:
+        pooled = pooled_result(results)  # A C(t) over every replica's products
+        tau_s, kT = results[0]["tau_s"], results[0]["kT"]
+        gk = green_kubo(pooled["lag"] * tau_s, pooled["C"], pooled["n"] * tau_s, 1.0, kT,
+                        noise_sigmas=obs.noise_sigmas)
+        own, own_err = (g[v].sel(seed=runs).values.reshape(-1) for v in ("eta_gk", "eta_gk_err"))
+        ok = np.isfinite(own) & (own_err > 0)
+        chi2 = float(np.sum(((own[ok] - gk.eta) / own_err[ok]) ** 2)) / (ok.sum() - 1) if ok.sum() > 1 else math.nan
+        scale = math.sqrt(chi2) if chi2 > 1 else 1.0
+        p, p_err = weighted_mean(g.P.sel(seed=runs).values.reshape(-1), g.P_err.sel(seed=runs).values.reshape(-1))
+        for v, val in (("eta_gk", gk.eta), ("eta_gk_err", gk.eta_err * scale), ("G_inf", gk.G_inf),
+                       ("G_inf_err", gk.G_inf_err), ("t_gk", gk.t_cut), ("t_gk_err", 0.0),
+                       ("P", float(p)), ("P_err", float(p_err)), ("eta_gk_scatter", math.sqrt(chi2))):
+            if v in out:
+                out[v].values[...] = val
     return out
 
 

@@ -89,6 +89,11 @@ class Params:
     gk_phi: tuple[float, ...] = ()      # the Green-Kubo eta_B runs at Pe = 0 (brownian_gk)
     gk_time: float = 1000.0             # their production [eta_f d^3/kT]
     gk_equilibration: float = 50.0      # discarded before it [eta_f d^3/kT]
+    # a Green-Kubo point's most particle-steps (n times its equilibration and production steps): a
+    # longer run is split into the fewest independent replicas (seeds seed, seed + 1, ...) that keep
+    # each under it, each with the whole equilibration and an equal part of the production, pooled
+    # into one C(t) by figure_data.gk_grid (None: one run whatever its length)
+    gk_replica_particle_steps: float | None = None
     # the Pe scans' points stop at this target error ([precision]: run.strain is then the least
     # production) and start from their higher-Pe neighbour's final state ([continuation]), which
     # discards continuation_strain (None: every point starts fresh)
@@ -138,6 +143,9 @@ PARAMS = {
                    j_pressure=(1e-4, 3e-4, 1e-3, 3e-3, 1e-2), pressure_settle_strain=5.0,
                    stress_every=500, stress_every_high=50,
                    gk_phi=(0.50, 0.60, 0.65, 0.70, 0.73, 0.76, 0.79, 0.82), gk_time=3000.0, gk_equilibration=200.0,
+                   # 1.8e11: 1.4 h a replica at the measured 28.6 ns per particle-step (the issue's
+                   # 2 h a point): phi = 0.76, 0.79, 0.82 run 2, 3, 4 replicas
+                   gk_replica_particle_steps=1.8e11,
                    precision={"observable": "tau", "rel_error": 0.02, "max_strain": 40.0, "check_strain": 2.0},
                    continuation_strain=1.0, checkpoint_every=50_000_000,  # soft: ~25 min at N = 1000 (~30 ns/disk-step);
                    # hard disks: 1.8 h at phi = 0.73, 5.4 h at 0.82 (127, 390 us a step); in every digest
@@ -164,6 +172,7 @@ PARAMS = {
                     j_pressure=(3e-3, 1e-2), pressure_settle_strain=0.02,
                     kn_start=1.0e5, stress_every=5, stress_every_high=5, chunk=20_000,
                     gk_phi=(0.73,), gk_time=1.0, gk_equilibration=0.2,
+                    gk_replica_particle_steps=1.5e6,  # two replicas: the pooled path runs in CI
                     hard_dts=(2e-3, 1e-3, 5e-4), hard_sample_time=0.005,
                     analogue_limit=True, analogue_sample_time=0.005),
 }
@@ -368,27 +377,53 @@ def gk_key(phi: float) -> str:
     return f"brownian_gk_{round(phi * 100):d}"
 
 
+def gk_dt(phi: float) -> float:
+    """The Green-Kubo runs' time step at phi [eta_f d^3/kT]: Euler-Maruyama's default dt_fraction
+    0.05 of zeta_eff/k_n, zeta_eff = 3 pi / (1 - phi) the drag at phi, k_n = kn_zero_shear(phi)."""
+    return 0.05 * 3 * math.pi / ((1 - phi) * kn_zero_shear(phi))
+
+
+def gk_replicas(p: Params, phi: float) -> int:
+    """How many independent replicas the Green-Kubo point at phi runs (Params.gk_replica_particle_steps):
+    the fewest r with n (equilibration + production / r) / dt within the bound."""
+    if p.gk_replica_particle_steps is None:
+        return 1
+    per_time = p.n / gk_dt(phi)  # particle-steps per unit time
+    if p.gk_equilibration * per_time >= p.gk_replica_particle_steps:
+        raise ValueError(f"gk_replica_particle_steps = {p.gk_replica_particle_steps:g} is below the "
+                         f"equilibration alone at phi = {phi} ({p.gk_equilibration * per_time:.3g})")
+    r = 1
+    while (p.gk_equilibration + p.gk_time / r) * per_time > p.gk_replica_particle_steps:
+        r += 1
+    return r
+
+
 def brownian_gk(mode: str) -> dict:
     """Green-Kubo eta_B at Pe = 0, one sweep per phi (its own k_n = kn_zero_shear(phi) and run
     length in steps): Brownian harmonic disks in a Lees-Edwards box at rest, the stress_correlation
-    observer (and the stress, for P0). Sweep keys gk_key(phi)."""
+    observer (and the stress, for P0). Sweep keys gk_key(phi). A point longer than
+    gk_replica_particle_steps runs as gk_replicas independent seeds (a grid axis system.seed), each
+    equilibrated in full and running its share of gk_time."""
     p = PARAMS[mode]
     out = {}
     for phi in p.gk_phi:
         kn = kn_zero_shear(phi)
-        dt = 0.05 * 3 * math.pi / ((1 - phi) * kn)  # the default dt_fraction of the drag at phi
+        dt = gk_dt(phi)
+        r = gk_replicas(p, phi)
         base = {
             "system": {"n": p.n, "phi": phi, "kT": 1.0, "Pe": 0.0, "seed": p.seed},
             "potentials": [harmonic(kn)], "boundary": {"kind": "lees_edwards"},
             "integrator": {"kind": "euler_maruyama", "dt_fraction": 0.05},
             "observers": [{"kind": "stress_correlation", "every": GK_EVERY}, {"kind": "stress", "every": p.stress_every}],
             "run": {"equilibration_steps": int(math.ceil(p.gk_equilibration / dt)),
-                    "steps": int(math.ceil(p.gk_time / dt)), "chunk": p.chunk,
+                    "steps": int(math.ceil(p.gk_time / r / dt)), "chunk": p.chunk,
                     # hours at N = 1000 (5e8 steps at phi = 0.82): checkpointed, the correlator with them
                     **({"checkpoint_every": p.checkpoint_every} if p.checkpoint_every else {})},
         }
-        out[gk_key(phi)] = sweep(gk_key(phi), base, {"brownian": brownian(p)},
-                                 {"system.phi": [phi], "system.Pe": [0.0]})
+        grid = {"system.phi": [phi], "system.Pe": [0.0]}
+        if r > 1:
+            grid["system.seed"] = [p.seed + i for i in range(r)]
+        out[gk_key(phi)] = sweep(gk_key(phi), base, {"brownian": brownian(p)}, grid)
     return out
 
 

@@ -23,6 +23,7 @@ import rheosim
 from rheosim.analysis.green_kubo import cost_at_equal_error, green_kubo
 from rheosim.plugins.observers.multiple_tau import (HEADER, absorb_sample, correlator_result, new_correlator,
                                                     pooled_result, smoothing_weights)
+from rheosim.plugins.observers.stress_correlation import correlator_from_dataset
 
 FULL = os.environ.get("RHEOSIM_FULL") == "1"
 DRIVER = Path(__file__).resolve().parents[1] / "docs" / "examples" / "make_validation_gk.py"
@@ -173,6 +174,15 @@ def test_short_green_kubo_run_is_the_stress_series_and_independent_of_chunking()
     eta, err = float(ds.eta_gk.squeeze()), float(ds.eta_gk_err.squeeze())
     assert 0 < err < eta and run[1] == pytest.approx(area * 0.5 * (res["C"][0] + res["C"][1]) * 5 * a.dt)
     assert np.isnan(float(ds.eta.squeeze()))  # the sheared route is undefined at Pe = 0
+    # read back from the Dataset (how replicas are pooled: recipes/figure_data.pooled_gk), the
+    # correlator gives the observer's own eta_gk, G_inf and cut-off again, to rounding
+    back = correlator_from_dataset(ds)
+    assert back["n"] == res["n"] and np.array_equal(back["lag"], res["lag"])
+    assert back["inv_area"] == pytest.approx(res["inv_area"], rel=1e-12)
+    one = pooled_result([back])
+    g = green_kubo(one["lag"] * back["tau_s"], one["C"], one["n"] * back["tau_s"], 1.0, back["kT"])
+    assert g.eta == pytest.approx(eta, rel=1e-10) and g.eta_err == pytest.approx(err, rel=1e-10)
+    assert g.G_inf == pytest.approx(float(ds.G_inf.squeeze()), rel=1e-10) and g.t_cut == float(ds.t_gk.squeeze())
 
 
 def test_green_kubo_is_refused_where_it_does_not_hold():

@@ -8,6 +8,7 @@ data with known answers (a Herschel-Bulkley law, a viscosity divergence with Eq.
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 import shutil
 
@@ -572,10 +573,56 @@ def test_green_kubo_estimate_fills_the_missing_plateau_and_its_stiffness_rule():
     assert base["system"]["Pe"] == 0.0 and base["potentials"][0]["kn"] == 1e4 * p0[0.73]
     assert base["observers"][0]["kind"] == "stress_correlation"
     assert "checkpoint_every" not in base["run"]  # minutes: no checkpoints
-    # full mode: hours a point (5e8 steps at phi = 0.82), checkpointed (the correlator with them,
-    # tests/test_checkpoint.py), so that a point may span working periods
+    # full mode: over an hour a point (1.3e8 steps a replica at phi = 0.82), checkpointed (the
+    # correlator with them, tests/test_checkpoint.py), so that a point may span working periods
     full = shared_mod.brownian_gk("full")["brownian_gk_82"].base["run"]
-    assert full["checkpoint_every"] < full["steps"] / 5
+    assert full["checkpoint_every"] < full["steps"] / 2
+
+
+def test_long_green_kubo_points_run_as_replicas_under_the_point_bound():
+    """Full mode: no Green-Kubo point exceeds gk_replica_particle_steps (1.4 h at the measured
+    28.6 ns per particle-step, the issue's 2 h a point). phi <= 0.73 run one seed as before, and
+    0.76, 0.79, 0.82 split into 2, 3, 4 seeds, each equilibrated in full: together their
+    production is gk_time, and one replica fewer would exceed the bound."""
+    p = shared_mod.PARAMS["full"]
+    sweeps = shared_mod.brownian_gk("full")
+    reps = {}
+    for phi in p.gk_phi:
+        sw = sweeps[shared_mod.gk_key(phi)]
+        run, dt = sw.base["run"], shared_mod.gk_dt(phi)
+        seeds = sw.grid.get("system.seed", [p.seed])
+        reps[phi] = len(seeds)
+        assert len(set(seeds)) == len(seeds) and sw.base["system"]["seed"] == p.seed
+        assert p.n * (run["steps"] + run["equilibration_steps"]) <= p.gk_replica_particle_steps
+        assert run["equilibration_steps"] * dt == pytest.approx(p.gk_equilibration, abs=dt)
+        assert len(seeds) * run["steps"] * dt == pytest.approx(p.gk_time, abs=len(seeds) * dt)
+        if len(seeds) > 1:
+            fewer = p.n * (p.gk_equilibration + p.gk_time / (len(seeds) - 1)) / dt
+            assert fewer > p.gk_replica_particle_steps
+    assert reps == {0.50: 1, 0.60: 1, 0.65: 1, 0.70: 1, 0.73: 1, 0.76: 2, 0.79: 3, 0.82: 4}
+    # one replica never: a bound below the equilibration alone is refused
+    with pytest.raises(ValueError, match="below the equilibration alone"):
+        shared_mod.gk_replicas(dataclasses.replace(p, gk_replica_particle_steps=1e6), 0.82)
+
+
+def test_smoke_green_kubo_replicas_pool_into_one_point(smoke):
+    """The smoke mode's Green-Kubo point runs as two replicas (seeds 1, 2; shared.gk_replicas) and
+    figure_data.gk_grid pools them into one: two runs counted, G_inf = (A/kT) C(0) the mean of
+    theirs (equal runs: C(0) pools as the plain mean of A C(0)), and Fig. 1's Dataset carries the
+    pooled eta_B."""
+    from rheosim.sweeps.recipe_runner import RecipeInputs
+
+    root, _ = smoke
+    key = shared_mod.gk_key(0.73)
+    inputs = RecipeInputs({key: root / STORE / "sweeps" / key})
+    own = inputs.grid(key).sel(system="brownian").isel(Pe=0)
+    assert list(own.seed.values) == [1, 2] and np.isfinite(own.G_inf.values).all()
+    gk = figure_data.gk_grid(inputs)
+    assert int(gk.gk_replicas.sel(phi=0.73)) == 2
+    assert float(gk.G_inf.sel(phi=0.73)) == pytest.approx(float(own.G_inf.mean()), rel=1e-10)
+    assert float(gk.eta_B_gk_err.sel(phi=0.73)) > 0
+    d1 = xr.open_zarr(root / STORE, group="figures/fig1", consolidated=False, chunks=None).load()
+    assert float(d1.eta_s_B_gk.sel(phi=0.73)) == pytest.approx(1 + float(gk.eta_B_gk.sel(phi=0.73)), rel=1e-10)
 
 
 def test_the_figures_mark_which_brownian_points_are_hard_disks(smoke):

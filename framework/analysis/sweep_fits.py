@@ -62,7 +62,7 @@ def with_systematic(ds: xr.Dataset) -> tuple[xr.Dataset, str]:
     return out, "; ".join(said)
 
 
-def _wmean(v, e=None, axis=None):
+def weighted_mean(v, e=None, axis=None):
     """Inverse-variance mean and error (scaled by sqrt(chi2/dof) when > 1); NaN when empty.
     Without errors: the plain mean and std/sqrt(n)."""
     weighted = e is not None
@@ -82,7 +82,7 @@ def _pool(ds, name, pool):
     """{name: mean, name_err: error} over the pooled dims (plain mean when there is no error)."""
     val = ds[name].stack(_p=pool)
     err = ds[f"{name}_err"].stack(_p=pool).transpose(*val.dims) if f"{name}_err" in ds else None
-    m, e = _wmean(val.values, None if err is None else err.values, axis=-1)
+    m, e = weighted_mean(val.values, None if err is None else err.values, axis=-1)
     like = val.isel(_p=0, drop=True)
     return {name: like.copy(data=m)} | ({} if err is None else {f"{name}_err": like.copy(data=e)})
 
@@ -170,7 +170,7 @@ def fit_dataset(ds: xr.Dataset, *, reference="rigid", exclude_low_pe=True, slope
                                                        None if mu_e is None else mu_e[i][use[i]]))
         for key, label in (("eta_H", "high_pe_plateau"), ("eta_B", "low_pe_plateau")):
             m = reg == label
-            o[key][g], o[key + "_err"][g] = _wmean(np.where(m, sub["eta"], np.nan), eta_e, axis=-1)
+            o[key][g], o[key + "_err"][g] = weighted_mean(np.where(m, sub["eta"], np.nan), eta_e, axis=-1)
         fits[g] = _fit_or_error(viscosity_divergence, phi, o["eta_H"][g], None if eta_e is None else o["eta_H_err"][g])
         store("", g + (1,), fits[g])
 
