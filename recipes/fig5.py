@@ -3,8 +3,8 @@
 
 The inset draws what docs/validation.md ("The zero-shear pressure of Fig. 5") found: filled
 symbols, the unsheared runs (Pe = 0); the Brownian ones follow the equation of state of the
-hard-disk fluid (SHY mixture for k_n -> infinity, the solid line; 3-5 % below it at the finite
-k_n) up to phi = 0.76 and do not diverge near phi_J ~ 0.85, and the analogue's are the static
+hard-disk fluid (SHY mixture for k_n -> infinity, the solid line; full mode runs them at that
+limit, quick mode 3-5 % below it at its finite k_n) up to phi = 0.76 and do not diverge near phi_J ~ 0.85, and the analogue's are the static
 pressure of a relaxed packing. Open symbols: the sheared pressure at the lowest Pe run
 (Brownian: brownian_pair and brownian_map; analogue: analogue_pair), with its (phi_J - phi)^-beta
 law fitted from phi = 0.73 (LOW_PE_FIT_PHI; dashed; beta free where four phi allow it, else 2):
@@ -20,24 +20,28 @@ n kT is not in it (for the Brownian system it would add n kT = 4 phi kT/(pi <d^2
 
 Sweeps: brownian_pair, brownian_map and analogue_pair (shared with Figs. 1-4) and ``zero_shear``:
 unsheared scenes (Pe = 0, ``run.steps``), Brownian and analogue (eps_c = EPS_C_LONG = 0.1 d as in the
-sheared sweeps), at a fixed k_n (the k_n = 1e4 P rule calibrates under shear only), chosen
->= 1e4 P at every phi of the full scan (quick: 1e5 kT/d^2, 2100 to 9000 P from phi = 0.73 up).
-The steps give about 1 + 2 Brownian times zeta d^2/kT at phi = 0.73 (dt = 0.05 zeta/k_n): the
-start (a random packing, overlaps up to 1 %) must be forgotten before P is averaged.
+sheared sweeps). Full and smoke run both at their rigid limit (zero_shear): the Brownian disks as
+hard disks under heyes_melrose_bridge, the analogue in entropic_log's generalized_limit form. Quick
+keeps soft contacts at a fixed k_n (the k_n = 1e4 P rule calibrates under shear only; 1e5 kT/d^2,
+2100 to 9000 P from phi = 0.73 up), whose steps give about 1 + 2 Brownian times zeta d^2/kT at
+phi = 0.73 (dt = 0.05 zeta/k_n): the start (a random packing, overlaps up to 1 %) must be
+forgotten before P is averaged.
 
 Modes:
 
-=======  =====  ================================  ============  ===============================
-mode     N      zero-shear phi                    k_n [kT/d2]   steps (equilibration + average)
-=======  =====  ================================  ============  ===============================
-full     1000   0.60 0.65 0.70 0.73 0.76 0.79 0.82   1e6        2e7 + 4e7
-quick    100    0.60 0.67 0.73 0.78 0.82             1e5        2e6 + 4e6
-smoke    32     0.70 0.78                            1e4        500 + 1000
-=======  =====  ================================  ============  ===============================
+=======  =====  ================================  ===============================  ===========================
+mode     N      zero-shear phi                    contacts                         equilibration + average
+=======  =====  ================================  ===============================  ===========================
+full     1000   0.60 0.65 0.70 0.73 0.76 0.79 0.82   rigid limit (bridge dt 2.5e-4)   100 + 400 time units
+quick    100    0.60 0.67 0.73 0.78 0.82             soft, k_n = 1e5                  2e6 + 4e6 steps
+smoke    32     0.70 0.78                            rigid limit (bridge dt 1e-3)     0.5 + 1 time units
+=======  =====  ================================  ===============================  ===========================
 
 Sheared points as Fig. 2 (shared.PARAMS).
 """
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import xarray as xr
@@ -50,26 +54,65 @@ from . import figure_data, figure_style, paper, shared
 TITLE = ("rescaled pressure P d^2/kT vs Pe; inset: P(phi) unsheared (with the hard-disk fluid) and at the "
          "lowest sheared Pe (with A (phi_J - phi)^-beta from phi = 0.73, beta free where four phi allow it)")
 MODES = {
+    # full and smoke: each system at its rigid limit (rigid_limit; zero_shear's docstring), quick soft
     "full": {"shared": shared.PARAMS["full"], "phi_zero": (0.60, 0.65, 0.70, 0.73, 0.76, 0.79, 0.82),
-             "kn_zero": 1.0e6, "equilibration_steps": 20_000_000, "steps": 40_000_000},
+             "rigid_limit": True, "hard_dt": 2.5e-4, "limit_equilibration": 100.0, "limit_time": 400.0},
     "quick": {"shared": shared.PARAMS["quick"], "phi_zero": (0.60, 0.67, 0.73, 0.78, 0.82),
-              "kn_zero": 1.0e5, "equilibration_steps": 2_000_000, "steps": 4_000_000},
+              "kn_zero": 1.0e5, "equilibration_steps": 2_000_000, "steps": 4_000_000, "rigid_limit": False},
     "smoke": {"shared": shared.PARAMS["smoke"], "phi_zero": (0.70, 0.78),
-              "kn_zero": 1.0e4, "equilibration_steps": 500, "steps": 1000},
+              "rigid_limit": True, "hard_dt": 1e-3, "limit_equilibration": 0.5, "limit_time": 1.0},
 }
 
 
 def zero_shear(mode: str):
+    """The unsheared scenes (Pe = 0), Brownian and analogue, on phi_zero.
+
+    ``rigid_limit`` (full, smoke): both at k_n -> infinity, with no stiffness. The Brownian disks
+    as hard disks under heyes_melrose_bridge at hard_dt (full 2.5e-4: x = D_rel dt (P/n kT)^2 <=
+    0.025 up to phi = 0.82 with D_rel = 2 kT/zeta_eff, below the 0.043 at which the bridge's
+    equation of state at rest was within 0.06 % of the Monte Carlo, docs/validation.md "Contacts
+    within a step"; tests/test_validation_zero_shear.py); the analogue
+    as entropic_log's generalized_limit form under adaptive_heun (shared.analogue_limit_base);
+    both for limit_equilibration then limit_time [eta_f d^3/kT] (full: 100 + 400, about 2 + 8
+    Brownian times d^2 zeta_eff/kT at phi = 0.82). Otherwise soft contacts at the fixed kn_zero and
+    Euler-Maruyama at 0.05 zeta/k_n for equilibration_steps + steps (quick; the module docstring)."""
     m = MODES[mode]
     p = m["shared"]
     base = shared.sheared_base(p)
     base["system"]["Pe"] = 0.0
-    base["potentials"] = [shared.harmonic(m["kn_zero"])]
-    base["run"] = {"equilibration_steps": m["equilibration_steps"], "steps": m["steps"], "chunk": p.chunk}
     base.pop("stiffness")
-    systems = {"brownian": shared.brownian(p),
-               "analogue": {"set": {"potentials": [shared.entropic(m["kn_zero"], shared.EPS_C_LONG)]}}}
-    return shared.sweep("zero_shear", base, systems, {"system.phi": list(m["phi_zero"]), "system.Pe": [0.0]})
+    grid = {"system.phi": list(m["phi_zero"]), "system.Pe": [0.0]}
+    if not m["rigid_limit"]:
+        base["potentials"] = [shared.harmonic(m["kn_zero"])]
+        base["run"] = {"equilibration_steps": m["equilibration_steps"], "steps": m["steps"], "chunk": p.chunk}
+        systems = {"brownian": shared.brownian(p),
+                   "analogue": {"set": {"potentials": [shared.entropic(m["kn_zero"], shared.EPS_C_LONG)]}}}
+        return shared.sweep("zero_shear", base, systems, grid)
+
+    def run(dt):
+        return {"equilibration_steps": int(math.ceil(m["limit_equilibration"] / dt)),
+                "steps": int(math.ceil(m["limit_time"] / dt)), "chunk": p.chunk}
+
+    hard = shared.hard_disk_base(p, m["hard_dt"])  # the base: hard disks under the bridge, no noise yet
+    base.update(potentials=hard["potentials"], observers=hard["observers"], run=run(m["hard_dt"]),
+                integrator={**hard["integrator"], "kind": "heyes_melrose_bridge"})
+    limit = shared.analogue_limit_base(p, shared.EPS_C_LONG)
+    # the analogue's integrator table is merged into the base's: its max_sweeps is the bridge's
+    analogue = {"set": {"potentials": limit["potentials"], "integrator": limit["integrator"],
+                        "observers": limit["observers"], "run": run(p.analogue_macro_dt)},
+                "remove": ["integrator.max_sweeps"]}
+    systems = {"brownian": shared.brownian(p), "analogue": analogue}
+    return shared.sweep("zero_shear", base, systems, grid)
+
+
+def zero_shear_note(mode: str) -> str:
+    """How the unsheared points were run (the Dataset's ``zero_shear`` attribute, the table's line)."""
+    m = MODES[mode]
+    if m["rigid_limit"]:
+        return (f"rigid limit: Brownian hard disks (heyes_melrose_bridge, dt = {m['hard_dt']:g}), analogue "
+                f"entropic_log generalized_limit (adaptive_heun); {m['limit_equilibration']:g} + "
+                f"{m['limit_time']:g} time units")
+    return f"soft contacts at k_n = {m['kn_zero']:g} kT/d^2 (Euler-Maruyama, 0.05 zeta/k_n)"
 
 
 def sweeps(mode: str) -> dict:
@@ -163,13 +206,16 @@ def analyse(inputs, mode: str) -> xr.Dataset:
     data["P0_fluid"] = ("phi_curve", np.asarray(contact_pressure(np.clip(curve, 0.0, 0.9), m["m1"], m["m2"])),
                         {"long_name": "hard-disk fluid contact pressure P d^2/kT (SHY mixture, Henderson Z_s)"})
     data = xr.merge([data, fits_dataset(fits)], combine_attrs="drop")
-    data.attrs.update(mode_note=shared.mode_note(mode), kT=kT, kn_zero=MODES[mode]["kn_zero"],
+    data.attrs.update(mode_note=shared.mode_note(mode), kT=kT, zero_shear=zero_shear_note(mode),
                       pressure_note="particle-borne S_yy; the ideal-gas n kT is not included")
+    if not MODES[mode]["rigid_limit"]:
+        data.attrs["kn_zero"] = MODES[mode]["kn_zero"]
     return data
 
 
 def table(data: xr.Dataset) -> str:
     lines = [shared.mode_note(data.attrs.get("recipe_mode", "full")),
+             f"Zero-shear points: {data.attrs.get('zero_shear', '')}",
              "Zero-shear pressure P0 d^2/kT = A (phi_J - phi)^-beta:"] + fit_lines(data, width=36)
     lines.append("Zero-shear P0 d^2/kT per phi:")
     for phi in data.phi_zero.values:

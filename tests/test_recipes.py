@@ -195,7 +195,8 @@ def test_discovery_lists_every_figure_with_three_modes():
 def test_full_mode_uses_the_papers_parameters():
     """The paper's N and stiffness rule, except the Pe <= 1 points of the Brownian scans (hard
     disks, no stiffness, one sweep per dt of the validation's dense ladder) and of the analogue's
-    (its rigid limit: entropic_log's generalized_limit form under adaptive_heun, no stiffness)."""
+    (its rigid limit: entropic_log's generalized_limit form under adaptive_heun, no stiffness), and
+    Fig. 5's unsheared points (both systems at their rigid limit, the Brownian under the bridge)."""
     hard_dts = shared.PARAMS["full"].hard_dts
     for name, rec in available().items():
         for key, sw in rec.sweeps("full").items():
@@ -205,6 +206,15 @@ def test_full_mode_uses_the_papers_parameters():
             assert all(800 <= x <= 1800 for x in sizes), (name, key)
             hard = f"_{shared.HARD_PART}" in key
             limit = base["potentials"][0]["kind"] == "entropic_log"
+            if key == "zero_shear":               # unsheared, both systems at their rigid limit
+                assert base["system"]["Pe"] == 0 and "stiffness" not in base
+                assert base["potentials"] == [{"kind": "hard_core"}]
+                assert base["integrator"]["kind"] == "heyes_melrose_bridge"
+                assert sw.systems["brownian"].set == {"noise": {"kind": "brownian"}}
+                ana = sw.systems["analogue"].set
+                assert ana["potentials"][0]["form"] == "generalized_limit" and "noise" not in ana
+                assert ana["integrator"]["kind"] == "adaptive_heun" and sw.systems["analogue"].remove == ["integrator.max_sweeps"]
+                continue
             if limit:                             # the analogue's rigid limit at Pe <= 1
                 assert key.startswith("analogue_pair") and key.endswith("_lowpe") and max(sw.axes()["Pe"]) <= 1
                 assert base["potentials"][0]["form"] == "generalized_limit" and "stiffness" not in base
@@ -323,6 +333,10 @@ def test_smoke_zero_shear_and_structure(smoke):
     root, _ = smoke
     f5 = xr.open_zarr(root / STORE, group="figures/fig5", consolidated=False, chunks=None).load()
     assert (f5.P0_reduced > 0).all()
+    # smoke runs the unsheared points at their rigid limit (as full mode does): the hard disks keep
+    # no overlap beyond the collision step's tolerance (1e-6 d_ij, heyes_melrose)
+    assert f5.attrs["zero_shear"].startswith("rigid limit") and "kn_zero" not in f5.attrs
+    assert float(f5.P0_max_overlap.sel(system_zero="brownian").max()) <= 1e-6
     f6 = xr.open_zarr(root / STORE, group="figures/fig6", consolidated=False, chunks=None).load()
     g = f6.g.values
     assert np.isfinite(g).all() and (g >= 0).all() and g.sum() > 0

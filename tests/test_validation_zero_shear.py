@@ -10,6 +10,7 @@ import os
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 FULL = os.environ.get("RHEOSIM_FULL") == "1"
@@ -90,3 +91,95 @@ def test_long_protocol_rerun(tmp_path):
     out = tmp_path / "zero_shear.json"
     drv.run(out, seed=drv.SEED + 1)  # another seed: a replication, not a replay of the record
     _check_verdict(drv.analyse(json.loads(out.read_text())))
+
+
+def _zero_shear_scene(mode: str, system: str, phi: float) -> dict:
+    import copy
+
+    from rheosim.recipes import fig5
+    from rheosim.scene.sweep import expand
+
+    pts = [p for p in expand(fig5.zero_shear(mode)) if p.coords["system"] == system and p.coords["phi"] == phi]
+    assert len(pts) == 1
+    return copy.deepcopy(pts[0].scene)
+
+
+def test_full_modes_zero_shear_dt_keeps_the_bridge_where_it_was_measured_exact():
+    """Fig. 5's full-mode Brownian zero-shear points are hard disks under heyes_melrose_bridge at
+    one dt for every phi. Their x = D_rel dt (P/(n kT))^2 (D_rel = 2 kT/zeta, zeta = 3 pi/(1 - phi)
+    the recipe's drag; P the soft P0 of shared.P_ZERO_SHEAR raised by 10 % for the rigid limit) stays
+    below 0.03, under the x = 0.043 at which the bridge's equation of state at rest was measured
+    within 0.06 % of the Monte Carlo (docs/hard_disk_bridge.json: phi = 0.75, dt = 1e-4 at drag 1;
+    a bias was resolved only from x = 0.17 on, -0.9 %). Largest here: 0.025 at phi = 0.82."""
+    import math
+
+    from rheosim.analysis.equation_of_state import uniform_moments
+    from rheosim.recipes import fig5, shared
+
+    m2 = uniform_moments()["m2"]
+    record = json.loads((ROOT / "docs" / "hard_disk_bridge.json").read_text())["eos"]["0.75"]
+    run = next(r for r in record["runs"] if r["dt"] == 1e-4)
+    x_ref = 2.0 * 1e-4 * (run["Z"] - 1) ** 2  # drag 1: D_rel = 2
+    assert abs(run["Z"] / record["mc"]["Z"] - 1) < 0.002 and x_ref == pytest.approx(0.043, abs=0.002), run
+    for phi in fig5.MODES["full"]["phi_zero"]:
+        scene = _zero_shear_scene("full", "brownian", phi)
+        assert scene["integrator"]["kind"] == "heyes_melrose_bridge" and scene["potentials"] == [{"kind": "hard_core"}]
+        p0 = 1.1 * math.exp(float(np.interp(phi, sorted(shared.P_ZERO_SHEAR),
+                                            [math.log(shared.P_ZERO_SHEAR[k]) for k in sorted(shared.P_ZERO_SHEAR)])))
+        n = 4 * phi / (math.pi * m2)
+        x = 2.0 * (1 - phi) / (3 * math.pi) * scene["integrator"]["dt"] * (p0 / n) ** 2
+        assert x < 0.03, (phi, x)
+
+
+def test_full_modes_zero_shear_brownian_scene_gives_the_monte_carlo_pressure():
+    """The full mode's Brownian zero-shear scene (hard disks, the bridge at its dt, the recipe's
+    drag) at phi = 0.6 with N = 400 and seed 11 (the Monte Carlo's packing size): Z = 1 + P A/(N kT)
+    against the NVT Monte Carlo of the same mixture, Z = 6.1415 +- 0.0146
+    (docs/hard_disk_bridge.json), within 3 combined standard errors, the run's error below 1.2 %.
+    About 10 s."""
+
+    import rheosim
+
+    scene = _zero_shear_scene("full", "brownian", 0.6)
+    dt = scene["integrator"]["dt"]
+    scene["system"].update(n=400, seed=11)
+    scene["run"].update(equilibration_steps=int(10 / dt), steps=int(60 / dt))
+    sim = rheosim.Simulation(scene)
+    sim.run_scene()
+    ds = rheosim.results_dataset(sim)
+    scale = sim.state.Lx * sim.state.Ly / 400  # A/(N kT), kT = 1
+    z, z_err = 1 + float(ds.P.squeeze()) * scale, float(ds.P_err.squeeze()) * scale
+    mc = json.loads((ROOT / "docs" / "hard_disk_bridge.json").read_text())["eos"]["0.6"]["mc"]
+    assert z_err / (z - 1) < 0.012, (z, z_err)
+    assert abs(z - mc["Z"]) < 3 * np.hypot(z_err, mc["Z_err"]), (z, z_err, mc)
+
+
+def test_full_modes_zero_shear_analogue_at_its_limit_is_the_stiff_soft_one():
+    """The full mode's analogue zero-shear scene (entropic_log's generalized_limit form, adaptive
+    Heun) against the same scene with soft contacts at k_n = 1e6 kT/d^2 (the former full mode's,
+    generalized_entropic under Euler-Maruyama at 0.05 zeta/k_n): N = 100 at phi = 0.73, the same
+    packing, 3 time units discarded and 5 averaged, agree within 3 combined standard errors
+    (measured: 12.17 +- 0.35 against 11.91 +- 0.33), the limit in a small fraction of the
+    soft run's CPU time (0.5 s against 10 s, measured on a loaded core)."""
+    import time
+
+    import rheosim
+
+    out = {}
+    for form in ("limit", "soft"):
+        scene = _zero_shear_scene("full", "analogue", 0.73)
+        scene["system"]["n"] = 100
+        if form == "soft":
+            scene["potentials"] = [{"kind": "generalized_entropic", "kn": 1.0e6, "eps_c": scene["potentials"][0]["eps_c"]}]
+            scene["integrator"] = {"kind": "euler_maruyama", "dt_fraction": 0.05}
+        dt = rheosim.Simulation(scene).dt
+        scene["run"].update(equilibration_steps=int(3 / dt), steps=int(5 / dt))
+        sim = rheosim.Simulation(scene)
+        t0 = time.process_time()
+        sim.run_scene()
+        ds = rheosim.results_dataset(sim)
+        out[form] = float(ds.P.squeeze()), float(ds.P_err.squeeze()), time.process_time() - t0
+    (a, ea, ta), (b, eb, tb) = out["limit"], out["soft"]
+    assert abs(a - b) < 3 * np.hypot(ea, eb), out
+    assert ea / a < 0.05 and eb / b < 0.05, out
+    assert ta < tb, out
