@@ -619,11 +619,11 @@ def test_long_green_kubo_points_run_as_replicas_under_the_point_bound():
         shared_mod.gk_replicas(dataclasses.replace(p, gk_replica_particle_steps=1e6), 0.82)
 
 
-def test_smoke_green_kubo_replicas_pool_into_one_point(smoke):
+def test_smoke_green_kubo_replicas_pool_into_one_point(smoke, tmp_path):
     """The smoke mode's Green-Kubo point runs as two replicas (seeds 1, 2; shared.gk_replicas) and
     figure_data.gk_grid pools them into one: two runs counted, G_inf = (A/kT) C(0) the mean of
-    theirs (equal runs: C(0) pools as the plain mean of A C(0)), and Fig. 1's Dataset carries the
-    pooled eta_B."""
+    theirs (equal runs: C(0) pools as the plain mean of A C(0)), Fig. 1's Dataset carries the
+    pooled eta_B, and a carry file moves what the pooling needs."""
     from rheosim.sweeps.recipe_runner import RecipeInputs
 
     root, _ = smoke
@@ -637,6 +637,13 @@ def test_smoke_green_kubo_replicas_pool_into_one_point(smoke):
     assert float(gk.eta_B_gk_err.sel(phi=0.73)) > 0
     d1 = xr.open_zarr(root / STORE, group="figures/fig1", consolidated=False, chunks=None).load()
     assert float(d1.eta_s_B_gk.sel(phi=0.73)) == pytest.approx(1 + float(gk.eta_B_gk.sel(phi=0.73)), rel=1e-10)
+    # carried to another machine (a carry file keeps each run's variables of <= 512 values, the
+    # correlator among them), the replicas pool to the same numbers, bit for bit
+    from rheosim.results.store_carry import pack, unpack
+
+    pack(root / STORE / "sweeps" / key, tmp_path / "gk.carry.zip")
+    unpack(tmp_path / "gk.carry.zip", tmp_path / "moved.zarr")
+    assert figure_data.gk_grid(RecipeInputs({key: tmp_path / "moved.zarr"})).identical(gk)
 
 
 def test_the_figures_mark_which_brownian_points_are_hard_disks(smoke):
