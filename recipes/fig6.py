@@ -11,8 +11,11 @@ peak of g. g comes from unsheared Brownian runs, positions averaged over the cag
 time (the inflection point of the mean-square displacement against time).
 
 Sweeps:
-* ``sizes`` (panel a): three systems, brownian_N<n1>, brownian_N<n2>, analogue_N<n1>, at phi = 0.73
-  (brownian_N<n1> is read from ``brownian_pair`` when it is the same scan: quick and smoke modes);
+* ``sizes`` (panel a): three systems, brownian_N<n1>, brownian_N<n2>, analogue_N<n1>, at phi = 0.73.
+  Full and smoke: ``sizes_brownian_*`` (both Brownian sizes, hard disks at Pe <= 1 on the same dt
+  ladder as brownian_pair, soft above) and ``sizes_analogue_*`` (the analogue at its rigid limit at
+  Pe <= 1, soft above), so that the sizes compare like with like at every Pe; quick: one soft scan
+  ``sizes_*`` of the three (brownian_N<n1> read from ``brownian_pair`` when it is the same scan);
 * ``brownian_pair`` + ``brownian_map`` (shared with Figs. 2 and 3): eta_B(phi), eta_H(phi) and
   eps_c by Eq. 4 (figure_data.plateau_laws, the same numbers as Fig. 3);
 * ``gaps`` (panels b, c): unsheared (Pe = 0) Brownian and analogue (eps_c = 0.055 d) scenes with
@@ -73,9 +76,25 @@ def _from_brownian_pair(mode: str) -> bool:
 
 
 def sizes(mode: str):
+    """Panel (a)'s scans at phi_sizes. Where the mode runs the Brownian Pe <= 1 points as hard disks
+    (shared.Params.hard_dts: full, smoke), both Brownian sizes are one pe_scan with the same
+    hard-disk ladder (``sizes_brownian_*``) and the analogue its own at the analogue's rigid limit
+    where the mode has one (``sizes_analogue_*``): the sizes compare like with like, and N = 1000
+    (brownian_pair) is the same model. Otherwise (quick) one soft scan of the three systems
+    (``sizes_lowpe``, ``sizes_highpe``)."""
     m = MODES[mode]
     p = m["shared"]
     n1, n2 = m["sizes"]
+    phi = [m["phi_sizes"]]
+    if p.hard_dts:
+        brownian = {f"brownian_N{n}": {"set": {"noise": {"kind": "brownian"}, "system.n": n}} for n in (n1, n2)}
+        limit = (lambda p, n: shared.analogue_limit_base(p, shared.EPS_C_FIG6, n)) if p.analogue_limit else None
+
+        def analogue(p, high):
+            return {f"analogue_N{n1}": shared.analogue(p, shared.EPS_C_FIG6, p.kn_start_high if high else p.kn_start)}
+
+        return {**shared.pe_scan("sizes_brownian", p, brownian, phi, hard=True),
+                **shared.pe_scan("sizes_analogue", p, analogue, phi, n=n1, limit_base=limit)}
     reuse = _from_brownian_pair(mode)
 
     def systems(p, high_pe):
@@ -85,13 +104,17 @@ def sizes(mode: str):
         out[f"analogue_N{n1}"] = {"set": {**analogue["set"], "system.n": n1}}
         return out
 
-    return shared.pe_scan("sizes", p, systems, [m["phi_sizes"]])
+    return shared.pe_scan("sizes", p, systems, phi)
 
 
 def _size_grid(inputs, mode: str) -> xr.Dataset:
     """eta of the size check at phi_sizes, (system, Pe): brownian_N<n1>, brownian_N<n2>, analogue_N<n1>."""
     m = MODES[mode]
     n1 = m["sizes"][0]
+    if m["shared"].hard_dts:  # two scans (sizes): the Brownian hard-disk one and the analogue's
+        sz = figure_data.union(figure_data.grid(inputs, "sizes_brownian", ("eta",)),
+                               figure_data.grid(inputs, "sizes_analogue", ("eta",)))
+        return sz.sel(phi=m["phi_sizes"])
     sz = figure_data.grid(inputs, "sizes", ("eta",)).sel(phi=m["phi_sizes"])
     if _from_brownian_pair(mode):
         own = figure_data.grid(inputs, "brownian_pair", ("eta",)).sel(phi=m["phi_sizes"], system=["brownian"])

@@ -189,14 +189,16 @@ def test_discovery_lists_every_figure_with_three_modes():
     for name, rec in recipes.items():
         assert rec.title and "\n" not in rec.title
         assert set(rec.module.MODES) == {"full", "quick", "smoke"}
-        assert 0 < rec.n_points("smoke") <= 16 < rec.n_points("full")
+        # at most 20 smoke points (fig6: its two size scans on the hard-disk dt ladder), in seconds each
+        assert 0 < rec.n_points("smoke") <= 20 < rec.n_points("full")
 
 
 def test_full_mode_uses_the_papers_parameters():
     """The paper's N and stiffness rule, except the Pe <= 1 points of the Brownian scans (hard
     disks, no stiffness, one sweep per dt of the validation's dense ladder) and of the analogue's
-    (its rigid limit: entropic_log's generalized_limit form under adaptive_heun, no stiffness), and
-    Fig. 5's unsheared points (both systems at their rigid limit, the Brownian under the bridge)."""
+    (its rigid limit: entropic_log's generalized_limit form under adaptive_heun, no stiffness), Fig. 6's
+    size scans the same way, and Fig. 5's unsheared points (both systems at their rigid limit, the
+    Brownian under the bridge)."""
     hard_dts = shared.PARAMS["full"].hard_dts
     for name, rec in available().items():
         for key, sw in rec.sweeps("full").items():
@@ -216,14 +218,15 @@ def test_full_mode_uses_the_papers_parameters():
                 assert ana["integrator"]["kind"] == "adaptive_heun" and sw.systems["analogue"].remove == ["integrator.max_sweeps"]
                 continue
             if limit:                             # the analogue's rigid limit at Pe <= 1
-                assert key.startswith("analogue_pair") and key.endswith("_lowpe") and max(sw.axes()["Pe"]) <= 1
+                assert key.startswith(("analogue_pair", "sizes_analogue")) and key.endswith("_lowpe")
                 assert base["potentials"][0]["form"] == "generalized_limit" and "stiffness" not in base
-                assert base["integrator"]["kind"] == "adaptive_heun" and set(sw.systems) == {"analogue"}
+                assert base["integrator"]["kind"] == "adaptive_heun" and max(sw.axes()["Pe"]) <= 1
+                assert all(label.startswith("analogue") for label in sw.systems)
             elif hard:                            # hard disks: the dt of the ladder, no stiffness
                 assert base["potentials"] == [{"kind": "hard_core"}] and "stiffness" not in base
                 assert base["integrator"]["kind"] == "heyes_melrose"
                 assert base["integrator"]["dt"] == hard_dts[int(key.rsplit(shared.HARD_PART, 1)[1])]
-                assert set(sw.systems) == {"brownian"} and max(sw.axes()["Pe"]) <= 1
+                assert all(label.startswith("brownian") for label in sw.systems) and max(sw.axes()["Pe"]) <= 1
             elif base["system"]["Pe"] > 0:        # sheared: the k_n = 1e4 P rule
                 assert base["stiffness"]["kn_over_P"] == 1.0e4, (name, key)
             for label, var in sw.systems.items():
@@ -346,16 +349,19 @@ def test_smoke_zero_shear_and_structure(smoke):
     m = m[np.isfinite(m)]
     assert m.size > 3 and m[-1] > m[0] > 0                                   # Brownian disks move
     assert sorted(f6.system_sizes.values) == ["analogue_N32", "brownian_N32", "brownian_N48"]
-    # brownian_pair runs hard disks at Pe <= 1 in smoke mode, so the size check runs its own soft
-    # N = 32 scan (soft against soft), and its two sizes differ in N only, point for point
+    # smoke runs the Brownian Pe <= 1 points as hard disks, so both sizes run one scan with the
+    # same ladder (hard disks against hard disks, soft above Pe = 1), whose two sizes differ in N
+    # only, point for point; the analogue its own scan at its rigid limit
     from rheosim.recipes import fig6
     sized = {name for k, sw in fig6.sweeps("smoke").items() if k.startswith("sizes") for name in sw.systems}
     assert sized == {"brownian_N32", "brownian_N48", "analogue_N32"}
     import copy
 
     from rheosim.scene.sweep import expand
-    for part in ("lowpe", "highpe"):
-        points = list(expand(fig6.sweeps("smoke")[f"sizes_{part}"]))
+    brownian = [k for k in fig6.sweeps("smoke") if k.startswith("sizes_brownian")]
+    assert brownian == [f"sizes_brownian_{shared.HARD_PART}{i}" for i in range(3)] + ["sizes_brownian_highpe"]
+    for part in brownian:
+        points = list(expand(fig6.sweeps("smoke")[part]))
         small = {(pt.coords["phi"], pt.coords["Pe"]): pt.scene for pt in points if pt.coords["system"] == "brownian_N32"}
         sized = [pt for pt in points if pt.coords["system"] == "brownian_N48"]
         assert sized
