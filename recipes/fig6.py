@@ -19,7 +19,9 @@ Sweeps:
 * ``brownian_pair`` + ``brownian_map`` (shared with Figs. 2 and 3): eta_B(phi), eta_H(phi) and
   eps_c by Eq. 4 (figure_data.plateau_laws, the same numbers as Fig. 3);
 * ``gaps`` (panels b, c): unsheared (Pe = 0) Brownian and analogue (eps_c = 0.055 d) scenes with
-  the ``trajectory`` observer, at a fixed k_n (the k_n = 1e4 P rule needs shear).
+  the ``trajectory`` observer: at their rigid limit in full and smoke mode (hard disks under the
+  bridge, the analogue's limit form; tests/test_gaps_rigid_limit.py), at a fixed k_n in quick
+  mode (the k_n = 1e4 P rule needs shear).
 
 g(h) per point (rheosim.analysis.structure): non-affine displacements, the MSD (centre-of-mass
 drift removed), cage time = its inflection (``cage_time``); positions averaged over consecutive
@@ -34,12 +36,14 @@ Modes:
 =======  =====================  ==================================================================
 mode     sizes (a)              gaps (b, c)
 =======  =====================  ==================================================================
-full     N = 800, 1800; Pe 11   N = 1000, phi 0.70 ... 0.82 (5), k_n 1e6, 1e6 + 5.7e7 steps, 5000 frames
+full     N = 800, 1800; Pe 11   N = 1000, phi 0.70 ... 0.82 (5), rigid limit, 10 + 150 time units, 5000 frames
 quick    N = 100, 225; Pe 9     N = 100, phi 0.60 0.67 0.73 0.82, k_n 1e5, 1e5 + 2e6 steps, 5000 frames
-smoke    N = 32, 48; Pe 2       N = 32, phi 0.73, k_n 1e4, 200 + 2000 steps, 100 frames
+smoke    N = 32, 48; Pe 2       N = 32, phi 0.73, rigid limit, 0.2 + 2 time units, 100 frames
 =======  =====================  ==================================================================
 """
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import xarray as xr
@@ -52,14 +56,16 @@ from . import figure_data, figure_style, shared
 TITLE = "size and eps_c = 0.055 d analogue at phi = 0.73; eps_c(phi) from viscosity and from g(h); g(h)"
 MODES = {
     "full": {"shared": shared.PARAMS["full"], "sizes": (800, 1800), "phi_sizes": 0.73,
-             "phi_gaps": (0.70, 0.73, 0.76, 0.79, 0.82), "n_gaps": 1000, "kn_gaps": 1.0e6,
-             "equilibration_steps": 1_000_000, "steps": 57_000_000, "every": 11_400},
+             "phi_gaps": (0.70, 0.73, 0.76, 0.79, 0.82), "n_gaps": 1000,
+             # the rigid limit (gaps): 10 + 150 time units, 5000 frames (the soft runs it replaced,
+             # k_n = 1e6 for 1e6 + 5.7e7 steps, covered 89-149 time units at phi = 0.70-0.82)
+             "gaps_limit": True, "gaps_dt": 2.5e-4, "gaps_equilibration": 10.0, "gaps_time": 150.0, "frames": 5000},
     "quick": {"shared": shared.PARAMS["quick"], "sizes": (100, 225), "phi_sizes": 0.73,
               "phi_gaps": (0.60, 0.67, 0.73, 0.82), "n_gaps": 100, "kn_gaps": 1.0e5,
               "equilibration_steps": 100_000, "steps": 2_000_000, "every": 400},
     "smoke": {"shared": shared.PARAMS["smoke"], "sizes": (32, 48), "phi_sizes": 0.73,
-              "phi_gaps": (0.73,), "n_gaps": 32, "kn_gaps": 1.0e4,
-              "equilibration_steps": 200, "steps": 2000, "every": 20},
+              "phi_gaps": (0.73,), "n_gaps": 32,
+              "gaps_limit": True, "gaps_dt": 1e-3, "gaps_equilibration": 0.2, "gaps_time": 2.0, "frames": 100},
 }
 H_EDGES = np.linspace(-0.02, 0.40, 106)   # gap bins [d], 0.004 d wide
 N_LAGS = 60                               # MSD lags kept (log-spaced) in the figure data
@@ -124,17 +130,43 @@ def _size_grid(inputs, mode: str) -> xr.Dataset:
 
 
 def gaps(mode: str):
+    """Panels (b, c)'s unsheared scenes, Brownian and analogue, on phi_gaps, with the trajectory.
+
+    Where the mode has ``gaps_limit`` (full, smoke) both run at their rigid limit, as Fig. 5's
+    zero_shear: the Brownian disks as hard disks under heyes_melrose_bridge at ``gaps_dt``, the
+    analogue in entropic_log's generalized_limit form under adaptive_heun, for gaps_equilibration
+    then gaps_time [eta_f d^3/kT] with ``frames`` trajectory frames. Otherwise (quick) soft
+    contacts at kn_gaps for equilibration_steps + steps, a frame every ``every`` steps."""
     m = MODES[mode]
     p = m["shared"]
     base = shared.sheared_base(p, n=m["n_gaps"])
     base["system"]["Pe"] = 0.0
-    base["potentials"] = [shared.harmonic(m["kn_gaps"])]
-    base["observers"] = [{"kind": "stress", "every": m["every"]}, {"kind": "trajectory", "every": m["every"]}]
-    base["run"] = {"equilibration_steps": m["equilibration_steps"], "steps": m["steps"], "chunk": p.chunk}
     base.pop("stiffness")
-    systems = {"brownian": shared.brownian(p),
-               "analogue": {"set": {"potentials": [shared.entropic(m["kn_gaps"], shared.EPS_C_FIG6)]}}}
-    return shared.sweep("gaps", base, systems, {"system.phi": list(m["phi_gaps"]), "system.Pe": [0.0]})
+    grid = {"system.phi": list(m["phi_gaps"]), "system.Pe": [0.0]}
+    if not m.get("gaps_limit"):
+        base["potentials"] = [shared.harmonic(m["kn_gaps"])]
+        base["observers"] = [{"kind": "stress", "every": m["every"]}, {"kind": "trajectory", "every": m["every"]}]
+        base["run"] = {"equilibration_steps": m["equilibration_steps"], "steps": m["steps"], "chunk": p.chunk}
+        systems = {"brownian": shared.brownian(p),
+                   "analogue": {"set": {"potentials": [shared.entropic(m["kn_gaps"], shared.EPS_C_FIG6)]}}}
+        return shared.sweep("gaps", base, systems, grid)
+
+    def timed(dt):  # the run and the observers of a scene at time step dt
+        steps = int(math.ceil(m["gaps_time"] / dt))
+        every = max(1, steps // m["frames"])
+        return ({"equilibration_steps": int(math.ceil(m["gaps_equilibration"] / dt)), "steps": steps, "chunk": p.chunk},
+                [{"kind": "stress", "every": every}, {"kind": "trajectory", "every": every}])
+
+    run, observers = timed(m["gaps_dt"])
+    hard = shared.hard_disk_base(p, m["gaps_dt"], n=m["n_gaps"])
+    base.update(potentials=hard["potentials"], observers=observers, run=run,
+                integrator={**hard["integrator"], "kind": "heyes_melrose_bridge"})
+    limit = shared.analogue_limit_base(p, shared.EPS_C_FIG6, n=m["n_gaps"])
+    run_a, observers_a = timed(p.analogue_macro_dt)
+    # the analogue's integrator table is merged into the base's: its max_sweeps is the bridge's
+    analogue = {"set": {"potentials": limit["potentials"], "integrator": limit["integrator"],
+                        "observers": observers_a, "run": run_a}, "remove": ["integrator.max_sweeps"]}
+    return shared.sweep("gaps", base, {"brownian": shared.brownian(p), "analogue": analogue}, grid)
 
 
 def sweeps(mode: str) -> dict:

@@ -197,8 +197,8 @@ def test_full_mode_uses_the_papers_parameters():
     """The paper's N and stiffness rule, except the Pe <= 1 points of the Brownian scans (hard
     disks, no stiffness, one sweep per dt of the validation's dense ladder) and of the analogue's
     (its rigid limit: entropic_log's generalized_limit form under adaptive_heun, no stiffness), Fig. 6's
-    size scans the same way, and Fig. 5's unsheared points (both systems at their rigid limit, the
-    Brownian under the bridge)."""
+    size scans the same way, and the unsheared points of Figs. 5 and 6 (both systems at their rigid
+    limit, the Brownian under the bridge)."""
     hard_dts = shared.PARAMS["full"].hard_dts
     for name, rec in available().items():
         for key, sw in rec.sweeps("full").items():
@@ -208,7 +208,7 @@ def test_full_mode_uses_the_papers_parameters():
             assert all(800 <= x <= 1800 for x in sizes), (name, key)
             hard = f"_{shared.HARD_PART}" in key
             limit = base["potentials"][0]["kind"] == "entropic_log"
-            if key == "zero_shear":               # unsheared, both systems at their rigid limit
+            if key in ("zero_shear", "gaps"):     # unsheared, both systems at their rigid limit
                 assert base["system"]["Pe"] == 0 and "stiffness" not in base
                 assert base["potentials"] == [{"kind": "hard_core"}]
                 assert base["integrator"]["kind"] == "heyes_melrose_bridge"
