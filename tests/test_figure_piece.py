@@ -134,3 +134,29 @@ def test_a_carry_older_than_its_record_is_filled_from_the_record(ran, tmp_path):
     kinds = {p.key: "summary record" in restored.run_dataset(p.key).attrs.get("carried_from", "")
              for p in restored.points}
     assert kinds[last] and not any(v for k, v in kinds.items() if k != last)
+
+
+def test_figure_costs_sum_each_figures_sweeps_and_count_a_shared_sweep_once(tmp_path):
+    """docs/examples/figure_costs.py on three synthetic records: a figure's hours are the sum of its
+    sweeps' points (wall; CPU only where every point has one), its longest point the largest, a
+    sweep two figures share counts in both and once in the total, a sweep without a record is
+    'not started', and where two recipes wrote a record of one sweep the fuller one counts."""
+    import figure_costs
+
+    def write(name, sweep, walls, total, cpu=None):
+        pts = [{"key": f"p{i}", "wall_time_s": w, **({"cpu_time_s": cpu[i]} if cpu else {})} for i, w in enumerate(walls)]
+        (tmp_path / name).write_text(json.dumps({"sweep": sweep, "points_done": len(pts), "points_total": total,
+                                                 "points": pts}))
+
+    write("fig4_full_shared.json", "shared", [3600.0, 7200.0], 2, cpu=[3000.0, 6000.0])
+    write("fig1_full_shared.json", "shared", [3600.0], 2)          # an older, shorter record of it
+    write("fig1_full_own.json", "own", [1800.0], 3)
+    (tmp_path / "fig4_full_cost.json").write_text(json.dumps({"total": {}}))  # not a sweep record: skipped
+    res = figure_costs.costs(tmp_path, {"figA": {"shared": 2, "own": 3}, "figB": {"shared": 2, "none": 4}})
+    a, b, everything = res["figures"]["figA"], res["figures"]["figB"], res["all"]
+    assert (a["points_done"], a["points"], a["wall_hours"], a["longest_hours"]) == (3, 5, 3.5, 2.0)
+    assert a["cpu_hours"] is None and not a["complete"] and a["not_started"] == []
+    assert (b["points_done"], b["points"], b["wall_hours"], b["cpu_hours"]) == (2, 6, 3.0, 2.5)
+    assert b["not_started"] == ["none"]
+    assert (everything["points_done"], everything["points"], everything["wall_hours"]) == (3, 9, 3.5)
+    assert "| figA | 3 of 5 |" in figure_costs.markdown(res)
