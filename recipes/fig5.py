@@ -68,8 +68,8 @@ def zero_shear(mode: str):
     """The unsheared scenes (Pe = 0), Brownian and analogue, on phi_zero.
 
     ``rigid_limit`` (full, smoke): both at k_n -> infinity, with no stiffness. The Brownian disks
-    as hard disks under heyes_melrose_bridge at hard_dt (full 2.5e-4: x = D_rel dt (P/n kT)^2 <=
-    0.025 up to phi = 0.82 with D_rel = 2 kT/zeta_eff, below the 0.043 at which the bridge's
+    as hard disks under heyes_melrose_bridge at hard_dt (full 2.5e-4: x = D_rel dt (P/n kT)^2 at
+    most 0.025 up to phi = 0.82 with D_rel = 2 kT/zeta_eff, below the 0.043 at which the bridge's
     equation of state at rest was within 0.06 % of the Monte Carlo, docs/validation.md "Contacts
     within a step"; tests/test_validation_zero_shear.py); the analogue
     as entropic_log's generalized_limit form under adaptive_heun (shared.analogue_limit_base);

@@ -62,7 +62,7 @@ MODES = {
              "gaps_limit": True, "gaps_dt": 2.5e-4, "gaps_equilibration": 10.0, "gaps_time": 150.0, "frames": 5000},
     "quick": {"shared": shared.PARAMS["quick"], "sizes": (100, 225), "phi_sizes": 0.73,
               "phi_gaps": (0.60, 0.67, 0.73, 0.82), "n_gaps": 100, "kn_gaps": 1.0e5,
-              "equilibration_steps": 100_000, "steps": 2_000_000, "every": 400},
+              "equilibration_steps": 100_000, "steps": 2_000_000, "every": 400, "gaps_limit": False},
     "smoke": {"shared": shared.PARAMS["smoke"], "sizes": (32, 48), "phi_sizes": 0.73,
               "phi_gaps": (0.73,), "n_gaps": 32,
               "gaps_limit": True, "gaps_dt": 1e-3, "gaps_equilibration": 0.2, "gaps_time": 2.0, "frames": 100},
@@ -73,12 +73,11 @@ N_LAGS = 60                               # MSD lags kept (log-spaced) in the fi
 
 def _from_brownian_pair(mode: str) -> bool:
     """True when the smaller Brownian size is brownian_pair's own scan at phi_sizes (same N, seed
-    and parameters): it is then read from there, not run twice. Not where brownian_pair runs
-    hard disks at Pe <= 1 (``hard_dts``): the size check compares soft contacts with soft."""
+    and parameters): it is then read from there, not run twice. Asked only where the mode runs no
+    hard disks (quick): with ``hard_dts``, sizes() runs its own hard-disk scan of both sizes."""
     m = MODES[mode]
     p = m["shared"]
-    return (m["sizes"][0] == p.n and any(abs(f - m["phi_sizes"]) < 1e-12 for f in p.phi_pair)
-            and not p.hard_dts)
+    return m["sizes"][0] == p.n and any(abs(f - m["phi_sizes"]) < 1e-12 for f in p.phi_pair)
 
 
 def sizes(mode: str):
@@ -143,7 +142,7 @@ def gaps(mode: str):
     base["system"]["Pe"] = 0.0
     base.pop("stiffness")
     grid = {"system.phi": list(m["phi_gaps"]), "system.Pe": [0.0]}
-    if not m.get("gaps_limit"):
+    if not m["gaps_limit"]:
         base["potentials"] = [shared.harmonic(m["kn_gaps"])]
         base["observers"] = [{"kind": "stress", "every": m["every"]}, {"kind": "trajectory", "every": m["every"]}]
         base["run"] = {"equilibration_steps": m["equilibration_steps"], "steps": m["steps"], "chunk": p.chunk}

@@ -215,9 +215,10 @@ GK = ("eta_gk", "G_inf", "t_gk", "P")
 
 def gk_grid(inputs) -> xr.Dataset | None:
     """The Green-Kubo eta_B of the brownian_gk sweeps (one per phi) on phi: eta_B_gk, G_inf, t_gk,
-    P0 with their errors, and gk_replicas (the independent runs behind each); None when the inputs
-    hold none. A sweep of several replicas (a seed axis, shared.gk_replicas) is pooled by
-    pooled_gk."""
+    P0 with their errors, gk_replicas (the independent runs behind each), eta_gk_scatter (the
+    replicas' own standard error of their mean: NaN for one run) and gk_warning (the estimator's
+    warning, "" for none); None when the inputs hold none. A sweep of several replicas (a seed
+    axis, shared.gk_replicas) is pooled by pooled_gk."""
     keys = sorted(k for k in inputs.keys() if k.startswith("brownian_gk_"))
     if not keys:
         return None
@@ -226,9 +227,13 @@ def gk_grid(inputs) -> xr.Dataset | None:
         g = inputs.grid(k).sel(system="brownian", drop=True).isel(Pe=0, drop=True)
         if "seed" in g.dims:
             parts.append(pooled_gk(inputs, k, g))
-        else:
-            parts.append(pick(g, GK).assign(gk_replicas=xr.where(np.isfinite(g.eta_gk), 1, 0),
-                                            eta_gk_scatter=xr.full_like(g.eta_gk, np.nan)))
+            continue
+        phi = float(g.phi.values[0])
+        run = inputs.run(k, {"system": "brownian", "phi": phi, "Pe": 0.0}) if np.isfinite(g.eta_gk).all() else None
+        warning = run.eta_gk.attrs.get("error_warning", "") if run is not None and "eta_gk" in run else ""
+        parts.append(pick(g, GK).assign(gk_replicas=xr.where(np.isfinite(g.eta_gk), 1, 0),
+                                        eta_gk_scatter=xr.full_like(g.eta_gk, np.nan),
+                                        gk_warning=("phi", np.array([warning], dtype=object))))
     out = xr.concat(parts, dim="phi").sortby("phi")
     names = {"eta_gk": "eta_B_gk", "eta_gk_err": "eta_B_gk_err", "P": "P0_gk", "P_err": "P0_gk_err"}
     out = out.rename({k: v for k, v in names.items() if k in out})
@@ -237,12 +242,20 @@ def gk_grid(inputs) -> xr.Dataset | None:
 
 
 def pooled_gk(inputs, key: str, g: xr.Dataset) -> xr.Dataset:
-    """One Green-Kubo point from its replicas (the done points of sweep ``key`` along ``seed``):
-    their A C(t) pooled lag by lag (multiple_tau.pooled_result; A the stress region's area) and
-    integrated as one run of their summed length, so that the noise floor and the cut-off are the
-    pooled run's (docs/examples/make_validation_gk.py pools its replicas the same way).
-    The replicas' own eta_gk must scatter about it within their errors: where chi^2/dof > 1 the
-    error is scaled by sqrt(chi^2/dof) (eta_gk_scatter). P: the inverse-variance mean."""
+    """One Green-Kubo point from its replicas (the points of sweep ``key`` along ``seed``): their
+    A C(t) pooled lag by lag (multiple_tau.pooled_result; A the stress region's area) and
+    integrated as one run of their summed length T, so that the noise floor, the cut-off and the
+    error are the pooled run's (docs/examples/make_validation_gk.py pools its replicas the same
+    way, and finds their scatter consistent with the pooled error: docs/validation.md).
+
+    * Only a whole point is pooled: while a replica is not done, or holds no correlator (a point
+      restored from a summary record has none; a carry file keeps it), the point is NaN and
+      gk_replicas counts the replicas that could be pooled.
+    * eta_gk_scatter: the replicas' own eta_gk, standard error of their mean, beside the pooled
+      error (not folded into it: each replica cuts its integral at its own, higher noise floor).
+    * gk_warning: the estimator's, and where the integral's effective range exceeds a tenth of one
+      replica's length (the lags reach no further than a replica), that.
+    * P: the inverse-variance mean of the replicas'."""
     from rheosim.analysis.green_kubo import green_kubo
     from rheosim.analysis.sweep_fits import weighted_mean
     from rheosim.plugins.observers.multiple_tau import pooled_result
@@ -250,31 +263,37 @@ def pooled_gk(inputs, key: str, g: xr.Dataset) -> xr.Dataset:
     from rheosim.results.io import spec_of
 
     phi = float(g.phi.values[0])
-    results, runs = [], []
+    results, obs = [], None
     for s in g.seed.values:
         ds = inputs.run(key, {"system": "brownian", "phi": phi, "Pe": 0.0, "seed": int(s)})
-        if ds is not None and np.isfinite(float(ds.G_inf.squeeze())):
-            results.append(correlator_from_dataset(ds))
-            runs.append(int(s))
-            obs = StressCorrelation(**next(o for o in spec_of(ds)["observers"] if o["kind"] == "stress_correlation"))
+        if ds is None or "gk_C" not in ds or not np.isfinite(float(ds.G_inf.squeeze())):
+            continue
+        results.append(correlator_from_dataset(ds))
+        obs = StressCorrelation(**next(o for o in spec_of(ds)["observers"] if o["kind"] == "stress_correlation"))
     out = xr.full_like(pick(g.isel(seed=0, drop=True), GK), np.nan)  # the single run's variables
     out["eta_gk_scatter"] = xr.full_like(out.eta_gk, np.nan)
-    out["gk_replicas"] = xr.full_like(out.eta_gk, len(runs), dtype=int)
-    if runs:
-        pooled = pooled_result(results)  # A C(t) over every replica's products
-        tau_s, kT = results[0]["tau_s"], results[0]["kT"]
-        gk = green_kubo(pooled["lag"] * tau_s, pooled["C"], pooled["n"] * tau_s, 1.0, kT,
-                        noise_sigmas=obs.noise_sigmas)
-        own, own_err = (g[v].sel(seed=runs).values.reshape(-1) for v in ("eta_gk", "eta_gk_err"))
-        ok = np.isfinite(own) & (own_err > 0)
-        chi2 = float(np.sum(((own[ok] - gk.eta) / own_err[ok]) ** 2)) / (ok.sum() - 1) if ok.sum() > 1 else math.nan
-        scale = math.sqrt(chi2) if chi2 > 1 else 1.0
-        p, p_err = weighted_mean(g.P.sel(seed=runs).values.reshape(-1), g.P_err.sel(seed=runs).values.reshape(-1))
-        for v, val in (("eta_gk", gk.eta), ("eta_gk_err", gk.eta_err * scale), ("G_inf", gk.G_inf),
-                       ("G_inf_err", gk.G_inf_err), ("t_gk", gk.t_cut), ("t_gk_err", 0.0),
-                       ("P", float(p)), ("P_err", float(p_err)), ("eta_gk_scatter", math.sqrt(chi2))):
-            if v in out:
-                out[v].values[...] = val
+    out["gk_replicas"] = xr.full_like(out.eta_gk, len(results), dtype=int)
+    out["gk_warning"] = ("phi", np.array([""], dtype=object))
+    if len(results) < g.seed.size:
+        out["gk_warning"].values[0] = f"{len(results)} of {g.seed.size} replicas with a correlator: not pooled"
+        return out
+    pooled = pooled_result(results)  # A C(t) over every replica's products
+    tau_s, kT = results[0]["tau_s"], results[0]["kT"]
+    T = pooled["n"] * tau_s
+    gk = green_kubo(pooled["lag"] * tau_s, pooled["C"], T, 1.0, kT, noise_sigmas=obs.noise_sigmas)
+    t_eff = T * (gk.stat_err / (2.0 * abs(gk.eta))) ** 2 if gk.eta else math.nan  # stat = 2|I|(t_eff/T)^1/2
+    t_replica = min(r["n"] for r in results) * tau_s
+    warning = gk.warning
+    if not warning and t_eff > 0.1 * t_replica:
+        warning = f"a replica is only {t_replica / t_eff:.0f} times the integral's range: lengthen the replicas"
+    own = g.eta_gk.values.reshape(-1)
+    p, p_err = weighted_mean(g.P.values.reshape(-1), g.P_err.values.reshape(-1))
+    for v, val in (("eta_gk", gk.eta), ("eta_gk_err", gk.eta_err), ("G_inf", gk.G_inf),
+                   ("G_inf_err", gk.G_inf_err), ("t_gk", gk.t_cut), ("t_gk_err", 0.0), ("P", float(p)),
+                   ("P_err", float(p_err)), ("eta_gk_scatter", float(np.std(own, ddof=1) / math.sqrt(own.size)))):
+        if v in out:
+            out[v].values[...] = val
+    out["gk_warning"].values[0] = warning
     return out
 
 

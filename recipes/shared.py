@@ -417,7 +417,8 @@ def brownian_gk(mode: str) -> dict:
             "observers": [{"kind": "stress_correlation", "every": GK_EVERY}, {"kind": "stress", "every": p.stress_every}],
             "run": {"equilibration_steps": int(math.ceil(p.gk_equilibration / dt)),
                     "steps": int(math.ceil(p.gk_time / r / dt)), "chunk": p.chunk,
-                    # hours at N = 1000 (5e8 steps at phi = 0.82): checkpointed, the correlator with them
+                    # up to an hour and more at N = 1000 (1.3e8 steps a replica at phi = 0.82):
+                    # checkpointed, the correlator with them
                     **({"checkpoint_every": p.checkpoint_every} if p.checkpoint_every else {})},
         }
         grid = {"system.phi": [phi], "system.Pe": [0.0]}

@@ -13,6 +13,7 @@ import copy
 import math
 import os
 
+import numpy as np
 import pytest
 
 import rheosim
@@ -48,8 +49,10 @@ def _peak(system: str, soft: bool) -> tuple[float, float]:
 def test_gap_peak_at_the_rigid_limit_is_the_stiff_soft_ones(system):
     """The full mode's gap scene (hard disks under the bridge, or the analogue's limit form) puts
     the first peak of g(h) where the soft k_n = 1e6 scene does, within 3 combined errors (each at
-    least half a bin, 0.002 d: the analogue's peaks carry no scatter)."""
+    least half a bin, 0.002 d: the analogue's peaks carry no scatter). At these lengths that
+    resolves the Brownian peak to about +-0.02 d (3 sigma), the analogue's to +-0.008 d."""
     peak, err = _peak(system, soft=False)
     ref, ref_err = _peak(system, soft=True) if FULL else SOFT_PEAK[system]
     assert 0.02 < peak < 0.08
-    assert abs(peak - ref) < 3 * math.hypot(max(err, HALF_BIN), max(ref_err, HALF_BIN)), (peak, err, ref)
+    # np.fmax: a NaN error (one averaged configuration) takes the floor
+    assert abs(peak - ref) < 3 * math.hypot(np.fmax(err, HALF_BIN), np.fmax(ref_err, HALF_BIN)), (peak, err, ref)

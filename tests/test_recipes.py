@@ -628,8 +628,9 @@ def test_long_green_kubo_points_run_as_replicas_under_the_point_bound():
 def test_smoke_green_kubo_replicas_pool_into_one_point(smoke, tmp_path):
     """The smoke mode's Green-Kubo point runs as two replicas (seeds 1, 2; shared.gk_replicas) and
     figure_data.gk_grid pools them into one: two runs counted, G_inf = (A/kT) C(0) the mean of
-    theirs (equal runs: C(0) pools as the plain mean of A C(0)), Fig. 1's Dataset carries the
-    pooled eta_B, and a carry file moves what the pooling needs."""
+    theirs (equal runs: C(0) pools as the plain mean of A C(0)), the replicas' own scatter beside
+    the pooled error, Fig. 1's Dataset carries the pooled eta_B, and a carry file moves what the
+    pooling needs (a point missing a replica's correlator is not pooled)."""
     from rheosim.sweeps.recipe_runner import RecipeInputs
 
     root, _ = smoke
@@ -641,6 +642,8 @@ def test_smoke_green_kubo_replicas_pool_into_one_point(smoke, tmp_path):
     assert int(gk.gk_replicas.sel(phi=0.73)) == 2
     assert float(gk.G_inf.sel(phi=0.73)) == pytest.approx(float(own.G_inf.mean()), rel=1e-10)
     assert float(gk.eta_B_gk_err.sel(phi=0.73)) > 0
+    own_eta = own.eta_gk.values.ravel()
+    assert float(gk.eta_gk_scatter.sel(phi=0.73)) == pytest.approx(abs(own_eta[0] - own_eta[1]) / 2, rel=1e-10)
     d1 = xr.open_zarr(root / STORE, group="figures/fig1", consolidated=False, chunks=None).load()
     assert float(d1.eta_s_B_gk.sel(phi=0.73)) == pytest.approx(1 + float(gk.eta_B_gk.sel(phi=0.73)), rel=1e-10)
     # carried to another machine (a carry file keeps each run's variables of <= 512 values, the
@@ -650,6 +653,13 @@ def test_smoke_green_kubo_replicas_pool_into_one_point(smoke, tmp_path):
     pack(root / STORE / "sweeps" / key, tmp_path / "gk.carry.zip")
     unpack(tmp_path / "gk.carry.zip", tmp_path / "moved.zarr")
     assert figure_data.gk_grid(RecipeInputs({key: tmp_path / "moved.zarr"})).identical(gk)
+    # a replica without its correlator (here: a carry that kept only scalars) is not pooled, and
+    # with it the point: NaN, and it says how many replicas it could use
+    pack(root / STORE / "sweeps" / key, tmp_path / "scalars.carry.zip", max_values=1)
+    unpack(tmp_path / "scalars.carry.zip", tmp_path / "scalars.zarr")
+    part = figure_data.gk_grid(RecipeInputs({key: tmp_path / "scalars.zarr"})).sel(phi=0.73)
+    assert np.isnan(float(part.eta_B_gk)) and int(part.gk_replicas) == 0
+    assert "0 of 2 replicas" in str(part.gk_warning.values)
 
 
 def test_the_figures_mark_which_brownian_points_are_hard_disks(smoke):

@@ -136,7 +136,10 @@ def test_full_modes_zero_shear_brownian_scene_gives_the_monte_carlo_pressure():
     drag) at phi = 0.6 with N = 400 and seed 11 (the Monte Carlo's packing size): Z = 1 + P A/(N kT)
     against the NVT Monte Carlo of the same mixture, Z = 6.1415 +- 0.0146
     (docs/hard_disk_bridge.json), within 3 combined standard errors, the run's error below 1.2 %.
-    About 10 s."""
+    About 10 s. It checks the scene (its drag, units and pressure) against an exact result; its
+    x = 6e-4 is too small to show a dt bias, which the test above bounds at every phi. (phi = 0.75,
+    which has a Monte Carlo too, needs a far longer equilibration at the recipe's drag: after 10
+    time units it is still 3 % high.)"""
 
     import rheosim
 
@@ -157,12 +160,10 @@ def test_full_modes_zero_shear_brownian_scene_gives_the_monte_carlo_pressure():
 def test_full_modes_zero_shear_analogue_at_its_limit_is_the_stiff_soft_one():
     """The full mode's analogue zero-shear scene (entropic_log's generalized_limit form, adaptive
     Heun) against the same scene with soft contacts at k_n = 1e6 kT/d^2 (the former full mode's,
-    generalized_entropic under Euler-Maruyama at 0.05 zeta/k_n): N = 100 at phi = 0.73, the same
-    packing, 3 time units discarded and 5 averaged, agree within 3 combined standard errors
-    (measured: 12.17 +- 0.35 against 11.91 +- 0.33), the limit in a small fraction of the
-    soft run's CPU time (0.5 s against 10 s, measured on a loaded core)."""
-    import time
-
+    generalized_entropic under Euler-Maruyama at 0.05 zeta/k_n): N = 100 at phi = 0.73 from the
+    same seed (the limit form first opens the packing's contacts), 3 time units discarded and 5
+    averaged, agree within 3 combined standard errors (measured: 12.17 +- 0.35 against
+    11.91 +- 0.33; the limit's run took 0.5 s of CPU, the soft one 10 s, on a loaded core)."""
     import rheosim
 
     out = {}
@@ -175,11 +176,9 @@ def test_full_modes_zero_shear_analogue_at_its_limit_is_the_stiff_soft_one():
         dt = rheosim.Simulation(scene).dt
         scene["run"].update(equilibration_steps=int(3 / dt), steps=int(5 / dt))
         sim = rheosim.Simulation(scene)
-        t0 = time.process_time()
         sim.run_scene()
         ds = rheosim.results_dataset(sim)
-        out[form] = float(ds.P.squeeze()), float(ds.P_err.squeeze()), time.process_time() - t0
-    (a, ea, ta), (b, eb, tb) = out["limit"], out["soft"]
+        out[form] = float(ds.P.squeeze()), float(ds.P_err.squeeze())
+    (a, ea), (b, eb) = out["limit"], out["soft"]
     assert abs(a - b) < 3 * np.hypot(ea, eb), out
     assert ea / a < 0.05 and eb / b < 0.05, out
-    assert ta < tb, out

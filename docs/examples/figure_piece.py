@@ -43,7 +43,9 @@ from pathlib import Path
 
 import numpy as np
 
-QUANTITIES = ("tau", "P", "mu", "J", "eta")
+# the summaries a record keeps per point (with _err and _sys where a point has them): the sheared
+# ones, and a Green-Kubo point's (a replica's correlator is not kept: its carry file has it)
+QUANTITIES = ("tau", "P", "mu", "J", "eta", "eta_gk", "G_inf", "t_gk")
 EXTRAS = ("kn", "steps", "dt", "wall_time_s", "cpu_time_s", "phi_actual", "precision_reached", "precision_rel_error",
           "start")
 
@@ -100,7 +102,8 @@ def _record_file(args, key: str) -> Path:
 
 def _restore_record(args, key: str, spec) -> None:
     """Commit the points of a summary record (made before carry files) as summary-only points:
-    tau, P, mu, J, eta with _err and _sys, and the bookkeeping the record kept; no series, no final
+    tau, P, mu, J, eta (and eta_gk, G_inf, t_gk) with _err and _sys, and the bookkeeping the record
+    kept; no series, no correlator (a Green-Kubo replica restored so is not pooled), no final
     state (a point continued from one of them starts afresh, and says so), the other summary
     variables NaN. `verify` reruns one of them to show the record is this code's result."""
     import xarray as xr
@@ -117,8 +120,8 @@ def _restore_record(args, key: str, spec) -> None:
             continue
         ds = xr.Dataset({n: xr.DataArray(float(row[n])) for n in names if n in row})
         attrs = {k: row[k] for k in EXTRAS if k in row}
-        attrs["carried_from"] = (f"summary record {record.name}: tau, P, mu, J, eta and their errors only "
-                                 "(no series, no final state)")
+        attrs["carried_from"] = (f"summary record {record.name}: {', '.join(QUANTITIES)} and their errors only "
+                                 "(no series, no correlator, no final state)")
         store.commit(store.by_key[row["key"]], ds, attrs)
         added += 1
     print(f"{key}: {added} points restored from the summary record {record} (summary only)", flush=True)
