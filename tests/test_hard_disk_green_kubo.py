@@ -1,8 +1,7 @@
 """Green-Kubo eta_B of Brownian hard disks (heyes_melrose_bridge, the stress correlator sampled at
 every step) against the sheared hard-disk plateau of the same model (docs/validation.md,
 "Green-Kubo with hard disks"; docs/examples/hard_disk_green_kubo.py, record
-docs/hard_disk_green_kubo.json). CI: a short run at phi = 0.5 and the record's verdicts; the long
-form (RHEOSIM_FULL=1) reruns one recorded run bit for bit in its numbers' tolerance.
+docs/hard_disk_green_kubo.json). CI: a short run at phi = 0.5.
 """
 from __future__ import annotations
 
