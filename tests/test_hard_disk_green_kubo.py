@@ -40,3 +40,35 @@ def test_short_hard_disk_green_kubo_gives_the_sheared_plateau():
     mc = json.loads((ROOT / "docs" / "hard_disk_bridge.json").read_text())["eos"]["0.5"]["mc"]
     n = 4 * 0.5 / (math.pi * 13.0 / 12.0)  # the number density of the default sizes (<d^2> = 13/12)
     assert abs(r["P"] / ((mc["Z"] - 1) * n) - 1) < 0.02, (r["P"], mc)
+
+
+def test_record_agrees_with_the_sheared_plateau_where_it_resolves_it():
+    """The record (N = 400, 3000 time units, dt = 1e-3 and 5e-4): at phi = 0.5, 0.6 and 0.73 every
+    run within 3 combined standard errors of the sheared hard-disk plateau it names, and its P
+    within 1 % of the other dt's; at 0.82 the estimator says the run is too short (its cut-off is
+    a seventh of the run or more) and the error exceeds half the value: the route does not resolve
+    eta_B there at this length, which the record keeps as a finding, not a point."""
+    rec = json.loads(RECORD.read_text())
+    by_phi: dict[float, list] = {}
+    for r in rec["runs"].values():
+        by_phi.setdefault(r["phi"], []).append(r)
+    assert sorted(by_phi) == [0.5, 0.6, 0.73, 0.82] and all(len(v) == 2 for v in by_phi.values())
+    for phi in (0.5, 0.6, 0.73):
+        p, e = rec["references"][f"{phi:g}"]["plateau_1_plus_eta_B"]
+        for r in by_phi[phi]:
+            assert abs(r["eta_gk"] - (p - 1)) < 3 * math.hypot(r["eta_gk_err"], e), r
+        a, b = by_phi[phi]
+        assert abs(a["P"] / b["P"] - 1) < 0.01, (a, b)
+    for r in by_phi[0.82]:
+        assert "lengthen" in r["warning"] and r["eta_gk_err"] > 0.5 * r["eta_gk"], r
+
+
+@pytest.mark.skipif(not FULL, reason="long form: set RHEOSIM_FULL=1")
+def test_long_rerun_of_a_recorded_run_gives_its_numbers():
+    """phi = 0.5, N = 400, dt = 1e-3, 3000 time units (about 90 s): the record's eta_gk, its
+    error and P again (the serial loop is deterministic: to rounding)."""
+    drv = _driver()
+    r = drv.run_one(0.5, 400, 1e-3, 3000.0)
+    old = json.loads(RECORD.read_text())["runs"]["0.5/400/0.001/3000"]
+    for k in ("eta_gk", "eta_gk_err", "P", "t_gk", "G_inf"):
+        assert r[k] == pytest.approx(old[k], rel=1e-9), (k, r[k], old[k])

@@ -31,7 +31,8 @@ OUT = DOCS / "hard_disk_green_kubo.json"
 # sheared low-Pe plateau of the hard disks, 1 + eta_B/eta_f, and the soft Green-Kubo point
 # (harmonic k_n = 1e4 P0, Euler-Maruyama at 0.05 zeta/k_n, 3000 time units), eta_B/eta_f
 REFERENCES = {"0.5": {"plateau_1_plus_eta_B": [3.36, 0.08], "soft_gk_eta_B": [2.017, 0.198]},
-              "0.6": {"plateau_1_plus_eta_B": [8.5, 0.4], "soft_gk_eta_B": [6.118, 0.543]}}
+              "0.6": {"plateau_1_plus_eta_B": [8.5, 0.4], "soft_gk_eta_B": [6.118, 0.543]},
+              "0.73": {"plateau_1_plus_eta_B": [116.0, 4.0]}}
 
 
 def scene(phi: float, n: int, dt: float, time_units: float, seed: int = 1) -> dict:
