@@ -268,8 +268,9 @@ def pooled_gk(inputs, key: str, g: xr.Dataset) -> xr.Dataset:
         ds = inputs.run(key, {"system": "brownian", "phi": phi, "Pe": 0.0, "seed": int(s)})
         if ds is None or "gk_C" not in ds or not np.isfinite(float(ds.G_inf.squeeze())):
             continue
-        results.append(correlator_from_dataset(ds))
-        obs = StressCorrelation(**next(o for o in spec_of(ds)["observers"] if o["kind"] == "stress_correlation"))
+        spec = spec_of(ds)
+        results.append(correlator_from_dataset(ds, float(spec["system"]["kT"])))
+        obs = StressCorrelation(**next(o for o in spec["observers"] if o["kind"] == "stress_correlation"))
     out = xr.full_like(pick(g.isel(seed=0, drop=True), GK), np.nan)  # the single run's variables
     out["eta_gk_scatter"] = xr.full_like(out.eta_gk, np.nan)
     out["gk_replicas"] = xr.full_like(out.eta_gk, len(results), dtype=int)

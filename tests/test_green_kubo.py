@@ -176,7 +176,7 @@ def test_short_green_kubo_run_is_the_stress_series_and_independent_of_chunking()
     assert np.isnan(float(ds.eta.squeeze()))  # the sheared route is undefined at Pe = 0
     # read back from the Dataset (how replicas are pooled: recipes/figure_data.pooled_gk), the
     # correlator gives the observer's own eta_gk, G_inf and cut-off again, to rounding
-    back = correlator_from_dataset(ds)
+    back = correlator_from_dataset(ds, 1.0)
     assert back["n"] == res["n"] and np.array_equal(back["lag"], res["lag"])
     assert back["inv_area"] == pytest.approx(res["inv_area"], rel=1e-12)
     one = pooled_result([back])

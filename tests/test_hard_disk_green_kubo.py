@@ -26,14 +26,15 @@ def _driver():
 
 
 def test_short_hard_disk_green_kubo_gives_the_sheared_plateau():
-    """N = 100 hard disks at phi = 0.5, dt = 1e-3, 50 time units discarded and 3000 recorded (about
-    15 s): eta_B within 3 combined standard errors of the full mode's sheared hard-disk plateau,
+    """N = 100 hard disks at phi = 0.5, dt = 2e-3, 50 time units discarded and 3000 recorded (about
+    13 s): eta_B within 3 combined standard errors of the full mode's sheared hard-disk plateau,
     eta_B = 2.36 +- 0.08 (N = 1000), with an error below 15 %; P within 2 % of the Monte Carlo's
-    (Z = 3.943 +- 0.012 at phi = 0.5, docs/hard_disk_bridge.json). Measured: 2.07 +- 0.20 (-1.4
-    sigma). The length matters more than N: 600 recorded gave 1.48 +- 0.18, the integral cut at a
-    noise floor five times higher in variance (the estimator's error does not count that)."""
+    (Z = 3.943 +- 0.012 at phi = 0.5, docs/hard_disk_bridge.json). Measured: 2.07 +- 0.16 (-1.6
+    sigma; at dt = 1e-3: 2.07 +- 0.20). The length matters more than N or dt: 600 recorded gave
+    1.48 +- 0.18 at dt = 1e-3, the integral cut at a noise floor five times higher in variance
+    (the estimator's error does not count that)."""
     drv = _driver()
-    r = drv.run_one(0.5, 100, 1e-3, 3000.0)
+    r = drv.run_one(0.5, 100, 2e-3, 3000.0)
     p, e = drv.REFERENCES["0.5"]["plateau_1_plus_eta_B"]
     assert r["eta_gk_err"] / r["eta_gk"] < 0.15, r
     assert abs(r["eta_gk"] - (p - 1)) < 3 * math.hypot(r["eta_gk_err"], e), r

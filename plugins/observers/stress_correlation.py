@@ -99,21 +99,17 @@ class StressCorrelation(Observer):
                    "mean S_xy of the correlated samples (0 at Pe = 0 by symmetry)")
 
 
-def correlator_from_dataset(ds) -> dict:
+def correlator_from_dataset(ds, kT: float) -> dict:
     """A point's correlator read back from its run Dataset (gk_lag, gk_C, gk_pairs, G_inf), in the
     form of :func:`correlator_result`, for pooling independent runs (multiple_tau.pooled_result):
     ``lag`` in sample intervals, ``n`` the samples (the products at lag 0), ``inv_area`` from
-    G_inf = (A/kT) C(0), ``tau_s`` the sampling interval [time]. Not kept by the Dataset: the
-    levels (zeros) and the mean square (NaN)."""
-    from rheosim.results.io import spec_of
-
+    G_inf = (A/kT) C(0) at the run's ``kT`` [E], ``tau_s`` the sampling interval [time]. Not kept
+    by the Dataset: the levels (zeros) and the mean square (NaN)."""
     t = ds.gk_lag.values
     C = ds.gk_C.values.reshape(-1)
     count = ds.gk_pairs.values.reshape(-1)
-    kT = float(spec_of(ds)["system"]["kT"])
     tau_s = float(t[1])  # lag 1 is one sample interval (level 0 holds every lag below p)
     return {"lag": np.round(t / tau_s).astype(np.int64), "C": C, "count": count,
             "level": np.zeros(C.size, dtype=np.int64), "n": int(count[0]),
             "mean": float(ds.gk_Sxy_mean.squeeze()), "mean_sq": math.nan,
-            "inv_area": float(C[0] / (kT * float(ds.G_inf.squeeze()))), "tau_s": tau_s, "kT": kT}
-
+            "inv_area": float(C[0] / (kT * float(ds.G_inf.squeeze()))), "tau_s": tau_s, "kT": float(kT)}
