@@ -41,8 +41,6 @@ Sheared points as Fig. 2 (shared.PARAMS).
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import xarray as xr
 from rheosim.analysis.equation_of_state import contact_pressure, uniform_moments
@@ -78,31 +76,17 @@ def zero_shear(mode: str):
     Euler-Maruyama at 0.05 zeta/k_n for equilibration_steps + steps (quick; the module docstring)."""
     m = MODES[mode]
     p = m["shared"]
+    if m["rigid_limit"]:
+        return shared.at_rest_rigid_limit("zero_shear", p, m["phi_zero"], shared.EPS_C_LONG, m["hard_dt"],
+                                          m["limit_equilibration"], m["limit_time"])
     base = shared.sheared_base(p)
     base["system"]["Pe"] = 0.0
     base.pop("stiffness")
-    grid = {"system.phi": list(m["phi_zero"]), "system.Pe": [0.0]}
-    if not m["rigid_limit"]:
-        base["potentials"] = [shared.harmonic(m["kn_zero"])]
-        base["run"] = {"equilibration_steps": m["equilibration_steps"], "steps": m["steps"], "chunk": p.chunk}
-        systems = {"brownian": shared.brownian(p),
-                   "analogue": {"set": {"potentials": [shared.entropic(m["kn_zero"], shared.EPS_C_LONG)]}}}
-        return shared.sweep("zero_shear", base, systems, grid)
-
-    def run(dt):
-        return {"equilibration_steps": int(math.ceil(m["limit_equilibration"] / dt)),
-                "steps": int(math.ceil(m["limit_time"] / dt)), "chunk": p.chunk}
-
-    hard = shared.hard_disk_base(p, m["hard_dt"])  # the base: hard disks under the bridge, no noise yet
-    base.update(potentials=hard["potentials"], observers=hard["observers"], run=run(m["hard_dt"]),
-                integrator={**hard["integrator"], "kind": "heyes_melrose_bridge"})
-    limit = shared.analogue_limit_base(p, shared.EPS_C_LONG)
-    # the analogue's integrator table is merged into the base's: its max_sweeps is the bridge's
-    analogue = {"set": {"potentials": limit["potentials"], "integrator": limit["integrator"],
-                        "observers": limit["observers"], "run": run(p.analogue_macro_dt)},
-                "remove": ["integrator.max_sweeps"]}
-    systems = {"brownian": shared.brownian(p), "analogue": analogue}
-    return shared.sweep("zero_shear", base, systems, grid)
+    base["potentials"] = [shared.harmonic(m["kn_zero"])]
+    base["run"] = {"equilibration_steps": m["equilibration_steps"], "steps": m["steps"], "chunk": p.chunk}
+    systems = {"brownian": shared.brownian(p),
+               "analogue": {"set": {"potentials": [shared.entropic(m["kn_zero"], shared.EPS_C_LONG)]}}}
+    return shared.sweep("zero_shear", base, systems, {"system.phi": list(m["phi_zero"]), "system.Pe": [0.0]})
 
 
 def zero_shear_note(mode: str) -> str:

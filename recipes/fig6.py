@@ -138,34 +138,22 @@ def gaps(mode: str):
     contacts at kn_gaps for equilibration_steps + steps, a frame every ``every`` steps."""
     m = MODES[mode]
     p = m["shared"]
+    if m["gaps_limit"]:
+        def observers(dt):  # a frame (and a stress sample) every gaps_time / frames
+            every = max(1, math.ceil(m["gaps_time"] / dt) // m["frames"])
+            return [{"kind": "stress", "every": every}, {"kind": "trajectory", "every": every}]
+
+        return shared.at_rest_rigid_limit("gaps", p, m["phi_gaps"], shared.EPS_C_FIG6, m["gaps_dt"],
+                                          m["gaps_equilibration"], m["gaps_time"], n=m["n_gaps"], observers=observers)
     base = shared.sheared_base(p, n=m["n_gaps"])
     base["system"]["Pe"] = 0.0
     base.pop("stiffness")
-    grid = {"system.phi": list(m["phi_gaps"]), "system.Pe": [0.0]}
-    if not m["gaps_limit"]:
-        base["potentials"] = [shared.harmonic(m["kn_gaps"])]
-        base["observers"] = [{"kind": "stress", "every": m["every"]}, {"kind": "trajectory", "every": m["every"]}]
-        base["run"] = {"equilibration_steps": m["equilibration_steps"], "steps": m["steps"], "chunk": p.chunk}
-        systems = {"brownian": shared.brownian(p),
-                   "analogue": {"set": {"potentials": [shared.entropic(m["kn_gaps"], shared.EPS_C_FIG6)]}}}
-        return shared.sweep("gaps", base, systems, grid)
-
-    def timed(dt):  # the run and the observers of a scene at time step dt
-        steps = int(math.ceil(m["gaps_time"] / dt))
-        every = max(1, steps // m["frames"])
-        return ({"equilibration_steps": int(math.ceil(m["gaps_equilibration"] / dt)), "steps": steps, "chunk": p.chunk},
-                [{"kind": "stress", "every": every}, {"kind": "trajectory", "every": every}])
-
-    run, observers = timed(m["gaps_dt"])
-    hard = shared.hard_disk_base(p, m["gaps_dt"], n=m["n_gaps"])
-    base.update(potentials=hard["potentials"], observers=observers, run=run,
-                integrator={**hard["integrator"], "kind": "heyes_melrose_bridge"})
-    limit = shared.analogue_limit_base(p, shared.EPS_C_FIG6, n=m["n_gaps"])
-    run_a, observers_a = timed(p.analogue_macro_dt)
-    # the analogue's integrator table is merged into the base's: its max_sweeps is the bridge's
-    analogue = {"set": {"potentials": limit["potentials"], "integrator": limit["integrator"],
-                        "observers": observers_a, "run": run_a}, "remove": ["integrator.max_sweeps"]}
-    return shared.sweep("gaps", base, {"brownian": shared.brownian(p), "analogue": analogue}, grid)
+    base["potentials"] = [shared.harmonic(m["kn_gaps"])]
+    base["observers"] = [{"kind": "stress", "every": m["every"]}, {"kind": "trajectory", "every": m["every"]}]
+    base["run"] = {"equilibration_steps": m["equilibration_steps"], "steps": m["steps"], "chunk": p.chunk}
+    systems = {"brownian": shared.brownian(p),
+               "analogue": {"set": {"potentials": [shared.entropic(m["kn_gaps"], shared.EPS_C_FIG6)]}}}
+    return shared.sweep("gaps", base, systems, {"system.phi": list(m["phi_gaps"]), "system.Pe": [0.0]})
 
 
 def sweeps(mode: str) -> dict:

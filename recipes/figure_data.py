@@ -282,11 +282,10 @@ def pooled_gk(inputs, key: str, g: xr.Dataset) -> xr.Dataset:
     tau_s, kT = results[0]["tau_s"], results[0]["kT"]
     T = pooled["n"] * tau_s
     gk = green_kubo(pooled["lag"] * tau_s, pooled["C"], T, 1.0, kT, noise_sigmas=obs.noise_sigmas)
-    t_eff = T * (gk.stat_err / (2.0 * abs(gk.eta))) ** 2 if gk.eta else math.nan  # stat = 2|I|(t_eff/T)^1/2
     t_replica = min(r["n"] for r in results) * tau_s
     warning = gk.warning
-    if not warning and t_eff > 0.1 * t_replica:
-        warning = f"a replica is only {t_replica / t_eff:.0f} times the integral's range: lengthen the replicas"
+    if not warning and gk.t_eff > 0.1 * t_replica:
+        warning = f"a replica is only {t_replica / gk.t_eff:.0f} times the integral's range: lengthen the replicas"
     own = g.eta_gk.values.reshape(-1)
     p, p_err = weighted_mean(g.P.values.reshape(-1), g.P_err.values.reshape(-1))
     for v, val in (("eta_gk", gk.eta), ("eta_gk_err", gk.eta_err), ("G_inf", gk.G_inf),

@@ -236,6 +236,34 @@ def analogue_limit_base(p: Params, eps_c: float, n: int | None = None) -> dict:
     }
 
 
+def at_rest_rigid_limit(name: str, p: Params, phis, eps_c: float, hard_dt: float, equilibration: float,
+                        time: float, n: int | None = None, observers=None):
+    """An unsheared sweep (Pe = 0) of the Brownian disks and the analogue, both at their rigid
+    limit: hard disks under heyes_melrose_bridge at ``hard_dt`` (the base), and the analogue in
+    entropic_log's generalized_limit form under adaptive_heun at its macro step
+    (analogue_limit_base), each run for ``equilibration`` then ``time`` [eta_f d^3/kT].
+    ``observers(dt)``: the observers of a scene at time step dt (default: each base's own)."""
+    base = sheared_base(p, n)
+    base["system"]["Pe"] = 0.0
+    base.pop("stiffness")
+
+    def run(dt):
+        return {"equilibration_steps": int(math.ceil(equilibration / dt)), "steps": int(math.ceil(time / dt)),
+                "chunk": p.chunk}
+
+    hard = hard_disk_base(p, hard_dt, n)
+    base.update(potentials=hard["potentials"], observers=observers(hard_dt) if observers else hard["observers"],
+                run=run(hard_dt), integrator={**hard["integrator"], "kind": "heyes_melrose_bridge"})
+    limit = analogue_limit_base(p, eps_c, n)
+    macro = p.analogue_macro_dt
+    # the analogue's integrator table is merged into the base's: its max_sweeps is the bridge's
+    analogue = {"set": {"potentials": limit["potentials"], "integrator": limit["integrator"],
+                        "observers": observers(macro) if observers else limit["observers"], "run": run(macro)},
+                "remove": ["integrator.max_sweeps"]}
+    return sweep(name, base, {"brownian": brownian(p), "analogue": analogue},
+                 {"system.phi": list(phis), "system.Pe": [0.0]})
+
+
 def rigid(p: Params) -> dict:
     """Variant: the base as it is (harmonic contacts, no noise)."""
     return {}

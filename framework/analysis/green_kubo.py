@@ -34,13 +34,15 @@ import numpy as np
 @dataclass(frozen=True)
 class GreenKubo:
     """eta = (A/kT) int C dt [eta_f d] with its error; ``running`` (A/kT) int_0^t C at each lag;
-    ``noise`` the standard error sigma_C(t) of C at each lag; G_inf = (A/kT) C(0) [E/d^2]."""
+    ``noise`` the standard error sigma_C(t) of C at each lag; G_inf = (A/kT) C(0) [E/d^2];
+    ``t_eff`` the integral's effective end t_b + 1/lambda [time] (its error is 2|I|(t_eff/T)^1/2)."""
 
     eta: float
     eta_err: float
     stat_err: float
     tail: float
     t_cut: float
+    t_eff: float
     G_inf: float
     G_inf_err: float
     running: np.ndarray
@@ -99,7 +101,7 @@ def green_kubo(t, C, T: float, area: float, kT: float, noise_sigmas: float = 2.0
         warning = "the exponential tail beyond the cut-off is over twice the statistical error: run longer"
     g_err = pref * math.sqrt(2.0) * noise[-1]
     return GreenKubo(eta=pref * total, eta_err=pref * err, stat_err=pref * stat, tail=pref * tail,
-                     t_cut=float(t[b]), G_inf=pref * float(C[0]), G_inf_err=float(g_err),
+                     t_cut=float(t[b]), t_eff=float(t_eff), G_inf=pref * float(C[0]), G_inf_err=float(g_err),
                      running=pref * integral, noise=noise, method=method, note=note, warning=warning)
 
 
