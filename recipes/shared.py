@@ -94,6 +94,13 @@ class Params:
     # each under it, each with the whole equilibration and an equal part of the production, pooled
     # into one C(t) by figure_data.gk_grid (None: one run whatever its length)
     gk_replica_particle_steps: float | None = None
+    gk_time_at: dict = field(default_factory=dict)  # phi -> production where it is not gk_time
+    # the Green-Kubo points as hard disks: hard_core kept by heyes_melrose_bridge at this dt [eta_f
+    # d^3/kT], no stiffness, the correlator sampled at every step (the collisional stress is one
+    # step's impulse: docs/validation.md, "Green-Kubo with hard disks"); None keeps harmonic contacts
+    # at k_n = kn_zero_shear(phi) under Euler-Maruyama
+    gk_hard_dt: float | None = None
+    gk_checkpoint_every: int | None = None  # their run.checkpoint_every [steps] (None: checkpoint_every)
     # the Pe scans' points stop at this target error ([precision]: run.strain is then the least
     # production) and start from their higher-Pe neighbour's final state ([continuation]), which
     # discards continuation_strain (None: every point starts fresh)
@@ -142,10 +149,15 @@ PARAMS = {
                               "strain": 0.5, "equilibration_strain": 0.3},
                    j_pressure=(1e-4, 3e-4, 1e-3, 3e-3, 1e-2), pressure_settle_strain=5.0,
                    stress_every=500, stress_every_high=50,
-                   gk_phi=(0.50, 0.60, 0.65, 0.70, 0.73, 0.76, 0.79, 0.82), gk_time=3000.0, gk_equilibration=200.0,
-                   # 1.8e11: 1.4 h a replica at the measured 28.6 ns per particle-step (the issue's
-                   # 2 h a point): phi = 0.76, 0.79, 0.82 run 2, 3, 4 replicas
-                   gk_replica_particle_steps=1.8e11,
+                   # Green-Kubo as hard disks at dt = 5e-4 (x = D_rel dt (P/nkT)^2 <= 0.022, inside the
+                   # bridge's exact range): production >= 250 times the integral's cut-off t_gk
+                   # (docs/hard_disk_green_kubo.json: error ~ 3 (t_gk/T)^1/2, so 9-19 %);
+                   # phi = 0.82 left out: t_gk ~ 240 would need ~1e5 time units (~10 core-hours)
+                   gk_phi=(0.50, 0.60, 0.65, 0.70, 0.73, 0.76, 0.79), gk_time=3000.0, gk_equilibration=200.0,
+                   gk_time_at={0.70: 4000.0, 0.73: 6000.0, 0.76: 12000.0, 0.79: 25000.0}, gk_hard_dt=5e-4,
+                   # 3e10: about 1.3 h a replica at 160 ns per particle-step (the validation's rate at
+                   # phi ~ 0.79; 55 ns at 0.5): phi = 0.79 runs 2 replicas; checkpoints every ~10 min
+                   gk_replica_particle_steps=3.0e10, gk_checkpoint_every=5_000_000,
                    precision={"observable": "tau", "rel_error": 0.02, "max_strain": 40.0, "check_strain": 2.0},
                    continuation_strain=1.0, checkpoint_every=50_000_000,  # soft: ~25 min at N = 1000 (~30 ns/disk-step);
                    # hard disks: 1.8 h at phi = 0.73, 5.4 h at 0.82 (127, 390 us a step); in every digest
@@ -172,7 +184,8 @@ PARAMS = {
                     j_pressure=(3e-3, 1e-2), pressure_settle_strain=0.02,
                     kn_start=1.0e5, stress_every=5, stress_every_high=5, chunk=20_000,
                     gk_phi=(0.73,), gk_time=1.0, gk_equilibration=0.2,
-                    gk_replica_particle_steps=1.5e6,  # two replicas: the pooled path runs in CI
+                    gk_hard_dt=2e-3,  # the full mode's hard-disk Green-Kubo scene
+                    gk_replica_particle_steps=1.5e4,  # two replicas: the pooled path runs in CI
                     hard_dts=(2e-3, 1e-3, 5e-4), hard_sample_time=0.005,
                     analogue_limit=True, analogue_sample_time=0.005),
 }
@@ -405,9 +418,17 @@ def gk_key(phi: float) -> str:
     return f"brownian_gk_{round(phi * 100):d}"
 
 
-def gk_dt(phi: float) -> float:
-    """The Green-Kubo runs' time step at phi [eta_f d^3/kT]: Euler-Maruyama's default dt_fraction
-    0.05 of zeta_eff/k_n, zeta_eff = 3 pi / (1 - phi) the drag at phi, k_n = kn_zero_shear(phi)."""
+def gk_time(p: Params, phi: float) -> float:
+    """The Green-Kubo production at phi [eta_f d^3/kT]: gk_time_at's, else gk_time."""
+    return float(p.gk_time_at.get(phi, p.gk_time))
+
+
+def gk_dt(p: Params, phi: float) -> float:
+    """The Green-Kubo runs' time step at phi [eta_f d^3/kT]: gk_hard_dt for hard disks, else
+    Euler-Maruyama's default dt_fraction 0.05 of zeta_eff/k_n, zeta_eff = 3 pi / (1 - phi) the drag
+    at phi, k_n = kn_zero_shear(phi)."""
+    if p.gk_hard_dt is not None:
+        return p.gk_hard_dt
     return 0.05 * 3 * math.pi / ((1 - phi) * kn_zero_shear(phi))
 
 
@@ -416,38 +437,52 @@ def gk_replicas(p: Params, phi: float) -> int:
     the fewest r with n (equilibration + production / r) / dt within the bound."""
     if p.gk_replica_particle_steps is None:
         return 1
-    per_time = p.n / gk_dt(phi)  # particle-steps per unit time
+    per_time = p.n / gk_dt(p, phi)  # particle-steps per unit time
     if p.gk_equilibration * per_time >= p.gk_replica_particle_steps:
         raise ValueError(f"gk_replica_particle_steps = {p.gk_replica_particle_steps:g} is below the "
                          f"equilibration alone at phi = {phi} ({p.gk_equilibration * per_time:.3g})")
     r = 1
-    while (p.gk_equilibration + p.gk_time / r) * per_time > p.gk_replica_particle_steps:
+    while (p.gk_equilibration + gk_time(p, phi) / r) * per_time > p.gk_replica_particle_steps:
         r += 1
     return r
 
 
+def _gk_interactions(p: Params, phi: float, dt: float) -> dict:
+    """The Green-Kubo scene's potentials, integrator and observers: hard disks under the bridge
+    (gk_hard_dt; the stress sampled every hard_sample_time) or harmonic contacts at kn_zero_shear."""
+    if p.gk_hard_dt is not None:
+        every = max(1, math.floor(p.hard_sample_time / dt + 0.5))
+        return {"potentials": [{"kind": "hard_core"}],
+                # the first step parts the random packing's overlaps (hard_disk_base)
+                "integrator": {"kind": "heyes_melrose_bridge", "dt": dt, "max_sweeps": 100_000},
+                "observers": [{"kind": "stress_correlation", "every": 1}, {"kind": "stress", "every": every}]}
+    return {"potentials": [harmonic(kn_zero_shear(phi))],
+            "integrator": {"kind": "euler_maruyama", "dt_fraction": 0.05},
+            "observers": [{"kind": "stress_correlation", "every": GK_EVERY}, {"kind": "stress", "every": p.stress_every}]}
+
+
 def brownian_gk(mode: str) -> dict:
-    """Green-Kubo eta_B at Pe = 0, one sweep per phi (its own k_n = kn_zero_shear(phi) and run
-    length in steps): Brownian harmonic disks in a Lees-Edwards box at rest, the stress_correlation
-    observer (and the stress, for P0). Sweep keys gk_key(phi). A point longer than
+    """Green-Kubo eta_B at Pe = 0, one sweep per phi (its own run length in steps): Brownian disks
+    in a Lees-Edwards box at rest, the stress_correlation observer (and the stress, for P0); hard
+    disks under heyes_melrose_bridge where gk_hard_dt is set (full, smoke), else harmonic contacts
+    at k_n = kn_zero_shear(phi) (quick). Sweep keys gk_key(phi). A point longer than
     gk_replica_particle_steps runs as gk_replicas independent seeds (a grid axis system.seed), each
-    equilibrated in full and running its share of gk_time."""
+    equilibrated in full and running its share of gk_time(p, phi)."""
     p = PARAMS[mode]
     out = {}
+    checkpoint = p.gk_checkpoint_every or p.checkpoint_every
     for phi in p.gk_phi:
-        kn = kn_zero_shear(phi)
-        dt = gk_dt(phi)
+        dt = gk_dt(p, phi)
         r = gk_replicas(p, phi)
-        base = {
+        parts = _gk_interactions(p, phi, dt)
+        base = {  # in this order (the sweep digest reads the scene as written)
             "system": {"n": p.n, "phi": phi, "kT": 1.0, "Pe": 0.0, "seed": p.seed},
-            "potentials": [harmonic(kn)], "boundary": {"kind": "lees_edwards"},
-            "integrator": {"kind": "euler_maruyama", "dt_fraction": 0.05},
-            "observers": [{"kind": "stress_correlation", "every": GK_EVERY}, {"kind": "stress", "every": p.stress_every}],
+            "potentials": parts["potentials"], "boundary": {"kind": "lees_edwards"},
+            "integrator": parts["integrator"], "observers": parts["observers"],
             "run": {"equilibration_steps": int(math.ceil(p.gk_equilibration / dt)),
-                    "steps": int(math.ceil(p.gk_time / r / dt)), "chunk": p.chunk,
-                    # up to an hour and more at N = 1000 (1.3e8 steps a replica at phi = 0.82):
-                    # checkpointed, the correlator with them
-                    **({"checkpoint_every": p.checkpoint_every} if p.checkpoint_every else {})},
+                    "steps": int(math.ceil(gk_time(p, phi) / r / dt)), "chunk": p.chunk,
+                    # up to an hour and more a replica at N = 1000: checkpointed, the correlator with them
+                    **({"checkpoint_every": checkpoint} if checkpoint else {})},
         }
         grid = {"system.phi": [phi], "system.Pe": [0.0]}
         if r > 1:

@@ -10,9 +10,10 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import shutil
-
 import types
+from pathlib import Path
 
 import numpy as np
 
@@ -22,6 +23,8 @@ from rheosim.analysis.fits import get_fit
 from rheosim.sweeps.recipe_runner import RecipeError, available, output_paths, run_recipe
 from rheosim.recipes import fig1, fig3, fig4, figure_data, paper, shared
 from rheosim.recipes import shared as shared_mod
+
+ROOT = Path(__file__).resolve().parents[1]
 
 RECIPES = ["fig1", "fig2", "fig3", "fig4", "fig5", "fig6"]
 DATA_VARS = {
@@ -197,8 +200,8 @@ def test_full_mode_uses_the_papers_parameters():
     """The paper's N and stiffness rule, except the Pe <= 1 points of the Brownian scans (hard
     disks, no stiffness, one sweep per dt of the validation's dense ladder) and of the analogue's
     (its rigid limit: entropic_log's generalized_limit form under adaptive_heun, no stiffness), Fig. 6's
-    size scans the same way, and the unsheared points of Figs. 5 and 6 (both systems at their rigid
-    limit, the Brownian under the bridge)."""
+    size scans the same way, the unsheared points of Figs. 5 and 6 (both systems at their rigid
+    limit, the Brownian under the bridge) and the Green-Kubo points (hard disks under the bridge)."""
     hard_dts = shared.PARAMS["full"].hard_dts
     for name, rec in available().items():
         for key, sw in rec.sweeps("full").items():
@@ -216,6 +219,12 @@ def test_full_mode_uses_the_papers_parameters():
                 ana = sw.systems["analogue"].set
                 assert ana["potentials"][0]["form"] == "generalized_limit" and "noise" not in ana
                 assert ana["integrator"]["kind"] == "adaptive_heun" and sw.systems["analogue"].remove == ["integrator.max_sweeps"]
+                continue
+            if key.startswith("brownian_gk_"):    # Green-Kubo at rest: hard disks under the bridge
+                assert base["system"]["Pe"] == 0 and "stiffness" not in base
+                assert base["potentials"] == [{"kind": "hard_core"}]
+                assert base["integrator"]["kind"] == "heyes_melrose_bridge"
+                assert sw.systems["brownian"].set == {"noise": {"kind": "brownian"}}
                 continue
             if limit:                             # the analogue's rigid limit at Pe <= 1
                 assert key.startswith(("analogue_pair", "sizes_analogue")) and key.endswith("_lowpe")
@@ -593,36 +602,78 @@ def test_green_kubo_estimate_fills_the_missing_plateau_and_its_stiffness_rule():
     assert base["system"]["Pe"] == 0.0 and base["potentials"][0]["kn"] == 1e4 * p0[0.73]
     assert base["observers"][0]["kind"] == "stress_correlation"
     assert "checkpoint_every" not in base["run"]  # minutes: no checkpoints
-    # full mode: over an hour a point (1.3e8 steps a replica at phi = 0.82), checkpointed (the
-    # correlator with them, tests/test_checkpoint.py), so that a point may span working periods
-    full = shared_mod.brownian_gk("full")["brownian_gk_82"].base["run"]
-    assert full["checkpoint_every"] < full["steps"] / 2
+    # full mode: about an hour a replica at phi = 0.76 and 0.79, checkpointed (the correlator with
+    # them, tests/test_checkpoint.py), so that a point may span working periods
+    for key in ("brownian_gk_76", "brownian_gk_79"):
+        full = shared_mod.brownian_gk("full")[key].base["run"]
+        assert full["checkpoint_every"] < full["steps"] / 2, key
+
+
+def test_full_mode_green_kubo_points_are_hard_disks_inside_the_bridges_exact_range():
+    """Full mode's Green-Kubo points are hard disks (hard_core, heyes_melrose_bridge, no stiffness),
+    the correlator sampled at every step (the collisional stress is one step's impulse), the
+    pressure every hard_sample_time. Their dt keeps x = D_rel dt (P/(n kT))^2 (D_rel = 2 kT/zeta,
+    zeta = 3 pi/(1 - phi); P the soft P0 of shared.P_ZERO_SHEAR raised by 10 % for the rigid limit)
+    below 0.03 (largest 0.022, at phi = 0.79), under the x = 0.043 at which the bridge's equation of state at rest was
+    measured within 0.06 % of the Monte Carlo (tests/test_validation_zero_shear.py). Each production
+    is at least 250 times the integral's cut-off t_gk measured at N = 400 (docs/hard_disk_green_kubo.json,
+    log-linear in phi between its phi), so that the measured error law, about 3 (t_gk/T)^1/2,
+    expects under 20 %; phi = 0.82, whose t_gk ~ 240 asks ~1e5 time units, is not run."""
+    from rheosim.analysis.equation_of_state import uniform_moments
+
+    p = shared_mod.PARAMS["full"]
+    assert p.gk_hard_dt is not None and 0.82 not in p.gk_phi
+    rec = json.loads((ROOT / "docs" / "hard_disk_green_kubo.json").read_text())["runs"]
+    meas = sorted({(r["phi"], r["t_gk"]) for r in rec.values() if r["n"] == 400 and r["dt"] == 5e-4})
+    phis, t_gk = [m[0] for m in meas], [math.log(m[1]) for m in meas]
+    m2 = uniform_moments()["m2"]
+    p0 = shared_mod.P_ZERO_SHEAR
+    for phi in p.gk_phi:
+        sw = shared_mod.brownian_gk("full")[shared_mod.gk_key(phi)]
+        base = sw.base
+        assert base["potentials"] == [{"kind": "hard_core"}] and "stiffness" not in base
+        assert base["integrator"]["kind"] == "heyes_melrose_bridge" and base["integrator"]["dt"] == p.gk_hard_dt
+        assert base["observers"][0] == {"kind": "stress_correlation", "every": 1}
+        assert base["observers"][1]["every"] * p.gk_hard_dt == pytest.approx(p.hard_sample_time)
+        pz = 1.1 * math.exp(float(np.interp(phi, sorted(p0), [math.log(p0[k]) for k in sorted(p0)])))
+        x = 2.0 * (1 - phi) / (3 * math.pi) * p.gk_hard_dt * (pz / (4 * phi / (math.pi * m2))) ** 2
+        assert x < 0.03, (phi, x)
+        expected_t_gk = math.exp(float(np.interp(phi, phis, t_gk)))
+        total = shared_mod.gk_time(p, phi)
+        assert total >= 250 * expected_t_gk, (phi, total, expected_t_gk)
+        assert 3 * math.sqrt(expected_t_gk / total) < 0.2, phi
 
 
 def test_long_green_kubo_points_run_as_replicas_under_the_point_bound():
-    """Full mode: no Green-Kubo point exceeds gk_replica_particle_steps (1.4 h at the measured
-    28.6 ns per particle-step, the issue's 2 h a point). phi <= 0.73 run one seed as before, and
-    0.76, 0.79, 0.82 split into 2, 3, 4 seeds, each equilibrated in full: together their
-    production is gk_time, and one replica fewer would exceed the bound."""
-    p = shared_mod.PARAMS["full"]
-    sweeps = shared_mod.brownian_gk("full")
-    reps = {}
-    for phi in p.gk_phi:
-        sw = sweeps[shared_mod.gk_key(phi)]
-        run, dt = sw.base["run"], shared_mod.gk_dt(phi)
-        seeds = sw.grid.get("system.seed", [p.seed])
-        reps[phi] = len(seeds)
-        assert len(set(seeds)) == len(seeds) and sw.base["system"]["seed"] == p.seed
-        assert p.n * (run["steps"] + run["equilibration_steps"]) <= p.gk_replica_particle_steps
-        assert run["equilibration_steps"] * dt == pytest.approx(p.gk_equilibration, abs=dt)
-        assert len(seeds) * run["steps"] * dt == pytest.approx(p.gk_time, abs=len(seeds) * dt)
-        if len(seeds) > 1:
-            fewer = p.n * (p.gk_equilibration + p.gk_time / (len(seeds) - 1)) / dt
-            assert fewer > p.gk_replica_particle_steps
-    assert reps == {0.50: 1, 0.60: 1, 0.65: 1, 0.70: 1, 0.73: 1, 0.76: 2, 0.79: 3, 0.82: 4}
+    """Full mode: no Green-Kubo point exceeds gk_replica_particle_steps (about 1.3 h at 160 ns
+    per hard-disk particle-step, the issue's 2 h a point). phi <= 0.76 run one seed, 0.79 two,
+    each equilibrated in full: together their production is gk_time(p, phi), and one replica
+    fewer would exceed the bound. The same rule for the soft contacts of a bound on quick mode."""
+    full = shared_mod.PARAMS["full"]
+    soft = dataclasses.replace(shared_mod.PARAMS["quick"], gk_replica_particle_steps=5.0e9)
+    for mode, p, want in (("full", full, {0.50: 1, 0.60: 1, 0.65: 1, 0.70: 1, 0.73: 1, 0.76: 1, 0.79: 2}),
+                          ("quick", soft, {0.60: 1, 0.67: 1, 0.73: 2, 0.82: 5})):
+        reps = {}
+        for phi in p.gk_phi:
+            dt, r = shared_mod.gk_dt(p, phi), shared_mod.gk_replicas(p, phi)
+            reps[phi] = r
+            steps = int(math.ceil(shared_mod.gk_time(p, phi) / r / dt))
+            equilibration = int(math.ceil(p.gk_equilibration / dt))
+            assert p.n * (steps + equilibration) <= p.gk_replica_particle_steps, (mode, phi)
+            if r > 1:
+                fewer = p.n * (p.gk_equilibration + shared_mod.gk_time(p, phi) / (r - 1)) / dt
+                assert fewer > p.gk_replica_particle_steps, (mode, phi)
+            if mode == "full":
+                sw = shared_mod.brownian_gk("full")[shared_mod.gk_key(phi)]
+                seeds = sw.grid.get("system.seed", [p.seed])
+                assert len(seeds) == r and len(set(seeds)) == r and sw.base["system"]["seed"] == p.seed
+                run = sw.base["run"]
+                assert (run["steps"], run["equilibration_steps"]) == (steps, equilibration)
+                assert r * run["steps"] * dt == pytest.approx(shared_mod.gk_time(p, phi), abs=r * dt)
+        assert reps == want, mode
     # one replica never: a bound below the equilibration alone is refused
     with pytest.raises(ValueError, match="below the equilibration alone"):
-        shared_mod.gk_replicas(dataclasses.replace(p, gk_replica_particle_steps=1e6), 0.82)
+        shared_mod.gk_replicas(dataclasses.replace(full, gk_replica_particle_steps=1e6), 0.79)
 
 
 def test_smoke_green_kubo_replicas_pool_into_one_point(smoke, tmp_path):
