@@ -215,7 +215,7 @@ GK = ("eta_gk", "G_inf", "t_gk", "P")
 
 def gk_grid(inputs) -> xr.Dataset | None:
     """The Green-Kubo eta_B of the brownian_gk sweeps (one per phi) on phi: eta_B_gk, G_inf, t_gk,
-    P0 with their errors, gk_replicas (the independent runs behind each), eta_gk_scatter (the
+    P0 with their errors, eta_B_gk_sys (NaN: not estimated), gk_replicas (the independent runs behind each), eta_gk_scatter (the
     replicas' own standard error of their mean: NaN for one run) and gk_warning (the estimator's
     warning, "" for none); None when the inputs hold none. A sweep of several replicas (a seed
     axis, shared.gk_replicas) is pooled by pooled_gk."""
@@ -237,6 +237,10 @@ def gk_grid(inputs) -> xr.Dataset | None:
     out = xr.concat(parts, dim="phi").sortby("phi")
     names = {"eta_gk": "eta_B_gk", "eta_gk_err": "eta_B_gk_err", "P": "P0_gk", "P_err": "P0_gk_err"}
     out = out.rename({k: v for k, v in names.items() if k in out})
+    # the dt systematic is not resolved at the estimates' 9-30 % (docs/figures.md, Fig. 3): NaN, and
+    # so flagged as not estimated, rather than a number no run supports
+    out["eta_B_gk_sys"] = xr.full_like(out.eta_B_gk, np.nan).assign_attrs(
+        long_name="systematic error of eta_B_gk (time step): not estimated")
     out.attrs = {}
     return out
 

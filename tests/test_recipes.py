@@ -32,7 +32,7 @@ DATA_VARS = {
     "fig2": ["eta", "eta_err", "regime", "Pe_low_plateau_end", "Pe_high_plateau_start", "hard_disk", "eta_at_dt",
              "eta_sys", "P_dt_chi2"],
     "fig3": ["eta_B", "eta_B_err", "eta_H", "eta_H_err", "eps_c", "eta_H_law", "eta_B_eq4", "fit_value",
-             "eta_B_gk", "eta_B_gk_err", "eta_B_used", "eta_B_source", "eps_c_gk"],
+             "eta_B_gk", "eta_B_gk_err", "eta_B_gk_sys", "eta_B_used", "eta_B_source", "eps_c_gk"],
     "fig4": ["mu", "mu_err", "J", "J_err", "mu_reduced", "mu_c_phi", "a_phi", "fit_value", "fit_error",
              "systematic_check"],
     "fig5": ["P_reduced", "P_reduced_err", "P0_reduced", "P0_reduced_err", "P0_law"],
@@ -693,6 +693,7 @@ def test_smoke_green_kubo_replicas_pool_into_one_point(smoke, tmp_path):
     assert int(gk.gk_replicas.sel(phi=0.73)) == 2
     assert float(gk.G_inf.sel(phi=0.73)) == pytest.approx(float(own.G_inf.mean()), rel=1e-10)
     assert float(gk.eta_B_gk_err.sel(phi=0.73)) > 0
+    assert np.isnan(float(gk.eta_B_gk_sys.sel(phi=0.73)))  # the dt systematic: flagged as not estimated
     own_eta = own.eta_gk.values.ravel()
     assert float(gk.eta_gk_scatter.sel(phi=0.73)) == pytest.approx(abs(own_eta[0] - own_eta[1]) / 2, rel=1e-10)
     d1 = xr.open_zarr(root / STORE, group="figures/fig1", consolidated=False, chunks=None).load()
