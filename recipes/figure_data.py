@@ -237,10 +237,11 @@ def gk_grid(inputs) -> xr.Dataset | None:
     out = xr.concat(parts, dim="phi").sortby("phi")
     names = {"eta_gk": "eta_B_gk", "eta_gk_err": "eta_B_gk_err", "P": "P0_gk", "P_err": "P0_gk_err"}
     out = out.rename({k: v for k, v in names.items() if k in out})
-    # the dt systematic is not resolved at the estimates' 9-30 % (docs/figures.md, Fig. 3): NaN, and
-    # so flagged as not estimated, rather than a number no run supports
+    # the hard disks' dt systematic is not resolved at the estimates' 9-30 % (docs/figures.md,
+    # Fig. 3), nor the soft (quick) points' stiffness one: NaN, and so flagged as not estimated,
+    # rather than a number no run supports
     out["eta_B_gk_sys"] = xr.full_like(out.eta_B_gk, np.nan).assign_attrs(
-        long_name="systematic error of eta_B_gk (time step): not estimated")
+        long_name="systematic error of eta_B_gk (time step for hard disks, stiffness for soft contacts): not estimated")
     out.attrs = {}
     return out
 

@@ -12,7 +12,9 @@ Every sheared sweep runs under Lees-Edwards shear with the stiffness rule k_n = 
 (``[stiffness] kn_over_P``, calibrated per point by short runs; dt = dt_fraction zeta/k_n follows),
 except the Brownian points at Pe <= 1 in modes with ``hard_dts`` (full, smoke): hard disks
 (``hard_core`` + ``heyes_melrose``) at three dt, one sweep each, taken to dt -> 0 by
-figure_data.grid (docs/figures.md, "Hard disks at Pe <= 1").
+figure_data.grid (docs/figures.md, "Hard disks at Pe <= 1"). The unsheared sweeps of those modes
+run at the rigid limit too: the Green-Kubo points (brownian_gk) and Figs. 5 and 6's zero-shear
+scenes as hard disks under ``heyes_melrose_bridge``, the analogue in its k_n -> infinity form.
 
 The cut-off of the analogue. The paper's Figs. 2, 4 and 5 use an analogue whose results "are
 independent of eps_c provided eps_c > d/10" (its intermediate regime is then not interrupted at
@@ -94,7 +96,10 @@ class Params:
     # each under it, each with the whole equilibration and an equal part of the production, pooled
     # into one C(t) by figure_data.gk_grid (None: one run whatever its length)
     gk_replica_particle_steps: float | None = None
-    gk_time_at: dict = field(default_factory=dict)  # phi -> production where it is not gk_time
+    # phi -> production, and equilibration, where they are not gk_time and gk_equilibration (a phi
+    # above the least tabulated one must be tabulated: gk_time, gk_equilibration)
+    gk_time_at: dict = field(default_factory=dict)
+    gk_equilibration_at: dict = field(default_factory=dict)
     # the Green-Kubo points as hard disks: hard_core kept by heyes_melrose_bridge at this dt [eta_f
     # d^3/kT], no stiffness, the correlator sampled at every step (the collisional stress is one
     # step's impulse: docs/validation.md, "Green-Kubo with hard disks"); None keeps harmonic contacts
@@ -150,11 +155,14 @@ PARAMS = {
                    j_pressure=(1e-4, 3e-4, 1e-3, 3e-3, 1e-2), pressure_settle_strain=5.0,
                    stress_every=500, stress_every_high=50,
                    # Green-Kubo as hard disks at dt = 5e-4 (x = D_rel dt (P/nkT)^2 <= 0.022, inside the
-                   # bridge's exact range): production >= 250 times the integral's cut-off t_gk
-                   # (docs/hard_disk_green_kubo.json: error ~ 3 (t_gk/T)^1/2, so 9-19 %);
-                   # phi = 0.82 left out: t_gk ~ 240 would need ~1e5 time units (~10 core-hours)
+                   # range where the bridge's equation of state is exact; for eta, dt = 1e-3 and 5e-4
+                   # agree within 1.4 sigma at 9-30 %): production >= 250 times the integral's cut-off
+                   # t_gk and equilibration >= 10 t_gk (docs/hard_disk_green_kubo.json, t_gk log-linear
+                   # in phi; its error c (t_gk/T)^1/2 with c = 2.9-4.7 expects 12-19 %); phi = 0.82
+                   # left out: t_gk ~ 240 would need ~1e5 time units (~10 core-hours at N = 1000)
                    gk_phi=(0.50, 0.60, 0.65, 0.70, 0.73, 0.76, 0.79), gk_time=3000.0, gk_equilibration=200.0,
-                   gk_time_at={0.70: 4000.0, 0.73: 6000.0, 0.76: 12000.0, 0.79: 25000.0}, gk_hard_dt=5e-4,
+                   gk_time_at={0.70: 4000.0, 0.73: 6000.0, 0.76: 12000.0, 0.79: 25000.0},
+                   gk_equilibration_at={0.76: 400.0, 0.79: 1000.0}, gk_hard_dt=5e-4,
                    # 3e10: about 1.3 h a replica at 160 ns per particle-step (the validation's rate at
                    # phi ~ 0.79; 55 ns at 0.5): phi = 0.79 runs 2 replicas; checkpoints every ~10 min
                    gk_replica_particle_steps=3.0e10, gk_checkpoint_every=5_000_000,
@@ -184,7 +192,7 @@ PARAMS = {
                     j_pressure=(3e-3, 1e-2), pressure_settle_strain=0.02,
                     kn_start=1.0e5, stress_every=5, stress_every_high=5, chunk=20_000,
                     gk_phi=(0.73,), gk_time=1.0, gk_equilibration=0.2,
-                    gk_hard_dt=2e-3,  # the full mode's hard-disk Green-Kubo scene
+                    gk_hard_dt=2e-3,  # the full mode's hard-disk Green-Kubo scene, at a coarser dt
                     gk_replica_particle_steps=1.5e4,  # two replicas: the pooled path runs in CI
                     hard_dts=(2e-3, 1e-3, 5e-4), hard_sample_time=0.005,
                     analogue_limit=True, analogue_sample_time=0.005),
@@ -418,9 +426,25 @@ def gk_key(phi: float) -> str:
     return f"brownian_gk_{round(phi * 100):d}"
 
 
+def _gk_at(table: dict, default: float, phi: float, name: str) -> float:
+    """table[phi], else default below the least tabulated phi; a phi above it that the table lacks
+    is refused (a denser phi needs a longer run than the default)."""
+    if phi in table:
+        return float(table[phi])
+    if table and phi > min(table):
+        raise ValueError(f"{name} has no entry for phi = {phi}, above its least phi {min(table)}: "
+                         f"add one (the Green-Kubo run lengths grow with the integral's cut-off)")
+    return float(default)
+
+
 def gk_time(p: Params, phi: float) -> float:
     """The Green-Kubo production at phi [eta_f d^3/kT]: gk_time_at's, else gk_time."""
-    return float(p.gk_time_at.get(phi, p.gk_time))
+    return _gk_at(p.gk_time_at, p.gk_time, phi, "gk_time_at")
+
+
+def gk_equilibration(p: Params, phi: float) -> float:
+    """The Green-Kubo equilibration at phi [eta_f d^3/kT]: gk_equilibration_at's, else gk_equilibration."""
+    return _gk_at(p.gk_equilibration_at, p.gk_equilibration, phi, "gk_equilibration_at")
 
 
 def gk_dt(p: Params, phi: float) -> float:
@@ -438,11 +462,12 @@ def gk_replicas(p: Params, phi: float) -> int:
     if p.gk_replica_particle_steps is None:
         return 1
     per_time = p.n / gk_dt(p, phi)  # particle-steps per unit time
-    if p.gk_equilibration * per_time >= p.gk_replica_particle_steps:
+    equilibration = gk_equilibration(p, phi)
+    if equilibration * per_time >= p.gk_replica_particle_steps:
         raise ValueError(f"gk_replica_particle_steps = {p.gk_replica_particle_steps:g} is below the "
-                         f"equilibration alone at phi = {phi} ({p.gk_equilibration * per_time:.3g})")
+                         f"equilibration alone at phi = {phi} ({equilibration * per_time:.3g})")
     r = 1
-    while (p.gk_equilibration + gk_time(p, phi) / r) * per_time > p.gk_replica_particle_steps:
+    while (equilibration + gk_time(p, phi) / r) * per_time > p.gk_replica_particle_steps:
         r += 1
     return r
 
@@ -467,7 +492,7 @@ def brownian_gk(mode: str) -> dict:
     disks under heyes_melrose_bridge where gk_hard_dt is set (full, smoke), else harmonic contacts
     at k_n = kn_zero_shear(phi) (quick). Sweep keys gk_key(phi). A point longer than
     gk_replica_particle_steps runs as gk_replicas independent seeds (a grid axis system.seed), each
-    equilibrated in full and running its share of gk_time(p, phi)."""
+    equilibrated in full (gk_equilibration(p, phi)) and running its share of gk_time(p, phi)."""
     p = PARAMS[mode]
     out = {}
     checkpoint = p.gk_checkpoint_every or p.checkpoint_every
@@ -479,7 +504,7 @@ def brownian_gk(mode: str) -> dict:
             "system": {"n": p.n, "phi": phi, "kT": 1.0, "Pe": 0.0, "seed": p.seed},
             "potentials": parts["potentials"], "boundary": {"kind": "lees_edwards"},
             "integrator": parts["integrator"], "observers": parts["observers"],
-            "run": {"equilibration_steps": int(math.ceil(p.gk_equilibration / dt)),
+            "run": {"equilibration_steps": int(math.ceil(gk_equilibration(p, phi) / dt)),
                     "steps": int(math.ceil(gk_time(p, phi) / r / dt)), "chunk": p.chunk,
                     # up to an hour and more a replica at N = 1000: checkpointed, the correlator with them
                     **({"checkpoint_every": checkpoint} if checkpoint else {})},

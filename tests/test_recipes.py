@@ -616,16 +616,19 @@ def test_full_mode_green_kubo_points_are_hard_disks_inside_the_bridges_exact_ran
     zeta = 3 pi/(1 - phi); P the soft P0 of shared.P_ZERO_SHEAR raised by 10 % for the rigid limit)
     below 0.03 (largest 0.022, at phi = 0.79), under the x = 0.043 at which the bridge's equation of state at rest was
     measured within 0.06 % of the Monte Carlo (tests/test_validation_zero_shear.py). Each production
-    is at least 250 times the integral's cut-off t_gk measured at N = 400 (docs/hard_disk_green_kubo.json,
-    log-linear in phi between its phi), so that the measured error law, about 3 (t_gk/T)^1/2,
-    expects under 20 %; phi = 0.82, whose t_gk ~ 240 asks ~1e5 time units, is not run."""
+    is at least 250 times, and each equilibration at least 10 times, the integral's cut-off t_gk
+    measured at N = 400 and dt = 5e-4 (docs/hard_disk_green_kubo.json, log-linear in phi between
+    its phi), and the error law measured there, c (t_gk/T)^1/2 with c from the same runs (2.9-4.7),
+    expects under 20 % at every phi; phi = 0.82, whose t_gk ~ 240 asks ~1e5 time units, is not run."""
     from rheosim.analysis.equation_of_state import uniform_moments
 
     p = shared_mod.PARAMS["full"]
     assert p.gk_hard_dt is not None and 0.82 not in p.gk_phi
     rec = json.loads((ROOT / "docs" / "hard_disk_green_kubo.json").read_text())["runs"]
-    meas = sorted({(r["phi"], r["t_gk"]) for r in rec.values() if r["n"] == 400 and r["dt"] == 5e-4})
-    phis, t_gk = [m[0] for m in meas], [math.log(m[1]) for m in meas]
+    meas = sorted((r["phi"], r["t_gk"], r["eta_gk_err"] / r["eta_gk"] / math.sqrt(r["t_gk"] / r["time"]))
+                  for r in rec.values() if r["n"] == 400 and r["dt"] == 5e-4)
+    phis, t_gk, prefactor = [m[0] for m in meas], [math.log(m[1]) for m in meas], [m[2] for m in meas]
+    assert 2.5 < min(prefactor) and max(prefactor) < 5
     m2 = uniform_moments()["m2"]
     p0 = shared_mod.P_ZERO_SHEAR
     for phi in p.gk_phi:
@@ -641,14 +644,16 @@ def test_full_mode_green_kubo_points_are_hard_disks_inside_the_bridges_exact_ran
         expected_t_gk = math.exp(float(np.interp(phi, phis, t_gk)))
         total = shared_mod.gk_time(p, phi)
         assert total >= 250 * expected_t_gk, (phi, total, expected_t_gk)
-        assert 3 * math.sqrt(expected_t_gk / total) < 0.2, phi
+        assert shared_mod.gk_equilibration(p, phi) >= 10 * expected_t_gk, (phi, expected_t_gk)
+        assert float(np.interp(phi, phis, prefactor)) * math.sqrt(expected_t_gk / total) < 0.2, phi
 
 
 def test_long_green_kubo_points_run_as_replicas_under_the_point_bound():
     """Full mode: no Green-Kubo point exceeds gk_replica_particle_steps (about 1.3 h at 160 ns
     per hard-disk particle-step, the issue's 2 h a point). phi <= 0.76 run one seed, 0.79 two,
     each equilibrated in full: together their production is gk_time(p, phi), and one replica
-    fewer would exceed the bound. The same rule for the soft contacts of a bound on quick mode."""
+    fewer would exceed the bound. The same rule holds for quick mode's soft dt under a made-up
+    bound of 5e9; a phi that the run-length table lacks above its least entry is refused."""
     full = shared_mod.PARAMS["full"]
     soft = dataclasses.replace(shared_mod.PARAMS["quick"], gk_replica_particle_steps=5.0e9)
     for mode, p, want in (("full", full, {0.50: 1, 0.60: 1, 0.65: 1, 0.70: 1, 0.73: 1, 0.76: 1, 0.79: 2}),
@@ -658,10 +663,10 @@ def test_long_green_kubo_points_run_as_replicas_under_the_point_bound():
             dt, r = shared_mod.gk_dt(p, phi), shared_mod.gk_replicas(p, phi)
             reps[phi] = r
             steps = int(math.ceil(shared_mod.gk_time(p, phi) / r / dt))
-            equilibration = int(math.ceil(p.gk_equilibration / dt))
+            equilibration = int(math.ceil(shared_mod.gk_equilibration(p, phi) / dt))
             assert p.n * (steps + equilibration) <= p.gk_replica_particle_steps, (mode, phi)
             if r > 1:
-                fewer = p.n * (p.gk_equilibration + shared_mod.gk_time(p, phi) / (r - 1)) / dt
+                fewer = p.n * (shared_mod.gk_equilibration(p, phi) + shared_mod.gk_time(p, phi) / (r - 1)) / dt
                 assert fewer > p.gk_replica_particle_steps, (mode, phi)
             if mode == "full":
                 sw = shared_mod.brownian_gk("full")[shared_mod.gk_key(phi)]
@@ -674,6 +679,8 @@ def test_long_green_kubo_points_run_as_replicas_under_the_point_bound():
     # one replica never: a bound below the equilibration alone is refused
     with pytest.raises(ValueError, match="below the equilibration alone"):
         shared_mod.gk_replicas(dataclasses.replace(full, gk_replica_particle_steps=1e6), 0.79)
+    with pytest.raises(ValueError, match="no entry for phi = 0.77"):
+        shared_mod.gk_time(full, 0.77)
 
 
 def test_smoke_green_kubo_replicas_pool_into_one_point(smoke, tmp_path):
