@@ -47,3 +47,41 @@ def test_the_cost_table_counts_every_recorded_point_once():
     assert sum(len(g["kn_over_rule"]) for g in res["groups"].values()) == sum(
         1 for k, r in records.items() if k not in ("rigid_pressure",) for p in r["points"]
         if p.get("kn") == p.get("kn") and p.get("kn"))
+
+
+def test_a_soft_run_at_rest_is_priced_as_what_the_soft_green_kubo_runs_did():
+    """At Pe = 0 a point is priced as a soft run of the same time at k_n = 1e4 P with the measured
+    soft rate at rest: applied to the soft Green-Kubo runs themselves (harmonic k_n = 1e4 P0 with
+    P0 tabulated, shared.kn_zero_shear: 1.03 and 0.98 times 1e4 their own P), it gives their own
+    CPU time scaled by 1e4 P / k_n, to rounding of the step count (the time per step is dt, the
+    cost per step N times the rate: nothing else enters)."""
+    mod = _module()
+    pieces = DOCS / "figure_pieces"
+    rates = mod.rest_rate_ns(pieces)
+    assert sorted(rates) == [0.5, 0.6] and all(10 < v < 30 for v in rates.values())
+    for phi in (0.5, 0.6):
+        rec = json.loads((pieces / "soft_green_kubo" / f"fig1_full_brownian_gk_{round(phi * 100)}.json").read_text())
+        res = mod.costs({rec["sweep"]: rec}, 1000, rates, rate_analogue_ns=38.6)
+        g = res["groups"]["Green-Kubo (Pe = 0)"]
+        r = rec["points"][0]
+        assert 0.95 < r["kn"] / (1e4 * r["P"]) < 1.05
+        cpu = r["cpu_time_s"] / 3600 * 1e4 * r["P"] / r["kn"]
+        assert g["points"] == 1 and g["paper_hours"] == pytest.approx(cpu, rel=1e-6), (phi, g, cpu)
+
+
+def test_every_figure_is_priced_from_the_records_it_shares():
+    """--figures: each figure's sweeps done so far, from whichever recipe's record; Fig. 4's row is
+    the --recipe fig4 table; a shared sweep counts once in the total, so the total is at most the
+    sum of the figures' and at least the largest figure's; only points with P = 0 go unpriced."""
+    mod = _module()
+    res = mod.figures(DOCS / "figure_pieces")
+    alone = mod.costs(mod.load(DOCS / "figure_pieces", "fig4"), 1000)
+    assert res["fig4"]["total"] == pytest.approx(alone["total"])
+    figs = [f for f in res if f != "all"]
+    assert max(res[f]["total"]["points"] for f in figs) <= res["all"]["total"]["points"] <= sum(
+        res[f]["total"]["points"] for f in figs)
+    for f in figs:
+        t = res[f]["total"]
+        assert t["paper_hours"] > 0 and t["ours_hours"] > 0
+        unpriced = res[f]["groups"].get("unpriced", {"points": 0, "paper_hours": 0.0})
+        assert unpriced["paper_hours"] == 0.0 and res[f]["unpriced"] == unpriced["points"]

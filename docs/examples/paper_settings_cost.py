@@ -3,6 +3,14 @@ they cost at the full mode's settings (measured: the figure_piece records themse
 
     python docs/examples/paper_settings_cost.py [--recipe fig4] [--pieces docs/figure_pieces]
                                                  [--json OUT] [--markdown]
+    python docs/examples/paper_settings_cost.py --figures [--json OUT] [--markdown]
+
+``--figures``: the same for every paper figure's full-mode sweeps done so far (and all of them,
+each sweep once), from whichever recipe's record holds a sweep, each point's N from the recipe.
+The points at rest (the Green-Kubo, zero-shear and gaps runs) are priced as a soft run of the
+same time at k_n = 1e4 P at the soft Brownian rate measured at rest (the full mode's soft
+Green-Kubo runs, docs/figure_pieces/soft_green_kubo, 13.1 and 18.5 ns at phi = 0.5 and 0.6;
+the nearest phi); an analogue packing at rest with P = 0 has no k_n by the rule: unpriced.
 
 The paper ran every point with soft contacts at k_n = 1e4 P and Euler-Maruyama at dt = 0.05 zeta/k_n
 (zeta = 3 pi eta_f d/(1 - phi), the recipes' drag). The full mode runs the Brownian Pe <= 1 points
@@ -74,10 +82,37 @@ def analogue_rate_ns(records: dict, n: int) -> float:
     sys.exit(f"{key}: no point {point} with cpu_time_s to take the analogue's soft rate from")
 
 
-def costs(records: dict, n: int) -> dict:
+def rest_rate_ns(pieces: Path) -> dict[float, float]:
+    """phi -> the CPU time per particle-step [ns] of the soft Brownian runs at rest that the full
+    mode ran before its Green-Kubo points became hard disks (docs/figure_pieces/soft_green_kubo:
+    harmonic k_n = 1e4 P0, Euler-Maruyama at 0.05 zeta/k_n, N = 1000, the correlator every 5 steps)."""
+    out = {}
+    for path in sorted((pieces / "soft_green_kubo").glob("*_full_brownian_gk_*.json")):
+        for r in json.loads(path.read_text())["points"]:
+            if r.get("cpu_time_s"):
+                out[r["phi"]] = r["cpu_time_s"] / (r["steps"] * 1000) * 1e9
+    return out
+
+
+def _kind(system: str) -> str:
+    """The rate's system: brownian, analogue or rigid (sizes label theirs brownian_N800, ...)."""
+    return next(k for k in ("brownian", "analogue", "rigid") if system.startswith(k))
+
+
+def costs(records: dict, n, rest_rates: dict[float, float] | None = None,
+          rate_analogue_ns: float | None = None) -> dict:
     """Per group of points: the full mode's measured hours and longest point, the paper's
-    estimated hours and longest point, the points counted, and the soft points' k_n over the rule."""
-    rate_a = analogue_rate_ns(records, n)
+    estimated hours and longest point, the points counted, and the soft points' k_n over the rule.
+
+    ``n``: the disks of every point, or n(sweep key, point key). A hard-disk point counts once over
+    its dt ladder (the sweeps <family>_lowpe_hd<i>), priced by its coarsest dt's strain and its
+    finest dt's P. A point at rest (Pe = 0: the Green-Kubo, zero-shear and gaps runs) is priced as
+    the soft run of the same time at k_n = 1e4 P, at ``rest_rates`` (phi -> ns per particle-step,
+    the nearest phi; measured soft runs at rest) for Brownian disks; one with P <= 0 (the
+    analogue's relaxed packings) has no k_n by the rule and goes unpriced (group "unpriced").
+    ``rate_analogue_ns``: the analogue's soft rate (default: from ``records``, analogue_rate_ns)."""
+    n_of = n if callable(n) else (lambda key, point: n)
+    rate_a = rate_analogue_ns if rate_analogue_ns is not None else analogue_rate_ns(records, n_of(*ANALOGUE_RATE_POINT))
     rate = {"brownian": RATE_BROWNIAN_NS, "rigid": RATE_ATHERMAL_NS, "analogue": rate_a}
     groups = {}
 
@@ -93,42 +128,100 @@ def costs(records: dict, n: int) -> dict:
         if kn_over_rule is not None:
             g["kn_over_rule"].append(round(kn_over_rule, 3))
 
-    def paper_seconds(system, r, strain, P):
-        return paper_steps(strain, P, r["phi"], r["Pe"]) * n * rate[system] * 1e-9
+    def paper_seconds(key, r, strain, P):
+        return paper_steps(strain, P, r["phi"], r["Pe"]) * n_of(key, r["key"]) * rate[_kind(r["system"])] * 1e-9
+
+    def at_rest(key, r):
+        kind = _kind(r["system"])
+        if not (math.isfinite(r["P"]) and r["P"] > 0):
+            add("unpriced", r.get("wall_time_s", math.nan), 0.0, "P <= 0 at rest: no k_n = 1e4 P")
+            return
+        if kind == "brownian" and rest_rates:
+            ns = rest_rates[min(rest_rates, key=lambda x: abs(x - r["phi"]))]
+            note = "harmonic k_n = 1e4 P0, the soft runs at rest (soft_green_kubo)"
+        else:
+            ns = rate[kind]
+            note = f"k_n = 1e4 P0, {ns:.4g} ns/particle-step"
+        steps = r["steps"] * r["dt"] / (DT_FRACTION * zeta(r["phi"]) / (KN_OVER_P * r["P"]))
+        group = "Green-Kubo (Pe = 0)" if key.startswith("brownian_gk_") else f"{key} {kind}"
+        add(group, r.get("wall_time_s", math.nan), steps * n_of(key, r["key"]) * ns * 1e-9, note)
 
     hard = sorted(k for k in records if "_lowpe_hd" in k)
     by_point = {}
     for key in hard:
+        family = key.split("_lowpe_hd")[0]
         for r in records[key]["points"]:
-            by_point.setdefault((r["system"], r["phi"], r["Pe"]), {})[key] = r
-    for (system, phi, pe), runs in sorted(by_point.items()):
-        ours = sum(r["wall_time_s"] for r in runs.values())
-        first = runs[hard[0]] if hard[0] in runs else next(iter(runs.values()))
-        finest = runs[max(runs)]
-        add(f"{system} Pe <= 1", ours, paper_seconds(system, first, first["steps"] * first["dt"] * pe, finest["P"]),
-            f"harmonic k_n = 1e4 P, {rate[system]} ns/particle-step")
+            by_point.setdefault((family, r["system"], r["phi"], r["Pe"]), {})[key] = (r, key)
+    for (family, system, phi, pe), runs in sorted(by_point.items()):
+        ours = sum(r["wall_time_s"] for r, _ in runs.values())
+        first, first_key = runs[min(runs)]
+        finest, _ = runs[max(runs)]
+        group = f"{system} Pe <= 1" if family == "brownian_pair" else f"{family} Pe <= 1"
+        add(group, ours, paper_seconds(first_key, first, first["steps"] * first["dt"] * pe, finest["P"]),
+            f"harmonic k_n = 1e4 P, {rate[_kind(system)]} ns/particle-step")
     for key, rec in records.items():
         if "_lowpe_hd" in key:
             continue
         for r in rec["points"]:
+            if r["Pe"] == 0:
+                at_rest(key, r)
+                continue
             ours = r.get("wall_time_s", math.nan)
             strain = r["steps"] * r["dt"] * r["Pe"]
             if key == "rigid_pressure":  # not a run of the paper
                 add(key, ours, ours, "as run (walls under P: no paper counterpart)")
                 continue
-            system = "rigid" if r["system"] == "rigid" else r["system"]
+            kind = _kind(r["system"])
             group = {"analogue_pair_lowpe": "analogue Pe <= 1", "brownian_pair_highpe": "brownian Pe > 1",
                      "analogue_pair_highpe": "analogue Pe > 1"}.get(key, key)
-            kind = "generalized entropic" if system == "analogue" else "harmonic"
+            potential = "generalized entropic" if kind == "analogue" else "harmonic"
             soft = r.get("kn") is not None and math.isfinite(r["kn"])
-            add(group, ours, paper_seconds(system, r, strain, r["P"]),
-                f"{kind} k_n = 1e4 P, {rate[system]:.4g} ns/particle-step",
+            add(group, ours, paper_seconds(key, r, strain, r["P"]),
+                f"{potential} k_n = 1e4 P, {rate[kind]:.4g} ns/particle-step",
                 r["kn"] / (KN_OVER_P * r["P"]) if soft else None)
-    return {"n": n, "rate_brownian_ns": RATE_BROWNIAN_NS, "rate_athermal_ns": RATE_ATHERMAL_NS,
-            "rate_analogue_ns": rate_a, "groups": groups,
+    priced = {k: g for k, g in groups.items() if k != "unpriced"}
+    return {"n": n if not callable(n) else "per point", "rate_brownian_ns": RATE_BROWNIAN_NS,
+            "rate_athermal_ns": RATE_ATHERMAL_NS, "rate_analogue_ns": rate_a, "groups": groups,
             "total": {k: sum(g[k] for g in groups.values()) for k in ("points", "ours_hours", "paper_hours")},
-            "longest": {"ours_hours": max(g["ours_longest_hours"] for g in groups.values()),
-                        "paper_hours": max(g["paper_longest_hours"] for g in groups.values())}}
+            "longest": {"ours_hours": max((g["ours_longest_hours"] for g in groups.values()), default=0.0),
+                        "paper_hours": max((g["paper_longest_hours"] for g in priced.values()), default=0.0)},
+            "unpriced": groups.get("unpriced", {}).get("points", 0)}
+
+
+def figures(pieces: Path) -> dict:
+    """Per paper figure (and all, each sweep once): costs() over the records of its full-mode
+    sweeps done so far, whichever recipe's record holds the most points (figure_costs.records),
+    each point's N from the recipe (Fig. 6's sizes run 800 and 1800)."""
+    import importlib.util
+
+    from rheosim.scene.sweep import expand
+    from rheosim.sweeps import recipe_runner
+
+    spec = importlib.util.spec_from_file_location("figure_costs", Path(__file__).with_name("figure_costs.py"))
+    fc = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(fc)
+    recs = fc.records(pieces)
+    sweeps = {f: recipe_runner.get(f).sweeps("full") for f in fc.FIGURES}
+    n_by = {(k, p.key): p.scene["system"]["n"] for sw in sweeps.values() for k, s in sw.items() for p in expand(s)}
+
+    def n_of(key, point):
+        return n_by[(key, point)]
+    rest = rest_rate_ns(pieces)
+    rate_a = analogue_rate_ns(recs, n_of(*ANALOGUE_RATE_POINT))
+    out = {f: costs({k: recs[k] for k in sw if k in recs}, n_of, rest, rate_a) for f, sw in sweeps.items()}
+    every = {k for sw in sweeps.values() for k in sw}
+    out["all"] = costs({k: recs[k] for k in every if k in recs}, n_of, rest, rate_a)
+    return out
+
+
+def figures_markdown(res: dict) -> str:
+    rows = ["| figure | points done (a hard-disk point once over its dt) | full mode: hours | its longest point [h] | paper's settings: hours | its longest point [h] | unpriced (P = 0) |",
+            "|---|---|---|---|---|---|---|"]
+    for f, r in res.items():
+        t, lg = r["total"], r["longest"]
+        rows.append(f"| {f} | {t['points']} | {t['ours_hours']:.1f} | {lg['ours_hours']:.2f} | "
+                    f"{t['paper_hours']:.0f} | {lg['paper_hours']:.1f} | {r['unpriced']} |")
+    return "\n".join(rows)
 
 
 def markdown(res: dict) -> str:
@@ -151,7 +244,17 @@ def main(argv=None) -> int:
     ap.add_argument("--pieces", type=Path, default=DOCS / "figure_pieces")
     ap.add_argument("--json", type=Path, default=None)
     ap.add_argument("--markdown", action="store_true")
+    ap.add_argument("--figures", action="store_true",
+                    help="every figure's sweeps done so far, from all recipes' records (not only --recipe's)")
     args = ap.parse_args(argv)
+    if args.figures:
+        res = figures(args.pieces)
+        print(figures_markdown(res) if args.markdown else json.dumps(res, indent=1))
+        if args.json:
+            tmp = args.json.with_suffix(".tmp")
+            tmp.write_text(json.dumps(res, indent=1) + "\n")
+            tmp.replace(args.json)
+        return 0
     records = load(args.pieces, args.recipe)
     if not records:
         sys.exit(f"{args.pieces}: no {args.recipe}_full_*.json records")
