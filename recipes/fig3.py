@@ -88,6 +88,8 @@ def table(data: xr.Dataset) -> str:
                 lines.append(f"  phi = {phi:<6g} eta_B_gk = {pm(float(d.eta_B_gk), float(d.eta_B_gk_err)):>18s}   "
                              f"cut-off t = {float(d.t_gk):.3g}   eps_c = {pm(float(d.eps_c_gk), float(d.eps_c_gk_err))}"
                              f"   eta_B used: {str(d.eta_B_source.values)}"
+                             + figure_data.deviation_note(float(d.eta_B_gk), float(d.eta_B_gk_err), float(d.eta_B),
+                                                          float(d.eta_B_err), "the sheared plateau")
                              + ("   (systematic not estimated)" if not np.isfinite(float(d.get("eta_B_gk_sys", np.nan))) else ""))
     lines.append(f"Paper: {shared.PAPER['eta_H']}; eta_B = eta_H((1 + eps_c/d)^2 phi) (Eq. 4); {shared.PAPER['eps_c']}")
     lines += paper.lines(data, "fig3")

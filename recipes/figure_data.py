@@ -302,6 +302,16 @@ def pooled_gk(inputs, key: str, g: xr.Dataset) -> xr.Dataset:
     return out
 
 
+def deviation_note(value: float, err: float, ref: float, ref_err: float, what: str) -> str:
+    """", +1.2 sigma from <what>": (value - ref) over the two errors combined in quadrature; "" where
+    either value or error is missing (a second estimate set beside a first, e.g. Green-Kubo beside
+    the sheared plateau)."""
+    sigma = math.hypot(err, ref_err)
+    if not all(math.isfinite(x) for x in (value, ref, sigma)) or sigma <= 0:
+        return ""
+    return f", {(value - ref) / sigma:+.1f} sigma from {what}"
+
+
 def union(*parts: xr.Dataset) -> xr.Dataset:
     """Grids of different systems on the union of their coordinates (NaN where a system has no point)."""
     out = xr.concat(list(parts), dim="system", join="outer", combine_attrs="drop")

@@ -591,7 +591,15 @@ def test_green_kubo_estimate_fills_the_missing_plateau_and_its_stiffness_rule():
     # the same inversion as the plateau's eps_c (NaN where (1 + eps_c)^2 phi leaves the fitted range)
     np.testing.assert_allclose(data.eps_c_gk.values[2:4], laws.eps_c.values[2:4], rtol=5e-3, equal_nan=True)
     assert abs(float(data.eps_c_gk.sel(phi=0.60)) - 0.05) < 0.005
-    assert "Green-Kubo eta_B" in fig3.table(data.assign_coords(Pe=pes))
+    text = fig3.table(data.assign_coords(Pe=pes))
+    assert "Green-Kubo eta_B" in text
+    # set beside the plateau where both exist (0.60, 0.65), in combined sigma; not where the plateau is NaN
+    assert text.count("sigma from the sheared plateau") == 2
+    d = data.sel(phi=0.60)
+    dev = (float(d.eta_B_gk) - float(d.eta_B)) / math.hypot(float(d.eta_B_gk_err), float(d.eta_B_err))
+    assert f"{dev:+.1f} sigma from the sheared plateau" in text
+    assert figure_data.deviation_note(12.0, 3.0, 8.0, 4.0, "x") == ", +0.8 sigma from x"  # 4 / 5
+    assert figure_data.deviation_note(12.0, 3.0, float("nan"), 4.0, "x") == ""
     p0 = shared_mod.P_ZERO_SHEAR
     assert shared_mod.kn_zero_shear(0.60) == 1e4 * p0[0.60]
     mid = shared_mod.kn_zero_shear(0.70)
