@@ -113,6 +113,7 @@ def table(data: xr.Dataset) -> str:
         gk = (f"   Green-Kubo (Pe = 0) {pm(float(d.eta_s_B_gk), float(d.eta_s_B_gk_err))}"
               + figure_data.deviation_note(float(d.eta_s_B_gk), float(d.eta_s_B_gk_err), float(d.eta_s_B),
                                            float(d.eta_s_B_err), "the low-Pe plateau")
+              + " (its systematic not estimated)"
               if "eta_s_B_gk" in data and np.isfinite(float(d.eta_s_B_gk)) else "")
         lines.append(f"  phi = {phi:<6g} low Pe {pm(float(d.eta_s_B), float(d.eta_s_B_err)):>16s}   "
                      f"high Pe {pm(float(d.eta_s_H), float(d.eta_s_H_err))}{gk}")

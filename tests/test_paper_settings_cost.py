@@ -49,16 +49,28 @@ def test_the_cost_table_counts_every_recorded_point_once():
         if p.get("kn") == p.get("kn") and p.get("kn"))
 
 
-def test_a_soft_run_at_rest_is_priced_as_what_the_soft_green_kubo_runs_did():
-    """At Pe = 0 a point is priced as a soft run of the same time at k_n = 1e4 P with the measured
-    soft rate at rest: applied to the soft Green-Kubo runs themselves (harmonic k_n = 1e4 P0 with
-    P0 tabulated, shared.kn_zero_shear: 1.03 and 0.98 times 1e4 their own P), it gives their own
-    CPU time scaled by 1e4 P / k_n, to rounding of the step count (the time per step is dt, the
-    cost per step N times the rate: nothing else enters)."""
+def test_a_point_at_rest_is_priced_as_a_soft_run_of_its_time_at_the_rate_at_its_phi():
+    """At Pe = 0 a point is priced as a soft run of the same time T at k_n = 1e4 P: T k_n / (0.05
+    zeta) steps of N disks at the soft rate at rest, log-linear in phi between the measured ones
+    (13.1 and 18.5 ns at phi = 0.5 and 0.6, the benchmark's 28.64 at 0.8). Checked by hand on a
+    zero-shear point of Fig. 5 at phi = 0.7 (between the tabulated phi), and on the soft Green-Kubo
+    runs themselves, whose price is then their own CPU time times 1e4 P / k_n (their k_n was
+    1e4 P0 of shared.P_ZERO_SHEAR, within 5 % of 1e4 their own P)."""
+    import math
+
     mod = _module()
     pieces = DOCS / "figure_pieces"
     rates = mod.rest_rate_ns(pieces)
-    assert sorted(rates) == [0.5, 0.6] and all(10 < v < 30 for v in rates.values())
+    assert sorted(rates) == [0.5, 0.6, 0.8] and rates[0.8] == mod.RATE_BROWNIAN_NS
+    assert rates[0.5] < rates[0.6] < rates[0.8]
+    want = math.exp(math.log(rates[0.6]) + 0.5 * (math.log(rates[0.8]) - math.log(rates[0.6])))
+    assert mod.rate_at(rates, 0.7) == pytest.approx(want, rel=1e-12)
+    rec = json.loads((pieces / "fig5_full_zero_shear.json").read_text())
+    r = next(p for p in rec["points"] if p["system"] == "brownian" and p["phi"] == 0.7)
+    steps = r["steps"] * r["dt"] * 1e4 * r["P"] / (0.05 * 3 * math.pi / (1 - 0.7))
+    res = mod.costs({"zero_shear": {**rec, "points": [r]}}, 1000, rates, rate_analogue_ns=38.6)
+    g = res["groups"]["zero_shear brownian"]
+    assert g["points"] == 1 and g["paper_hours"] == pytest.approx(steps * 1000 * want * 1e-9 / 3600, rel=1e-12)
     for phi in (0.5, 0.6):
         rec = json.loads((pieces / "soft_green_kubo" / f"fig1_full_brownian_gk_{round(phi * 100)}.json").read_text())
         res = mod.costs({rec["sweep"]: rec}, 1000, rates, rate_analogue_ns=38.6)
@@ -66,22 +78,31 @@ def test_a_soft_run_at_rest_is_priced_as_what_the_soft_green_kubo_runs_did():
         r = rec["points"][0]
         assert 0.95 < r["kn"] / (1e4 * r["P"]) < 1.05
         cpu = r["cpu_time_s"] / 3600 * 1e4 * r["P"] / r["kn"]
-        assert g["points"] == 1 and g["paper_hours"] == pytest.approx(cpu, rel=1e-6), (phi, g, cpu)
+        assert g["points"] == 1 and g["paper_hours"] == pytest.approx(cpu, rel=1e-9), (phi, g, cpu)
 
 
 def test_every_figure_is_priced_from_the_records_it_shares():
     """--figures: each figure's sweeps done so far, from whichever recipe's record; Fig. 4's row is
-    the --recipe fig4 table; a shared sweep counts once in the total, so the total is at most the
-    sum of the figures' and at least the largest figure's; only points with P = 0 go unpriced."""
+    the --recipe fig4 table; the total counts every distinct point once (a hard-disk point once
+    over its dt ladder, per family); exactly the points at rest with P <= 0 go unpriced; the
+    sweeps with no record are listed as not started."""
     mod = _module()
     res = mod.figures(DOCS / "figure_pieces")
     alone = mod.costs(mod.load(DOCS / "figure_pieces", "fig4"), 1000)
     assert res["fig4"]["total"] == pytest.approx(alone["total"])
-    figs = [f for f in res if f != "all"]
-    assert max(res[f]["total"]["points"] for f in figs) <= res["all"]["total"]["points"] <= sum(
-        res[f]["total"]["points"] for f in figs)
-    for f in figs:
+    spec = importlib.util.spec_from_file_location("figure_costs", DOCS / "examples" / "figure_costs.py")
+    fc = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(fc)
+    recs = fc.records(DOCS / "figure_pieces")
+    distinct, at_rest_zero = set(), 0
+    for key, rec in recs.items():
+        family = key.split("_lowpe_hd")[0]
+        for p in rec["points"]:
+            distinct.add((family, p["system"], p["phi"], p["Pe"]) if "_lowpe_hd" in key else (key, p["key"]))
+            at_rest_zero += p["Pe"] == 0 and not p["P"] > 0
+    assert res["all"]["total"]["points"] == len(distinct)
+    assert res["all"]["unpriced"] == at_rest_zero and res["all"]["groups"]["unpriced"]["paper_hours"] == 0.0
+    assert set(res["all"]["not_started"]).isdisjoint(recs)
+    for f in [f for f in res if f != "all"]:
         t = res[f]["total"]
         assert t["paper_hours"] > 0 and t["ours_hours"] > 0
-        unpriced = res[f]["groups"].get("unpriced", {"points": 0, "paper_hours": 0.0})
-        assert unpriced["paper_hours"] == 0.0 and res[f]["unpriced"] == unpriced["points"]

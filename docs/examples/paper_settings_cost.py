@@ -8,9 +8,11 @@ they cost at the full mode's settings (measured: the figure_piece records themse
 ``--figures``: the same for every paper figure's full-mode sweeps done so far (and all of them,
 each sweep once), from whichever recipe's record holds a sweep, each point's N from the recipe.
 The points at rest (the Green-Kubo, zero-shear and gaps runs) are priced as a soft run of the
-same time at k_n = 1e4 P at the soft Brownian rate measured at rest (the full mode's soft
-Green-Kubo runs, docs/figure_pieces/soft_green_kubo, 13.1 and 18.5 ns at phi = 0.5 and 0.6;
-the nearest phi); an analogue packing at rest with P = 0 has no k_n by the rule: unpriced.
+same time at k_n = 1e4 P: Brownian disks at the soft rate measured at rest (the full mode's soft
+Green-Kubo runs, docs/figure_pieces/soft_green_kubo, 13.1 and 18.5 ns at phi = 0.5 and 0.6) and
+the benchmark's 28.64 ns at phi = 0.8, log-linear in phi; the analogue at its soft rate (below).
+An analogue packing at rest with P <= 0 has no k_n by the rule: unpriced. A sweep not started
+adds nothing (the table lists them). --figures ignores --recipe.
 
 The paper ran every point with soft contacts at k_n = 1e4 P and Euler-Maruyama at dt = 0.05 zeta/k_n
 (zeta = 3 pi eta_f d/(1 - phi), the recipes' drag). The full mode runs the Brownian Pe <= 1 points
@@ -47,6 +49,8 @@ import math
 import sys
 from pathlib import Path
 
+import numpy as np
+
 DOCS = Path(__file__).resolve().parents[1]
 RATE_BROWNIAN_NS = 28.64   # benchmarks/results_core_2026-12-24.jsonl, N1000-brownian, framework loop
 RATE_ATHERMAL_NS = 21.88   # the same file, N1000-none (harmonic contacts, no noise)
@@ -82,16 +86,27 @@ def analogue_rate_ns(records: dict, n: int) -> float:
     sys.exit(f"{key}: no point {point} with cpu_time_s to take the analogue's soft rate from")
 
 
+RATE_BROWNIAN_PHI = 0.8  # the benchmark's packing (benchmarks/bench_core.py)
+
+
 def rest_rate_ns(pieces: Path) -> dict[float, float]:
-    """phi -> the CPU time per particle-step [ns] of the soft Brownian runs at rest that the full
-    mode ran before its Green-Kubo points became hard disks (docs/figure_pieces/soft_green_kubo:
-    harmonic k_n = 1e4 P0, Euler-Maruyama at 0.05 zeta/k_n, N = 1000, the correlator every 5 steps)."""
-    out = {}
+    """phi -> the CPU time per particle-step [ns] of soft Brownian disks: the runs at rest that the
+    full mode ran before its Green-Kubo points became hard disks (docs/figure_pieces/soft_green_kubo:
+    harmonic k_n = 1e4 P0, Euler-Maruyama at 0.05 zeta/k_n, N = 1000, the correlator every 5
+    steps; 13.1 and 18.5 ns at phi = 0.5 and 0.6), and the benchmark's 28.64 ns at phi = 0.8 (more
+    neighbours a disk: the rate rises with phi)."""
+    out = {RATE_BROWNIAN_PHI: RATE_BROWNIAN_NS}
     for path in sorted((pieces / "soft_green_kubo").glob("*_full_brownian_gk_*.json")):
         for r in json.loads(path.read_text())["points"]:
             if r.get("cpu_time_s"):
                 out[r["phi"]] = r["cpu_time_s"] / (r["steps"] * 1000) * 1e9
-    return out
+    return dict(sorted(out.items()))
+
+
+def rate_at(rates: dict[float, float], phi: float) -> float:
+    """The rate at phi, log-linear in phi between the tabulated ones (the end values beyond them)."""
+    xs = sorted(rates)
+    return math.exp(float(np.interp(phi, xs, [math.log(rates[x]) for x in xs])))
 
 
 def _kind(system: str) -> str:
@@ -108,7 +123,8 @@ def costs(records: dict, n, rest_rates: dict[float, float] | None = None,
     its dt ladder (the sweeps <family>_lowpe_hd<i>), priced by its coarsest dt's strain and its
     finest dt's P. A point at rest (Pe = 0: the Green-Kubo, zero-shear and gaps runs) is priced as
     the soft run of the same time at k_n = 1e4 P, at ``rest_rates`` (phi -> ns per particle-step,
-    the nearest phi; measured soft runs at rest) for Brownian disks; one with P <= 0 (the
+    rest_rate_ns; log-linear in phi, rate_at) for Brownian disks and at the analogue's soft rate for
+    the analogue; one with P <= 0 (the
     analogue's relaxed packings) has no k_n by the rule and goes unpriced (group "unpriced").
     ``rate_analogue_ns``: the analogue's soft rate (default: from ``records``, analogue_rate_ns)."""
     n_of = n if callable(n) else (lambda key, point: n)
@@ -137,8 +153,8 @@ def costs(records: dict, n, rest_rates: dict[float, float] | None = None,
             add("unpriced", r.get("wall_time_s", math.nan), 0.0, "P <= 0 at rest: no k_n = 1e4 P")
             return
         if kind == "brownian" and rest_rates:
-            ns = rest_rates[min(rest_rates, key=lambda x: abs(x - r["phi"]))]
-            note = "harmonic k_n = 1e4 P0, the soft runs at rest (soft_green_kubo)"
+            ns = rate_at(rest_rates, r["phi"])
+            note = "harmonic k_n = 1e4 P0, the soft rates at rest (soft_green_kubo) and the benchmark's, log-linear in phi"
         else:
             ns = rate[kind]
             note = f"k_n = 1e4 P0, {ns:.4g} ns/particle-step"
@@ -205,22 +221,28 @@ def figures(pieces: Path) -> dict:
     n_by = {(k, p.key): p.scene["system"]["n"] for sw in sweeps.values() for k, s in sw.items() for p in expand(s)}
 
     def n_of(key, point):
+        if (key, point) not in n_by:
+            sys.exit(f"{key}: the record's point {point} is not a point of the recipe's full mode "
+                     "(the recipe changed since: rerun figure_piece.py summary for this sweep)")
         return n_by[(key, point)]
     rest = rest_rate_ns(pieces)
     rate_a = analogue_rate_ns(recs, n_of(*ANALOGUE_RATE_POINT))
     out = {f: costs({k: recs[k] for k in sw if k in recs}, n_of, rest, rate_a) for f, sw in sweeps.items()}
     every = {k for sw in sweeps.values() for k in sw}
     out["all"] = costs({k: recs[k] for k in every if k in recs}, n_of, rest, rate_a)
+    for f, keys in list(sweeps.items()) + [("all", every)]:
+        out[f]["not_started"] = sorted(k for k in keys if k not in recs)
     return out
 
 
 def figures_markdown(res: dict) -> str:
-    rows = ["| figure | points done (a hard-disk point once over its dt) | full mode: hours | its longest point [h] | paper's settings: hours | its longest point [h] | unpriced (P = 0) |",
-            "|---|---|---|---|---|---|---|"]
+    rows = ["| figure | points done (a hard-disk point once over its dt) | full mode: hours | its longest point [h] | paper's settings: hours | its longest point [h] | unpriced (P ≤ 0 at rest) | sweeps not started |",
+            "|---|---|---|---|---|---|---|---|"]
     for f, r in res.items():
         t, lg = r["total"], r["longest"]
+        left = ", ".join(f"`{k}`" for k in r.get("not_started", [])) or "none"
         rows.append(f"| {f} | {t['points']} | {t['ours_hours']:.1f} | {lg['ours_hours']:.2f} | "
-                    f"{t['paper_hours']:.0f} | {lg['paper_hours']:.1f} | {r['unpriced']} |")
+                    f"{t['paper_hours']:.0f} | {lg['paper_hours']:.1f} | {r['unpriced']} | {left} |")
     return "\n".join(rows)
 
 
