@@ -228,7 +228,7 @@ def figures(pieces: Path) -> dict:
     rest = rest_rate_ns(pieces)
     rate_a = analogue_rate_ns(recs, n_of(*ANALOGUE_RATE_POINT))
     out = {f: costs({k: recs[k] for k in sw if k in recs}, n_of, rest, rate_a) for f, sw in sweeps.items()}
-    every = {k for sw in sweeps.values() for k in sw}
+    every = sorted({k for sw in sweeps.values() for k in sw})  # sorted: the same JSON every run
     out["all"] = costs({k: recs[k] for k in every if k in recs}, n_of, rest, rate_a)
     for f, keys in list(sweeps.items()) + [("all", every)]:
         out[f]["not_started"] = sorted(k for k in keys if k not in recs)
@@ -260,6 +260,16 @@ def markdown(res: dict) -> str:
     return "\n".join(rows)
 
 
+def _emit(res: dict, text: str, json_out: Path | None) -> int:
+    """Print ``text`` (the table or the JSON), and write the JSON to ``json_out`` whole, then renamed."""
+    print(text)
+    if json_out:
+        tmp = json_out.with_suffix(".tmp")
+        tmp.write_text(json.dumps(res, indent=1) + "\n")
+        tmp.replace(json_out)
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--recipe", default="fig4")
@@ -271,24 +281,14 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if args.figures:
         res = figures(args.pieces)
-        print(figures_markdown(res) if args.markdown else json.dumps(res, indent=1))
-        if args.json:
-            tmp = args.json.with_suffix(".tmp")
-            tmp.write_text(json.dumps(res, indent=1) + "\n")
-            tmp.replace(args.json)
-        return 0
+        return _emit(res, figures_markdown(res) if args.markdown else json.dumps(res, indent=1), args.json)
     records = load(args.pieces, args.recipe)
     if not records:
         sys.exit(f"{args.pieces}: no {args.recipe}_full_*.json records")
     from rheosim.recipes import shared  # N of the recipe's full mode (the records' points)
     res = costs(records, shared.PARAMS["full"].n)
     res["records"] = {k: f"{v['points_done']}/{v['points_total']}" for k, v in sorted(records.items())}
-    print(markdown(res) if args.markdown else json.dumps(res, indent=1))
-    if args.json:
-        tmp = args.json.with_suffix(".tmp")
-        tmp.write_text(json.dumps(res, indent=1) + "\n")
-        tmp.replace(args.json)
-    return 0
+    return _emit(res, markdown(res) if args.markdown else json.dumps(res, indent=1), args.json)
 
 
 if __name__ == "__main__":
