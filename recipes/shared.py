@@ -475,12 +475,11 @@ def gk_replicas(p: Params, phi: float) -> int:
 def _gk_interactions(p: Params, phi: float, dt: float) -> dict:
     """The Green-Kubo scene's potentials, integrator and observers: hard disks under the bridge
     (gk_hard_dt; the stress sampled every hard_sample_time) or harmonic contacts at kn_zero_shear."""
-    if p.gk_hard_dt is not None:
-        every = max(1, math.floor(p.hard_sample_time / dt + 0.5))
-        return {"potentials": [{"kind": "hard_core"}],
-                # the first step parts the random packing's overlaps (hard_disk_base)
-                "integrator": {"kind": "heyes_melrose_bridge", "dt": dt, "max_sweeps": 100_000},
-                "observers": [{"kind": "stress_correlation", "every": 1}, {"kind": "stress", "every": every}]}
+    if p.gk_hard_dt is not None:  # hard_disk_base's hard core and stress, the bridge's collision step
+        hard = hard_disk_base(p, dt)
+        stress = next(o for o in hard["observers"] if o["kind"] == "stress")
+        return {"potentials": hard["potentials"], "integrator": {**hard["integrator"], "kind": "heyes_melrose_bridge"},
+                "observers": [{"kind": "stress_correlation", "every": 1}, stress]}
     return {"potentials": [harmonic(kn_zero_shear(phi))],
             "integrator": {"kind": "euler_maruyama", "dt_fraction": 0.05},
             "observers": [{"kind": "stress_correlation", "every": GK_EVERY}, {"kind": "stress", "every": p.stress_every}]}
