@@ -220,3 +220,28 @@ def test_long_green_kubo_against_the_sheared_plateau(tmp_path):
         assert abs(a["deviation"]) < 3, (key, a["gk"].eta, a["plateau"])
         per_err = np.mean([g.eta_err for g in a["per_replica"]]) / math.sqrt(len(a["per_replica"]))
         assert 0.4 < a["replica_scatter"] / per_err < 2.5, (key, a["replica_scatter"], per_err)
+
+
+def test_block_running_integrals_are_the_ar1_sums_and_their_scatter_is_their_error():
+    """AR(1), C(k) = a^k sampled at unit interval: the trapezoid integral to lag K is
+    sum_{k<=K} a^k - 1/2 - a^K/2 exactly. Over 8 blocks of 20000 samples (a = 0.9), each cut's
+    block mean lies within 3 standard errors (block scatter / sqrt 8) of it; the difference of two
+    cuts too; a white part added to the samples moves only lag 0, so the difference is unchanged."""
+    from rheosim.analysis.green_kubo import block_running_integrals
+    a, n, nb = 0.9, 160_000, 8
+    x = ar1(a, n, np.random.default_rng(5))
+    cuts = np.array([0.0, 1.0, 5.0, 20.0, 60.0])
+    exact = np.array([sum(a**k for k in range(int(K) + 1)) - 0.5 - 0.5 * a**K for K in cuts])
+    r = block_running_integrals(x, 1.0, cuts, nb)
+    assert r.shape == (nb, cuts.size)
+    sem = r.std(axis=0, ddof=1) / math.sqrt(nb)
+    assert r[:, 0] == pytest.approx(0.0, abs=1e-12)
+    assert np.all(np.abs(r.mean(axis=0)[1:] - exact[1:]) < 3 * sem[1:]), (r.mean(axis=0), exact, sem)
+    d = r[:, 4] - r[:, 2]
+    assert abs(d.mean() - (exact[4] - exact[2])) < 3 * d.std(ddof=1) / math.sqrt(nb)
+    white = block_running_integrals(x + 3.0 * np.random.default_rng(6).standard_normal(n), 1.0, cuts, nb)
+    assert np.all(white[:, 1] > r[:, 1] + 2.0)  # lag 0 holds the white variance 9 (half of it in the trapezoid)
+    dw = white[:, 4] - white[:, 2]
+    assert abs(dw.mean() - d.mean()) < 3 * dw.std(ddof=1) / math.sqrt(nb)
+    with pytest.raises(ValueError, match="longer than twice"):
+        block_running_integrals(x[:100], 1.0, cuts, nb)
