@@ -245,3 +245,25 @@ def test_block_running_integrals_are_the_ar1_sums_and_their_scatter_is_their_err
     assert abs(dw.mean() - d.mean()) < 3 * dw.std(ddof=1) / math.sqrt(nb)
     with pytest.raises(ValueError, match="longer than twice"):
         block_running_integrals(x[:100], 1.0, cuts, nb)
+    with pytest.raises(ValueError, match="whole multiples"):
+        block_running_integrals(x, 1.0, [0.4], nb)
+    with pytest.raises(ValueError, match="h > 0"):
+        block_running_integrals(x, 0.0, cuts, nb)
+
+
+def test_block_running_integrals_are_the_direct_sums():
+    """On a short series at h = 0.05: each block's integral equals the direct trapezoid sum of
+    its unbiased lagged products, h (C_0/2 + C_1 + ... + C_{K-1} + C_K/2), to rounding; with
+    mean=None each block is centred on its own mean first."""
+    from rheosim.analysis.green_kubo import block_running_integrals
+    rng = np.random.default_rng(8)
+    x, h, nb = ar1(0.7, 600, rng) + 0.2, 0.05, 3
+    cuts = np.array([0.05, 0.25, 1.0])
+    for mean in (0.0, None):
+        r = block_running_integrals(x, h, cuts, nb, mean=mean)
+        for j, b in enumerate(np.array_split(x, nb)):
+            y = b - (b.mean() if mean is None else mean)
+            c = np.array([np.dot(y[: y.size - k], y[k:]) / (y.size - k) for k in range(21)])
+            for i, K in enumerate((1, 5, 20)):
+                direct = h * (0.5 * c[0] + c[1:K].sum() + 0.5 * c[K])
+                assert r[j, i] == pytest.approx(direct, rel=1e-10, abs=1e-13), (mean, j, K)

@@ -10,8 +10,10 @@ precision budget set here (target ``--rel-error`` on tau, at most ``--max-strain
 starts from that point's final state, as the sweep's continuation would (its equilibration strain
 discarded), so the new point and the one it extends share N, seed, integrator, dt and observers,
 and their ratio carries no dt or size bias. The store is only read. The record (``--out``, one
-entry per (sweep, phi, Pe), replaced when rerun) keeps both points' tau, P, eta with errors, the
-new point's strain, steps, wall and CPU seconds, and the slope d ln eta / d ln Pe between them.
+entry per (store, sweep, phi, Pe), replaced when rerun, written atomically) keeps both points' tau, P, eta with errors, the
+new point's strain, steps, wall and CPU seconds, whether its precision target was met, and the
+slope d ln eta / d ln Pe between them (its error treats the two points as independent: the new
+one discards its start's memory as equilibration).
 """
 from __future__ import annotations
 
@@ -23,6 +25,7 @@ from pathlib import Path
 
 from rheosim.core.version import __version__
 from rheosim.results.io import results_dataset
+from rheosim.results.outputs import replace_atomically
 from rheosim.results.store import SweepStore
 from rheosim.runtime.calibration import calibrated_simulation
 from rheosim.scene.specs import parse_scene
@@ -62,14 +65,16 @@ def main(argv=None) -> None:
     scene = dict(base.scene)
     scene["system"] = {**scene["system"], "Pe": args.pe}
     cont = store.sweep.continuation
-    eq = args.equilibration_strain if args.equilibration_strain is not None else (
-        cont.equilibration_strain if cont is not None and cont.equilibration_strain is not None else 1.0)
+    eq = args.equilibration_strain if args.equilibration_strain is not None else (  # as sweeps.point would
+        cont.equilibration_strain if cont is not None and cont.equilibration_strain is not None
+        else scene["run"].get("equilibration_strain", 0.0))
     scene["run"] = {**scene["run"], "equilibration_strain": eq, "strain": min(args.min_strain, args.max_strain)}
     scene["precision"] = {**scene.get("precision", {}), "rel_error": args.rel_error, "max_strain": args.max_strain,
                           "check_strain": args.check_strain}
     spec = parse_scene(scene)
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    old = json.loads(args.out.read_text()) if args.out.exists() else {"points": []}
+    if args.out.exists():
+        json.loads(args.out.read_text())  # an unreadable record is refused before the run, not after
     t0, c0 = time.perf_counter(), time.process_time()
     sim = calibrated_simulation(spec, state=start).run_scene()
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
@@ -82,16 +87,22 @@ def main(argv=None) -> None:
     slope = math.log(e0 / e1) / math.log(pe0 / args.pe) if e0 > 0 and e1 > 0 else math.nan
     slope_err = math.hypot(s0 / e0, s1 / e1) / math.log(pe0 / args.pe)
     prec = sim.precision
-    rec = {"sweep": args.sweep, "phi": args.phi, "Pe": args.pe, "from_point": base.key, "from_Pe": pe0,
+    rec = {"store": str(args.store.resolve()), "sweep": args.sweep, "phi": args.phi, "Pe": args.pe, "from_point": base.key, "from_Pe": pe0,
            "new": new, "from": old_point, "slope_dlneta_dlnPe": [slope, slope_err],
            "eta_ratio": [e1 / e0, (e1 / e0) * math.hypot(s0 / e0, s1 / e1)],
            "production_strain": float(prec.production_steps * sim.dt * sim.gamma_dot) if prec else math.nan,
            "precision_rel_error": float(prec.rel_error) if prec else math.nan,
+           "precision_reached": bool(prec.reached) if prec else False,
+           "precision_message": prec.message if prec else "",
            "steps": int(sim.steps_run), "dt": float(sim.dt), "wall_time_s": wall, "cpu_time_s": cpu,
            "rheosim_version": __version__, "scene": scene}
-    old["points"] = [p for p in old["points"] if (p["sweep"], p["phi"], p["Pe"]) != (args.sweep, args.phi, args.pe)]
+    # read again now (another run may have added its entry meanwhile); replace this entry only
+    old = json.loads(args.out.read_text()) if args.out.exists() else {"points": []}
+    same = (rec["store"], args.sweep, args.phi, args.pe)
+    old["points"] = [p for p in old["points"] if (p.get("store"), p["sweep"], p["phi"], p["Pe"]) != same]
     old["points"].append(rec)
-    args.out.write_text(json.dumps(old, indent=1, default=float) + "\n")
+    text = json.dumps(old, indent=1, default=float) + "\n"
+    replace_atomically(lambda tmp: tmp.write_text(text), args.out)
     print(f"{args.sweep} phi = {args.phi:g}: Pe = {args.pe:g}: eta = {new['eta'][0]:.4g} ± {new['eta'][1]:.2g}, "
           f"P = {new['P'][0]:.4g} ± {new['P'][1]:.2g} (at Pe = {pe0:g}: eta = {e0:.4g} ± {s0:.2g}); slope "
           f"{slope:+.3f} ± {slope_err:.3f}; {wall / 3600:.2f} h; wrote {args.out}")

@@ -105,31 +105,41 @@ def green_kubo(t, C, T: float, area: float, kT: float, noise_sigmas: float = 2.0
                      running=pref * integral, noise=noise, method=method, note=note, warning=warning)
 
 
-def block_running_integrals(x, h: float, cuts, n_blocks: int, mean: float = 0.0) -> np.ndarray:
+def block_running_integrals(x, h: float, cuts, n_blocks: int, mean: float | None = 0.0) -> np.ndarray:
     """int_0^t C of a series ``x`` sampled every ``h`` [time], separately on each of ``n_blocks``
-    consecutive blocks, at each lag t in ``cuts`` [time]: shape (n_blocks, len(cuts)) [x^2 time].
+    consecutive blocks, at each lag t in ``cuts`` [time, whole multiples of h]: shape
+    (n_blocks, len(cuts)) [x^2 time].
 
-    C(k h) = <(x_i - mean)(x_{i+k} - mean)> over the pairs inside the block (FFT, each lag
-    divided by its pair count), integrated by the trapezoid rule on the lags 0, h, 2h, ... ``mean``
-    is the known mean (0 for S_xy at rest); pass None to subtract each block's own. The blocks are
-    independent estimates when they are long against the correlation time, so their scatter over
-    sqrt(n_blocks) is the error of their mean. A series of instantaneous samples of a quantity
-    that has a white (per-step) part holds all of that part at lag 0, where it is not resolved: the
-    difference between two cuts >= h is then free of it, and comparable with the correlator's.
+    C(k h) = <(x_i - mean)(x_{i+k} - mean)> over the pairs inside the block, each lag divided by
+    its pair count (rheosim.core.statistics.lagged_products), integrated by the trapezoid rule on
+    the lags 0, h, 2h, ... ``mean`` is the known mean (0 for S_xy at rest); None subtracts each
+    block's own, which biases C by about -2 tau_int var(x) / block length. The blocks are independent
+    estimates when they are long against the correlation time, so their scatter over
+    sqrt(n_blocks) is the error of their mean (a Student t with n_blocks - 1 degrees of freedom).
+    A series of instantaneous samples of a quantity with a white (per-step) part holds all of that
+    part at lag 0, weighted there by h/2 instead of the per-step chain's dt/2: the difference
+    between two cuts >= h is free of it, and comparable with a correlator sampled at every step.
     """
+    from rheosim.core.statistics import lagged_products
+
     x = np.asarray(x, dtype=float).ravel()
-    cuts = np.asarray(cuts, dtype=float)
-    m = int(np.max(np.round(cuts / h))) + 1
+    cuts = np.atleast_1d(np.asarray(cuts, dtype=float))
+    if not (math.isfinite(h) and h > 0 and n_blocks >= 1 and cuts.size and np.all(np.isfinite(cuts))
+            and np.all(cuts >= 0)):
+        raise ValueError(f"block_running_integrals: need h > 0, finite cuts >= 0 and n_blocks >= 1, got "
+                         f"h = {h}, cuts = {cuts.tolist()}, n_blocks = {n_blocks}")
+    k = np.rint(cuts / h).astype(int)
+    if np.any(np.abs(k * h - cuts) > 1e-9 * np.maximum(cuts, h)):
+        raise ValueError(f"block_running_integrals: the cuts {cuts.tolist()} must be whole multiples of h = {h}")
+    m = int(k.max()) + 1
     blocks = np.array_split(x, n_blocks)
-    if not (h > 0 and n_blocks >= 1 and np.all(cuts >= 0) and min(b.size for b in blocks) > 2 * m):
-        raise ValueError(f"block_running_integrals: need h > 0, cuts >= 0 and blocks longer than twice the "
-                         f"largest cut ({m} samples), got h = {h}, {n_blocks} blocks of {x.size} samples")
-    k = np.round(cuts / h).astype(int)
+    if min(b.size for b in blocks) <= 2 * m:
+        raise ValueError(f"block_running_integrals: each of the {n_blocks} blocks of {x.size} samples must be "
+                         f"longer than twice the largest cut ({m} samples)")
     out = np.empty((n_blocks, cuts.size))
     for j, b in enumerate(blocks):
         y = b - (b.mean() if mean is None else mean)
-        f = np.fft.rfft(y, 2 * y.size)
-        c = np.fft.irfft(f * np.conj(f))[:m] / (y.size - np.arange(m))
+        c = lagged_products(y, m) / (y.size - np.arange(m))
         integral = h * (np.cumsum(c) - 0.5 * c[0] - 0.5 * c)  # trapezoid from lag 0 to each lag
         out[j] = integral[k]
     return out

@@ -195,12 +195,18 @@ def block_average(x, min_blocks: int = 16, envelope_blocks: int | None = 8) -> M
     return _finish(mean, var_mean, a.var(ddof=1), n, method)
 
 
-def _autocorrelation(y: np.ndarray) -> np.ndarray:
-    """Normalised autocorrelation rho(t), t = 0..n-1, of a centred series (FFT, zero padded)."""
+def lagged_products(y: np.ndarray, m: int) -> np.ndarray:
+    """sum_i y_i y_{i+k} for lags k = 0..m-1 (m <= n) of a 1-D series (FFT, zero padded to a power of
+    two >= 2n - 1, so that no product wraps around); divide by n - k for the unbiased covariance."""
     n = y.size
     nfft = 1 << int(2 * n - 1).bit_length()
     f = np.fft.rfft(y, nfft)
-    acov = np.fft.irfft(f * np.conj(f), nfft)[:n]
+    return np.fft.irfft(f * np.conj(f), nfft)[:m]
+
+
+def _autocorrelation(y: np.ndarray) -> np.ndarray:
+    """Normalised autocorrelation rho(t), t = 0..n-1, of a centred series (FFT, zero padded)."""
+    acov = lagged_products(y, y.size)
     return acov / acov[0]
 
 
