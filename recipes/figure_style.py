@@ -37,12 +37,39 @@ def mpl():
     return plt
 
 
+NO_POINTS = "no points yet"
+
+
+def _drawable_on_log(ax) -> bool:
+    """True when some line or marker of ``ax`` has a point that its log axes can show (finite, and
+    positive along each log-scaled axis)."""
+    xlog, ylog = ax.get_xscale() == "log", ax.get_yscale() == "log"
+    pairs = [(np.asarray(ln.get_xdata(), dtype=float), np.asarray(ln.get_ydata(), dtype=float)) for ln in ax.get_lines()]
+    for c in ax.collections:
+        off = np.asarray(c.get_offsets(), dtype=float).reshape(-1, 2)
+        pairs.append((off[:, 0], off[:, 1]))
+    for x, y in pairs:
+        ok = np.isfinite(x) & np.isfinite(y)
+        if xlog:
+            ok &= x > 0
+        if ylog:
+            ok &= y > 0
+        if ok.any():
+            return True
+    return False
+
+
 def save(fig, png) -> None:
-    """Tidy the log axes (no minor-tick labels), lay out, write the PNG and close the figure."""
+    """Tidy the log axes (no minor-tick labels), lay out, write the PNG and close the figure. A log
+    panel with nothing to show (a figure drawn from the pieces run so far) turns linear and says
+    "no points yet", instead of failing the whole figure."""
     from matplotlib.ticker import NullFormatter
 
     plt = mpl()
     for ax in fig.axes:
+        if "log" in (ax.get_xscale(), ax.get_yscale()) and not _drawable_on_log(ax):
+            ax.set(xscale="linear", yscale="linear")
+            ax.text(0.5, 0.5, NO_POINTS, transform=ax.transAxes, ha="center", va="center", color="grey")
         for axis, scale in ((ax.xaxis, ax.get_xscale()), (ax.yaxis, ax.get_yscale())):
             if scale == "log":
                 axis.set_minor_formatter(NullFormatter())

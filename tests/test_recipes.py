@@ -796,3 +796,27 @@ def test_fig4_fits_the_thermal_systems_on_their_shear_thinning_points_only():
     wrong = fig4.hb_shared("with the plateau", d.J.values[m], d.mu.values[m], d.mu_err.values[m],
                            np.array([f"{v:g}" for v in phi_of[m]]))
     assert wrong.reduced_chi2 > 10 * max(f.reduced_chi2, 1.0), (wrong, f)
+
+
+def test_a_log_panel_with_no_points_yet_is_drawn_empty_not_refused(tmp_path):
+    """A figure drawn from the pieces run so far (figure_piece.py figure): a log-log panel whose
+    points are all NaN or non-positive becomes a linear panel saying so; a panel with one positive
+    point keeps its log axes, and the PNG is written."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from rheosim.recipes import figure_style
+
+    fig, (empty, full) = plt.subplots(1, 2)
+    empty.errorbar([1e-3, 1e-2], [np.nan, -1.0], [0.1, 0.1], marker="s")
+    empty.set(xscale="log", yscale="log")
+    full.plot([1e-3, 1e-2], [np.nan, 5.0], "o")
+    full.scatter([np.nan], [np.nan])
+    full.set(xscale="log", yscale="log")
+    figure_style.save(fig, tmp_path / "f.png")
+    assert (tmp_path / "f.png").stat().st_size > 0
+    assert (empty.get_xscale(), empty.get_yscale()) == ("linear", "linear")
+    assert [t.get_text() for t in empty.texts] == [figure_style.NO_POINTS]
+    assert (full.get_xscale(), full.get_yscale()) == ("log", "log") and not full.texts
