@@ -3,6 +3,7 @@ the sheared low-Pe plateau of the same hard disks: can the Green-Kubo points lea
 
     python docs/examples/hard_disk_green_kubo.py run [--phi 0.5 0.6] [--n 400] [--time 3000]
                                                  [--dts 1e-3 5e-4] [--out docs/hard_disk_green_kubo.json]
+                                                 [--integrator heyes_melrose] [--equilibration 200]
     python docs/examples/hard_disk_green_kubo.py report [--out ...]
 
 Each run: N hard disks (the recipes' sizes and drag), a Lees-Edwards box at rest, the bridge
@@ -35,26 +36,29 @@ REFERENCES = {"0.5": {"plateau_1_plus_eta_B": [3.36, 0.08], "soft_gk_eta_B": [2.
               "0.73": {"plateau_1_plus_eta_B": [116.0, 4.0]}}
 
 
-def scene(phi: float, n: int, dt: float, time_units: float, seed: int = 1) -> dict:
+def scene(phi: float, n: int, dt: float, time_units: float, seed: int = 1,
+          integrator: str = "heyes_melrose_bridge", equilibration: float = 50.0) -> dict:
     return {"system": {"n": n, "phi": phi, "kT": 1.0, "Pe": 0.0, "seed": seed},
             "potentials": [{"kind": "hard_core"}], "noise": {"kind": "brownian"},
             "boundary": {"kind": "lees_edwards"},
-            "integrator": {"kind": "heyes_melrose_bridge", "dt": dt, "max_sweeps": 100_000},
+            "integrator": {"kind": integrator, "dt": dt, "max_sweeps": 100_000},
             "observers": [{"kind": "stress_correlation", "every": 1}, {"kind": "stress", "every": 50}],
-            "run": {"equilibration_steps": int(round(50 / dt)), "steps": int(round(time_units / dt)),
+            "run": {"equilibration_steps": int(round(equilibration / dt)), "steps": int(round(time_units / dt)),
                     "chunk": 50_000}}
 
 
-def run_one(phi: float, n: int, dt: float, time_units: float) -> dict:
+def run_one(phi: float, n: int, dt: float, time_units: float, integrator: str = "heyes_melrose_bridge",
+            equilibration: float = 50.0) -> dict:
     import rheosim
-    sim = rheosim.Simulation(scene(phi, n, dt, time_units))
+    sim = rheosim.Simulation(scene(phi, n, dt, time_units, integrator=integrator, equilibration=equilibration))
     t0 = time.process_time()
     sim.run_scene()
     ds = rheosim.results_dataset(sim)
 
     def v(name):
         return float(ds[name].squeeze())
-    return {"phi": phi, "n": n, "dt": dt, "time": time_units, "eta_gk": v("eta_gk"), "eta_gk_err": v("eta_gk_err"),
+    return {"phi": phi, "n": n, "dt": dt, "time": time_units, "integrator": integrator,
+            "equilibration": equilibration, "eta_gk": v("eta_gk"), "eta_gk_err": v("eta_gk_err"),
             "t_gk": v("t_gk"), "G_inf": v("G_inf"), "P": v("P"), "P_err": v("P_err"),
             "warning": ds.eta_gk.attrs.get("error_warning", ""), "cpu_s": time.process_time() - t0}
 
@@ -69,9 +73,11 @@ def run(args) -> None:
     for phi in args.phi:
         for dt in args.dts:
             key = f"{phi:g}/{args.n}/{dt:g}/{args.time:g}"
+            if args.integrator != "heyes_melrose_bridge" or args.equilibration != 50.0:  # the record's own keys kept
+                key += f"/{args.integrator}/eq{args.equilibration:g}"
             if key in rec["runs"]:
                 continue
-            rec["runs"][key] = run_one(phi, args.n, dt, args.time)
+            rec["runs"][key] = run_one(phi, args.n, dt, args.time, args.integrator, args.equilibration)
             print(key, json.dumps(rec["runs"][key]), flush=True)
             tmp = out.with_suffix(".json.tmp")  # whole, then renamed: a kill keeps the runs before
             tmp.write_text(json.dumps(rec, indent=1) + "\n")
@@ -100,6 +106,9 @@ def main(argv=None) -> int:
     r.add_argument("--n", type=int, default=400)
     r.add_argument("--time", type=float, default=3000.0)
     r.add_argument("--dts", type=float, nargs="+", default=[1e-3, 5e-4])
+    r.add_argument("--integrator", default="heyes_melrose_bridge", choices=["heyes_melrose_bridge", "heyes_melrose"],
+                   help="the bridge (the recipes' Green-Kubo points) or the plain overlap removal (their sheared ladder)")
+    r.add_argument("--equilibration", type=float, default=50.0, help="discarded time units")
     r.add_argument("--out", default=str(OUT))
     p = sub.add_parser("report")
     p.add_argument("--out", default=str(OUT))
