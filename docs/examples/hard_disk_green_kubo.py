@@ -3,7 +3,7 @@ the sheared low-Pe plateau of the same hard disks: can the Green-Kubo points lea
 
     python docs/examples/hard_disk_green_kubo.py run [--phi 0.5 0.6] [--n 400] [--time 3000]
                                                  [--dts 1e-3 5e-4] [--out docs/hard_disk_green_kubo.json]
-                                                 [--integrator heyes_melrose] [--equilibration 200]
+                                                 [--integrator heyes_melrose] [--equilibration 200] [--seed 2]
     python docs/examples/hard_disk_green_kubo.py report [--out ...]
 
 Each run: N hard disks (the recipes' sizes and drag), a Lees-Edwards box at rest, the bridge
@@ -48,9 +48,10 @@ def scene(phi: float, n: int, dt: float, time_units: float, seed: int = 1,
 
 
 def run_one(phi: float, n: int, dt: float, time_units: float, integrator: str = "heyes_melrose_bridge",
-            equilibration: float = 50.0) -> dict:
+            equilibration: float = 50.0, seed: int = 1) -> dict:
     import rheosim
-    sim = rheosim.Simulation(scene(phi, n, dt, time_units, integrator=integrator, equilibration=equilibration))
+    sim = rheosim.Simulation(scene(phi, n, dt, time_units, seed=seed, integrator=integrator,
+                                   equilibration=equilibration))
     t0 = time.process_time()
     sim.run_scene()
     ds = rheosim.results_dataset(sim)
@@ -58,7 +59,7 @@ def run_one(phi: float, n: int, dt: float, time_units: float, integrator: str = 
     def v(name):
         return float(ds[name].squeeze())
     return {"phi": phi, "n": n, "dt": dt, "time": time_units, "integrator": integrator,
-            "equilibration": equilibration, "eta_gk": v("eta_gk"), "eta_gk_err": v("eta_gk_err"),
+            "equilibration": equilibration, "seed": seed, "eta_gk": v("eta_gk"), "eta_gk_err": v("eta_gk_err"),
             "t_gk": v("t_gk"), "G_inf": v("G_inf"), "P": v("P"), "P_err": v("P_err"),
             "warning": ds.eta_gk.attrs.get("error_warning", ""), "cpu_s": time.process_time() - t0}
 
@@ -75,9 +76,11 @@ def run(args) -> None:
             key = f"{phi:g}/{args.n}/{dt:g}/{args.time:g}"
             if args.integrator != "heyes_melrose_bridge" or args.equilibration != 50.0:  # the record's own keys kept
                 key += f"/{args.integrator}/eq{args.equilibration:g}"
+            if args.seed != 1:
+                key += f"/seed{args.seed}"
             if key in rec["runs"]:
                 continue
-            rec["runs"][key] = run_one(phi, args.n, dt, args.time, args.integrator, args.equilibration)
+            rec["runs"][key] = run_one(phi, args.n, dt, args.time, args.integrator, args.equilibration, args.seed)
             print(key, json.dumps(rec["runs"][key]), flush=True)
             tmp = out.with_suffix(".json.tmp")  # whole, then renamed: a kill keeps the runs before
             tmp.write_text(json.dumps(rec, indent=1) + "\n")
@@ -109,6 +112,7 @@ def main(argv=None) -> int:
     r.add_argument("--integrator", default="heyes_melrose_bridge", choices=["heyes_melrose_bridge", "heyes_melrose"],
                    help="the bridge (the recipes' Green-Kubo points) or the plain overlap removal (their sheared ladder)")
     r.add_argument("--equilibration", type=float, default=50.0, help="discarded time units")
+    r.add_argument("--seed", type=int, default=1, help="system.seed: another packing and noise (an independent run)")
     r.add_argument("--out", default=str(OUT))
     p = sub.add_parser("report")
     p.add_argument("--out", default=str(OUT))
