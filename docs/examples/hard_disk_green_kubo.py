@@ -7,7 +7,8 @@ the sheared low-Pe plateau of the same hard disks: can the Green-Kubo points lea
     python docs/examples/hard_disk_green_kubo.py report [--out ...]
 
 Each run: N hard disks (the recipes' sizes and drag), a Lees-Edwards box at rest, the bridge
-collision step at dt, 50 time units discarded, then ``--time`` recorded by the stress_correlation
+collision step at dt (``--integrator heyes_melrose``: the sheared ladder's plain step), 50 time units
+discarded (``--equilibration``), then ``--time`` recorded by the stress_correlation
 observer sampled at every step (``every = 1``: the collisional stress is impulsive, one step's,
 and its correlation at lag 0 carries a part that a coarser sampling would weight by the sampling
 interval instead of dt; the trapezoid sum over every step is the discrete chain's exact
@@ -69,6 +70,7 @@ def load(out: Path) -> dict:
 
 
 def run(args) -> None:
+    from rheosim.results.outputs import replace_atomically
     out = Path(args.out)
     rec = load(out)
     for phi in args.phi:
@@ -82,9 +84,8 @@ def run(args) -> None:
                 continue
             rec["runs"][key] = run_one(phi, args.n, dt, args.time, args.integrator, args.equilibration, args.seed)
             print(key, json.dumps(rec["runs"][key]), flush=True)
-            tmp = out.with_suffix(".json.tmp")  # whole, then renamed: a kill keeps the runs before
-            tmp.write_text(json.dumps(rec, indent=1) + "\n")
-            tmp.replace(out)
+            body = json.dumps(rec, indent=1) + "\n"  # whole, then renamed: a kill keeps the runs before
+            replace_atomically(lambda tmp: tmp.write_text(body), out)
 
 
 def report(args) -> None:

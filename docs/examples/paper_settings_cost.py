@@ -262,11 +262,11 @@ def markdown(res: dict) -> str:
 
 def _emit(res: dict, text: str, json_out: Path | None) -> int:
     """Print ``text`` (the table or the JSON), and write the JSON to ``json_out`` whole, then renamed."""
+    from rheosim.results.outputs import replace_atomically
     print(text)
     if json_out:
-        tmp = json_out.with_suffix(".tmp")
-        tmp.write_text(json.dumps(res, indent=1) + "\n")
-        tmp.replace(json_out)
+        body = json.dumps(res, indent=1) + "\n"
+        replace_atomically(lambda tmp: tmp.write_text(body), json_out)
     return 0
 
 
